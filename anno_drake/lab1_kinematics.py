@@ -1,0 +1,146 @@
+"""Lab 1: forward and inverse kinematics under position control.
+
+Each FK group commands joint positions; each IK target commands an ee pose through the IK role.
+The arm starts at home, settles under its servos, and the ee pose is read from the plant.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+
+from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.ik_system import IkSystem
+from anno_drake.kinematics import (
+    fk,
+    ik_all,
+    pose_to_transform,
+    rotation_angle,
+    transform_to_pose,
+)
+from anno_drake.limits import NUM_JOINTS
+
+HOME = np.zeros(NUM_JOINTS)
+
+# SPEC.md, Lab 1.
+FK_GROUPS = np.array([
+    [0.927, -0.687, -0.396, 0.0, 1.083, 0.927],
+    [0.322, -0.855, -0.021, 0.0, 0.877, 0.322],
+    [-0.322, -0.636, -0.011, 0.0, 0.647, -0.322],
+])
+IK_TARGETS = np.array([
+    [0.2, 0.2, 0.2007, 1.57, -1.57, 0.0],
+    [0.15, 0.2, 0.2007, 0.0, 0.0, 0.0],
+    [0.3, 0.0, 0.122, 1.57, 0.0, 0.0],
+])
+# The seed's figures: its error between computed and simulated ee (m), its reached-position
+# errors for the IK targets (m; the first is its own arithmetic, its listed coordinates give
+# 1.1e-4) and its largest orientation error (rad).
+SEED_FK_POSITION_ERRORS = [7.7e-5, 3.1e-5, 3.7e-5]
+SEED_IK_POSITION_ERRORS = [1.1e-3, 1.4e-4, 1.5e-4]
+SEED_MAX_ORIENTATION_ERROR = 5.3e-3
+
+DEFAULT_SETTLE_TIME = 2.0
+
+
+@dataclass
+class Lab1Diagram:
+    """The built Lab 1 diagram and the handles a caller needs.
+
+    Attributes:
+        diagram: input `q_command` (command="joints") or `ee_pose_command` (command="pose");
+            outputs `ee_pose_measured`, `position_measured` and, for poses,
+            `ik_position_command` (the IK role's output).
+        station: the arm station inside it.
+        command: "joints" or "pose".
+    """
+
+    diagram: Diagram
+    station: Diagram
+    command: str
+
+
+def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=None) -> Lab1Diagram:
+    """Wires the position-controlled arm, with the IK role in front of it for poses.
+
+    Args:
+        command: "joints" to command joint positions, "pose" to command ee poses through IK.
+        ik: a system for the IK role (inputs `ee_pose`, `position_measured`; output
+            `position_command`); default `IkSystem`.
+        meshcat: optional Meshcat instance to draw the arm in.
+    """
+    if command not in ("joints", "pose"):
+        raise ValueError(f"command must be 'joints' or 'pose', got {command!r}")
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem(
+        "station", MakeArmStation(StationConfig(interface="position"), meshcat=meshcat)
+    )
+    if command == "joints":
+        builder.ExportInput(station.GetInputPort("arm.position"), "q_command")
+    else:
+        ik = builder.AddNamedSystem("ik", ik or IkSystem())
+        builder.Connect(station.GetOutputPort("arm.position_measured"),
+                        ik.GetInputPort("position_measured"))
+        builder.Connect(ik.GetOutputPort("position_command"), station.GetInputPort("arm.position"))
+        builder.ExportInput(ik.GetInputPort("ee_pose"), "ee_pose_command")
+        builder.ExportOutput(ik.GetOutputPort("position_command"), "ik_position_command")
+    builder.ExportOutput(station.GetOutputPort("arm.ee_pose_measured"), "ee_pose_measured")
+    builder.ExportOutput(station.GetOutputPort("arm.position_measured"), "position_measured")
+    diagram = builder.Build()
+    diagram.set_name("lab1_" + command)
+    return Lab1Diagram(diagram=diagram, station=station, command=command)
+
+
+def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAULT_SETTLE_TIME):
+    """Starts the arm at rest at home, holds one command, and returns the settled state.
+
+    Returns:
+        (ee pose measured from the plant as a (4, 4) transform, joint positions, and the IK
+        role's command for poses or None).
+    """
+    context = lab.diagram.CreateDefaultContext()
+    SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context), HOME)
+    port_name = "q_command" if lab.command == "joints" else "ee_pose_command"
+    lab.diagram.GetInputPort(port_name).FixValue(context, np.asarray(command_value, float))
+    simulator = Simulator(lab.diagram, context)
+    simulator.AdvanceTo(settle_time)
+    pose = lab.diagram.GetOutputPort("ee_pose_measured").Eval(context)
+    q = lab.diagram.GetOutputPort("position_measured").Eval(context)
+    q_ik = None
+    if lab.command == "pose":
+        q_ik = np.array(lab.diagram.GetOutputPort("ik_position_command").Eval(context))
+    return pose_to_transform(pose), np.array(q), q_ik
+
+
+def RunLab1(settle_time: float = DEFAULT_SETTLE_TIME, ik: System | None = None) -> dict:
+    """Runs every FK group and IK target of SPEC.md in simulation.
+
+    Returns:
+        {"fk": [...], "ik": [...]} as documented for `--json` in diagrams/lab1_kinematics.py.
+    """
+    results = {"fk": [], "ik": []}
+    joints_lab = MakeLab1Diagram("joints")
+    for q in FK_GROUPS:
+        X_computed = fk(q)
+        X_simulated, _, _ = SimulateCommand(joints_lab, q, settle_time)
+        results["fk"].append({
+            "q": q,
+            "computed": transform_to_pose(X_computed),
+            "simulated": transform_to_pose(X_simulated),
+            "position_error": float(np.linalg.norm(X_simulated[:3, 3] - X_computed[:3, 3])),
+            "orientation_error": rotation_angle(X_simulated[:3, :3], X_computed[:3, :3]),
+        })
+    pose_lab = MakeLab1Diagram("pose", ik=ik)
+    for target in IK_TARGETS:
+        X_target = pose_to_transform(target)
+        X_simulated, _, q_ik = SimulateCommand(pose_lab, target, settle_time)
+        results["ik"].append({
+            "target": target,
+            "q": q_ik,
+            "solutions": ik_all(X_target, q_near=HOME),
+            "simulated": transform_to_pose(X_simulated),
+            "position_error": float(np.linalg.norm(X_simulated[:3, 3] - X_target[:3, 3])),
+            "orientation_error": rotation_angle(X_simulated[:3, :3], X_target[:3, :3]),
+        })
+    return results

@@ -1,0 +1,73 @@
+#!/usr/bin/env python3
+"""Lab 1: forward and inverse kinematics of the Anno arm under position control.
+
+For each of SPEC.md's three FK groups the arm is commanded to the joint positions; for each of
+the three IK targets the ee pose goes through the IK system (closed form, nearest branch) to the
+arm. The arm starts at home, settles under its joint servos, and the ee pose is read from the
+simulated plant. The table compares it with the computed pose and the seed's figures.
+
+JSON (--json FILE):
+  {"fk": [{"q", "computed", "simulated", "position_error", "orientation_error"}, ...],
+   "ik": [{"target", "q", "solutions", "simulated", "position_error", "orientation_error"}, ...]}
+poses as [x, y, z, roll, pitch, yaw], errors in m and rad (orientation: angle of R_a^T R_b).
+"""
+
+import sys
+
+from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.lab1_kinematics import (
+    DEFAULT_SETTLE_TIME,
+    SEED_FK_POSITION_ERRORS,
+    SEED_IK_POSITION_ERRORS,
+    SEED_MAX_ORIENTATION_ERROR,
+    RunLab1,
+)
+
+
+def _vector(values, digits: int = 4) -> str:
+    return "[" + ", ".join(f"{value:.{digits}f}" for value in values) + "]"
+
+
+def Report(results: dict) -> str:
+    """The Lab 1 tables as text."""
+    fk_rows = [
+        [str(index + 1), _vector(entry["q"], 3), _vector(entry["computed"][:3], 6),
+         _vector(entry["simulated"][:3], 6), f"{entry['position_error']:.1e}",
+         f"{entry['orientation_error']:.1e}", f"{seed:.1e}"]
+        for index, (entry, seed) in enumerate(zip(results["fk"], SEED_FK_POSITION_ERRORS))
+    ]
+    ik_rows = [
+        [str(index + 1), _vector(entry["target"], 4), _vector(entry["q"], 4),
+         str(len(entry["solutions"])), _vector(entry["simulated"][:3], 6),
+         f"{entry['position_error']:.1e}", f"{entry['orientation_error']:.1e}", f"{seed:.1e}"]
+        for index, (entry, seed) in enumerate(zip(results["ik"], SEED_IK_POSITION_ERRORS))
+    ]
+    return "\n".join([
+        "Lab 1 - forward kinematics (commanded q, ee read from the simulated plant)",
+        FormatTable(["#", "q (rad)", "computed ee (m)", "simulated ee (m)", "pos err (m)",
+                     "rot err (rad)", "seed pos err (m)"], fk_rows),
+        "",
+        "Lab 1 - inverse kinematics (commanded ee pose through IK)",
+        FormatTable(["#", "target pose", "IK q (rad)", "branches", "simulated ee (m)",
+                     "pos err (m)", "rot err (rad)", "seed pos err (m)"], ik_rows),
+        f"(seed's largest orientation error: {SEED_MAX_ORIENTATION_ERROR:.1e} rad)",
+    ])
+
+
+def main(argv=None) -> int:
+    parser = MakeLabArgumentParser(__doc__)
+    parser.add_argument("--settle-time", type=float, default=DEFAULT_SETTLE_TIME, metavar="S",
+                        help="simulated seconds each command is held (default %(default)s)")
+    args = parser.parse_args(argv)
+    if not args.settle_time > 0:
+        parser.error(f"--settle-time must be positive, got {args.settle_time}")
+    results = RunLab1(settle_time=args.settle_time)
+    if not args.quiet:
+        print(Report(results))
+    if args.json:
+        WriteJson(args.json, results)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
