@@ -232,9 +232,8 @@ def MakeArmStation(
             "position_error_mux", Multiplexer([NUM_JOINTS, NUM_JOINTS])
         )
         identity = np.eye(NUM_JOINTS)
-        slew = builder.AddNamedSystem(
-            "position_slew", MatrixGain(config.position_slew_rate * np.hstack([identity, -identity]))
-        )
+        slew_gain = config.position_slew_rate * np.hstack([identity, -identity])
+        slew = builder.AddNamedSystem("position_slew", MatrixGain(slew_gain))
         builder.Connect(integrator.get_output_port(), error_mux.get_input_port(1))
         builder.Connect(error_mux.get_output_port(), slew.get_input_port())
         builder.Connect(slew.get_output_port(), clip.get_input_port())
