@@ -1,0 +1,136 @@
+"""The simulated arm station: servo interfaces, scene, configuration errors."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from anno_drake.arm import (
+    LAB5_SCENE_URL,
+    MakeArmStation,
+    SetArmPositions,
+    StationConfig,
+)
+from anno_drake.kinematics import fk, pose_to_transform, rotation_angle
+from anno_drake.limits import HARDWARE_VELOCITY_LIMIT
+
+Q_TEST = np.array([0.322, -0.855, -0.021, 0.0, 0.877, 0.322])
+
+
+def _simulate(station, context, duration):
+    simulator = Simulator(station, context)
+    simulator.AdvanceTo(duration)
+    return simulator
+
+
+def test_position_interface_settles_on_command():
+    station = MakeArmStation(StationConfig(interface="position"))
+    context = station.CreateDefaultContext()
+    SetArmPositions(station, context, np.zeros(6))
+    station.GetInputPort("arm.position").FixValue(context, Q_TEST)
+    _simulate(station, context, 2.0)
+    q = station.GetOutputPort("arm.position_measured").Eval(context)
+    np.testing.assert_allclose(q, Q_TEST, atol=1e-9)
+    # The measured ee pose comes from the plant and must agree with the closed form.
+    X_measured = pose_to_transform(station.GetOutputPort("arm.ee_pose_measured").Eval(context))
+    X_expected = fk(Q_TEST)
+    assert np.linalg.norm(X_measured[:3, 3] - X_expected[:3, 3]) < 1e-9
+    assert rotation_angle(X_measured[:3, :3], X_expected[:3, :3]) < 1e-8
+
+
+def test_position_interface_respects_velocity_limit():
+    station = MakeArmStation(StationConfig(interface="position"))
+    context = station.CreateDefaultContext()
+    station.GetInputPort("arm.position").FixValue(context, Q_TEST)
+    simulator = Simulator(station, context)
+    peak_reference = np.zeros(6)
+    for step in range(1, 101):
+        simulator.AdvanceTo(0.01 * step)
+        commanded = station.GetOutputPort("arm.velocity_commanded").Eval(context)
+        peak_reference = np.maximum(peak_reference, np.abs(commanded))
+    assert np.all(peak_reference <= HARDWARE_VELOCITY_LIMIT + 1e-12)
+    # The largest move (joint 5, 0.877 rad) is limited, so the reference reaches the limit.
+    assert peak_reference[4] == pytest.approx(HARDWARE_VELOCITY_LIMIT[4])
+
+
+def test_velocity_interface_holds_still_under_zero_command():
+    station = MakeArmStation(StationConfig(interface="velocity"))
+    context = station.CreateDefaultContext()
+    SetArmPositions(station, context, Q_TEST)
+    station.GetInputPort("arm.velocity").FixValue(context, np.zeros(6))
+    _simulate(station, context, 3.0)
+    q = station.GetOutputPort("arm.position_measured").Eval(context)
+    np.testing.assert_allclose(q, Q_TEST, atol=1e-10)
+    v = station.GetOutputPort("arm.velocity_measured").Eval(context)
+    assert np.abs(v).max() < 1e-9
+
+
+def test_velocity_interface_constant_command_gives_constant_speed():
+    station = MakeArmStation(StationConfig(interface="velocity"))
+    context = station.CreateDefaultContext()
+    SetArmPositions(station, context, np.zeros(6))
+    command = np.array([0.1, -0.05, 0.08, 0.2, -0.1, 0.3])
+    station.GetInputPort("arm.velocity").FixValue(context, command)
+    simulator = _simulate(station, context, 0.5)
+    q_start = station.GetOutputPort("arm.position_measured").Eval(context).copy()
+    simulator.AdvanceTo(1.5)
+    q_end = station.GetOutputPort("arm.position_measured").Eval(context)
+    # The servo's small lag changes as the uncompensated inertial load changes along the move,
+    # so the speed is constant to about 1e-7 rad/s, not to rounding.
+    np.testing.assert_allclose((q_end - q_start) / 1.0, command, atol=1e-6)
+    v = station.GetOutputPort("arm.velocity_measured").Eval(context)
+    np.testing.assert_allclose(v, command, atol=1e-6)
+
+
+def test_velocity_command_beyond_limit_is_clipped_visibly():
+    limit = [0.5] * 6
+    station = MakeArmStation(StationConfig(interface="velocity", velocity_limit=limit))
+    context = station.CreateDefaultContext()
+    command = np.array([2.0, -2.0, 0.1, 0.0, 0.6, -0.4])
+    station.GetInputPort("arm.velocity").FixValue(context, command)
+    commanded = station.GetOutputPort("arm.velocity_commanded").Eval(context)
+    np.testing.assert_array_equal(commanded, [0.5, -0.5, 0.1, 0.0, 0.5, -0.4])
+
+
+def test_scene_loads_and_arm_self_collisions_are_filtered():
+    station = MakeArmStation(StationConfig(scene_directives=LAB5_SCENE_URL))
+    plant = station.GetSubsystemByName("plant")
+    for name in ("table", "bottle", "bell", "waypoint_b"):
+        assert plant.HasModelInstanceNamed(name)
+    context = station.CreateDefaultContext()
+    query = station.GetOutputPort("query_object").Eval(context)
+    inspector = query.inspector()
+    arm = plant.GetModelInstanceByName("anno")
+    pairs = inspector.GetCollisionCandidates()
+    arm_geometries = {
+        geometry
+        for body in plant.GetBodyIndices(arm)
+        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(body))
+    }
+    assert len(arm_geometries) == 7
+    assert pairs, "the arm must still be checked against the scene"
+    for first, second in pairs:
+        assert not (first in arm_geometries and second in arm_geometries)
+
+
+@pytest.mark.parametrize(
+    "field, value, words",
+    [
+        ("interface", "torque", "interface"),
+        ("contact_approximation", "tamsi", "contact_approximation"),
+        ("time_step", 0.0, "time_step"),
+        ("velocity_limit", [1.0] * 5, "velocity_limit"),
+        ("position_gains", [1.0, 1.0, -1.0, 1.0, 1.0, 1.0], "position_gains"),
+    ],
+)
+def test_bad_station_config_is_rejected(field, value, words):
+    config = StationConfig()
+    setattr(config, field, value)
+    with pytest.raises(ValueError, match=words):
+        MakeArmStation(config)
+
+
+def test_set_arm_positions_rejects_wrong_size():
+    station = MakeArmStation()
+    context = station.CreateDefaultContext()
+    with pytest.raises(ValueError, match="q must be 6"):
+        SetArmPositions(station, context, np.zeros(5))

@@ -1,0 +1,82 @@
+"""Lab 1 simulated headlessly: FK groups and IK targets read back from the plant."""
+
+import json
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from anno_drake.ik_system import IkSystem
+from anno_drake.kinematics import UnreachablePoseError, fk, ik_nearest, pose_to_transform
+from anno_drake.lab1_kinematics import FK_GROUPS, IK_TARGETS, RunLab1
+
+
+@pytest.fixture(scope="module")
+def lab1_results():
+    return RunLab1()
+
+
+def test_fk_groups_reach_computed_pose(lab1_results):
+    for q, entry in zip(FK_GROUPS, lab1_results["fk"], strict=True):
+        np.testing.assert_allclose(entry["computed"][:3], fk(q)[:3, 3], atol=1e-15)
+        assert entry["position_error"] <= 1e-5
+        assert entry["orientation_error"] <= 1e-4
+        # The simulated pose is read from the plant, independently of fk.
+        assert np.linalg.norm(entry["simulated"][:3] - fk(q)[:3, 3]) <= 1e-5
+
+
+def test_ik_targets_reached(lab1_results):
+    for target, entry in zip(IK_TARGETS, lab1_results["ik"], strict=True):
+        assert entry["position_error"] <= 1e-5
+        assert entry["orientation_error"] <= 1e-4
+        assert np.linalg.norm(entry["simulated"][:3] - target[:3]) <= 1e-5
+        # The IK role chose the branch nearest home, one of all the solutions listed.
+        np.testing.assert_allclose(
+            entry["q"], ik_nearest(pose_to_transform(target), np.zeros(6)), atol=1e-12
+        )
+        assert any(np.allclose(entry["q"], s, atol=1e-12) for s in entry["solutions"])
+
+
+def test_script_writes_documented_json(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "diagrams" / "lab1_kinematics.py"
+    spec = importlib.util.spec_from_file_location("lab1_script", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "lab1.json"
+    # Shortened settling (1.5 s instead of 2 s): this test checks the file, not the accuracy.
+    assert module.main(["--json", str(out), "--quiet", "--settle-time", "1.5"]) == 0
+    data = json.loads(out.read_text())
+    assert set(data) == {"fk", "ik"}
+    assert set(data["fk"][0]) == {"q", "computed", "simulated", "position_error",
+                                  "orientation_error"}
+    assert set(data["ik"][0]) == {"target", "q", "solutions", "simulated", "position_error",
+                                  "orientation_error"}
+    assert len(data["fk"]) == 3 and len(data["ik"]) == 3
+
+
+def test_ik_system_rejects_unreachable_pose_with_clear_error():
+    from anno_drake.lab1_kinematics import MakeLab1Diagram
+
+    lab = MakeLab1Diagram("pose")
+    context = lab.diagram.CreateDefaultContext()
+    lab.diagram.GetInputPort("ee_pose_command").FixValue(context, [0.9, 0, 0.3, 0, 0, 0])
+    with pytest.raises(UnreachablePoseError, match="out of reach"):
+        Simulator(lab.diagram, context).Initialize()
+
+
+def test_ik_system_output_matches_ik_nearest():
+    system = IkSystem()
+    context = system.CreateDefaultContext()
+    q_near = np.array([0.1, -0.2, 0.3, 0.0, 0.5, 0.0])
+    pose = IK_TARGETS[2]
+    system.GetInputPort("ee_pose").FixValue(context, pose)
+    system.GetInputPort("position_measured").FixValue(context, q_near)
+    Simulator(system, context).Initialize()
+    np.testing.assert_allclose(
+        system.GetOutputPort("position_command").Eval(context),
+        ik_nearest(pose_to_transform(pose), q_near),
+        atol=0,
+    )
