@@ -13,6 +13,8 @@ batch functions share one implementation.
 Poses as 6-vectors are `[x, y, z, roll, pitch, yaw]` with R = Rz(yaw) Ry(pitch) Rx(roll).
 """
 
+import math
+
 import numpy as np
 
 from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
@@ -118,6 +120,37 @@ def rotation_rpy(roll, pitch, yaw) -> np.ndarray:
     )
 
 
+def _transform_from_pose(pose) -> np.ndarray:
+    """pose_to_transform without input checks, for the per-step paths."""
+    x, y, z, roll, pitch, yaw = (float(value) for value in pose)
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr, x],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr, y],
+        [-sp, cp * sr, cp * cr, z],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
+
+
+def _pose_from_transform(X) -> np.ndarray:
+    """transform_to_pose without input checks, for the per-step paths."""
+    R = X[:3, :3] if isinstance(X, np.ndarray) else np.asarray(X)[:3, :3]
+    r00, r01, r02 = float(R[0, 0]), float(R[0, 1]), float(R[0, 2])
+    r10, r20, r21, r22 = float(R[1, 0]), float(R[2, 0]), float(R[2, 1]), float(R[2, 2])
+    horizontal = math.hypot(r00, r10)
+    pitch = math.atan2(-r20, horizontal)
+    if horizontal < 1e-12:
+        # Gimbal lock: only roll + yaw (pitch = -pi/2) or roll - yaw (+pi/2) is defined.
+        yaw = 0.0
+        roll = math.atan2(-r01, -r02) if pitch < 0 else math.atan2(r01, r02)
+    else:
+        roll = math.atan2(r21, r22)
+        yaw = math.atan2(r10, r00)
+    return np.array([X[0, 3], X[1, 3], X[2, 3], roll, pitch, yaw], dtype=float)
+
+
 def pose_to_transform(pose) -> np.ndarray:
     """Converts a pose vector `[x, y, z, roll, pitch, yaw]` to a 4x4 homogeneous transform.
 
@@ -127,11 +160,7 @@ def pose_to_transform(pose) -> np.ndarray:
     Returns:
         The (4, 4) transform.
     """
-    pose = _as_array(pose, (6,), "pose")
-    X = np.eye(4)
-    X[:3, :3] = rotation_rpy(*pose[3:])
-    X[:3, 3] = pose[:3]
-    return X
+    return _transform_from_pose(_as_array(pose, (6,), "pose"))
 
 
 def transform_to_pose(X) -> np.ndarray:
@@ -141,20 +170,7 @@ def transform_to_pose(X) -> np.ndarray:
     unique; this returns yaw = 0 there. Compare orientations with `rotation_angle`, not by
     subtracting these angles.
     """
-    X = _as_transform(X, "X")
-    R = X[:3, :3]
-    pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
-    if np.hypot(R[0, 0], R[1, 0]) < 1e-12:
-        # Gimbal lock: only roll + yaw (pitch = -pi/2) or roll - yaw (+pi/2) is defined.
-        yaw = 0.0
-        if pitch < 0:
-            roll = np.arctan2(-R[0, 1], -R[0, 2])
-        else:
-            roll = np.arctan2(R[0, 1], R[0, 2])
-    else:
-        roll = np.arctan2(R[2, 1], R[2, 2])
-        yaw = np.arctan2(R[1, 0], R[0, 0])
-    return np.concatenate([X[:3, 3], [roll, pitch, yaw]])
+    return _pose_from_transform(_as_transform(X, "X"))
 
 
 def rotation_angle(R_a, R_b) -> float:

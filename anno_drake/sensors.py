@@ -6,7 +6,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from anno_drake.kinematics import transform_to_pose
+from anno_drake.kinematics import _pose_from_transform
 
 
 class EePoseSensor(LeafSystem):
@@ -28,7 +28,7 @@ class EePoseSensor(LeafSystem):
     def _CalcEePose(self, context, output: BasicVector) -> None:
         X_WB: RigidTransform = self._body_poses_port.Eval(context)[self._body_index]
         X_WF = X_WB @ self._X_BF
-        output.SetFromVector(transform_to_pose(X_WF.GetAsMatrix4()))
+        output.SetFromVector(_pose_from_transform(X_WF.GetAsMatrix4()))
 
 
 def ee_transform(plant: MultibodyPlant, plant_context, frame: Frame) -> np.ndarray:

@@ -1,0 +1,145 @@
+"""JacobianVelocityController: resolved-rate control of the ee (the role "controller").
+
+qdot = J^+ (V_des + K * error), with J the ee Jacobian from the plant, J^+ a damped least-squares
+inverse whose damping rises as the smallest singular value falls, and the whole vector scaled
+down together when a joint would exceed its velocity limit.
+"""
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from anno_drake.arm import EE_FRAME_NAME, MakeArmControlPlant
+from anno_drake.kinematics import _transform_from_pose
+from anno_drake.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
+
+DEFAULT_CONTROL_PERIOD = 1e-3
+# Feedback gains (1/s) on the orientation and position errors.
+DEFAULT_GAIN = 10.0
+# Damped least squares: no damping while the smallest singular value of J is above
+# SINGULAR_THRESHOLD; below it the damping grows smoothly up to MAX_DAMPING at sigma = 0.
+SINGULAR_THRESHOLD = 0.02
+MAX_DAMPING = 0.02
+
+
+def rotation_error_vector(R_actual: np.ndarray, R_desired: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis * angle, world frame) that turns R_actual into R_desired."""
+    R = R_desired @ R_actual.T
+    skew = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    sine = np.linalg.norm(skew)
+    cosine = 0.5 * (np.trace(R) - 1.0)
+    angle = np.arctan2(sine, cosine)
+    if sine < 1e-12:
+        if cosine > 0:
+            return skew  # small angle: the skew part is the rotation vector itself
+        # Half a turn: the axis is the column of (R + I) with the largest norm.
+        columns = R + np.eye(3)
+        axis = columns[:, np.argmax(np.linalg.norm(columns, axis=0))]
+        return np.pi * axis / np.linalg.norm(axis)
+    return angle * skew / sine
+
+
+def damped_pseudoinverse_solve(J: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, float]:
+    """Solves J qdot = V in the damped least-squares sense.
+
+    Returns:
+        (qdot, smallest singular value of J).
+    """
+    U, sigma, Vt = np.linalg.svd(J)
+    sigma_min = sigma[-1]
+    damping_squared = 0.0
+    if sigma_min < SINGULAR_THRESHOLD:
+        damping_squared = MAX_DAMPING**2 * (1.0 - (sigma_min / SINGULAR_THRESHOLD) ** 2)
+    gains = sigma / (sigma**2 + damping_squared)
+    return Vt.T @ (gains * (U.T @ V)), sigma_min
+
+
+def scale_to_limits(qdot: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """Scales the whole vector down so that no joint exceeds its limit (direction kept)."""
+    ratio = np.max(np.abs(qdot) / limit)
+    return qdot / ratio if ratio > 1.0 else qdot
+
+
+class JacobianVelocityController(LeafSystem):
+    """Resolved-rate control of the ee, sampled at a fixed period.
+
+    Ports:
+        input `V_WE_desired`: desired spatial velocity of the ee in the world, `[w; v]`
+            (rad/s, m/s).
+        input `X_WE_desired` (only when `gain > 0`): desired ee pose `[x, y, z, roll, pitch,
+            yaw]` (m, rad), the pose V_WE_desired integrates to.
+        input `arm_state`: the arm's measured `[q; v]` (12).
+        output `velocity_command`: joint velocities (rad/s), held between samples.
+
+    Args:
+        gain: K (1/s), the feedback on the pose error; 0 is the course's open-loop method.
+        period: sampling period (s).
+        velocity_limit: per-joint speed limits (rad/s) the command is scaled into.
+        plant: a plant of the arm for the Jacobian (default: a new arm-only plant); the system
+            keeps its own context of it.
+    """
+
+    def __init__(
+        self,
+        gain: float = DEFAULT_GAIN,
+        period: float = DEFAULT_CONTROL_PERIOD,
+        velocity_limit=HARDWARE_VELOCITY_LIMIT,
+        plant: MultibodyPlant | None = None,
+    ):
+        super().__init__()
+        if not (np.isfinite(gain) and gain >= 0):
+            raise ValueError(f"gain must be >= 0, got {gain!r}")
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period must be positive, got {period!r}")
+        self._velocity_limit = np.asarray(velocity_limit, dtype=float)
+        if self._velocity_limit.shape != (NUM_JOINTS,) or np.any(self._velocity_limit <= 0):
+            raise ValueError(f"velocity_limit must be 6 positive numbers, got {velocity_limit}")
+        self._gain = float(gain)
+        self._plant = plant or MakeArmControlPlant()
+        self._plant_context = self._plant.CreateDefaultContext()
+        self._ee_frame = self._plant.GetFrameByName(EE_FRAME_NAME)
+        self._world_frame = self._plant.world_frame()
+
+        self._V_desired_port = self.DeclareVectorInputPort("V_WE_desired", 6)
+        self._X_desired_port = (
+            self.DeclareVectorInputPort("X_WE_desired", 6) if self._gain > 0 else None
+        )
+        self._state_port = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
+        self._command_index = self.DeclareDiscreteState(NUM_JOINTS)
+        self.DeclareInitializationDiscreteUpdateEvent(self._Update)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=period, offset_sec=period, update=self._Update
+        )
+        self.DeclareVectorOutputPort(
+            "velocity_command", NUM_JOINTS, self._CopyCommand,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+    def CalcVelocityCommand(self, q: np.ndarray, V_desired: np.ndarray, pose_desired=None):
+        """The command for joint positions q (what a sample computes), for tests and tools."""
+        self._plant.SetPositions(self._plant_context, q)
+        J = self._plant.CalcJacobianSpatialVelocity(
+            self._plant_context, JacobianWrtVariable.kV, self._ee_frame, np.zeros(3),
+            self._world_frame, self._world_frame,
+        )
+        V = np.array(V_desired, dtype=float)
+        if self._gain > 0 and pose_desired is not None:
+            X_WE = self._plant.CalcRelativeTransform(
+                self._plant_context, self._world_frame, self._ee_frame
+            )
+            X_desired = _transform_from_pose(pose_desired)
+            V[:3] += self._gain * rotation_error_vector(X_WE.rotation().matrix(),
+                                                        X_desired[:3, :3])
+            V[3:] += self._gain * (X_desired[:3, 3] - X_WE.translation())
+        qdot, _ = damped_pseudoinverse_solve(J, V)
+        return scale_to_limits(qdot, self._velocity_limit)
+
+    def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        q = self._state_port.Eval(context)[:NUM_JOINTS]
+        pose = self._X_desired_port.Eval(context) if self._X_desired_port else None
+        command = self.CalcVelocityCommand(q, self._V_desired_port.Eval(context), pose)
+        discrete_state.set_value(self._command_index, command)
+
+    def _CopyCommand(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(context.get_discrete_state(self._command_index).value())

@@ -1,0 +1,87 @@
+"""Lab 2: the ee along a straight line at a prescribed speed, by the Jacobian.
+
+From home the ee origin moves along (1, 0, -1)/sqrt(2) with the speed profile of SPEC.md
+(0.005 t up to 4 s, 0.02 m/s until 7 s, down to 0 at 12 s): 0.15 m in all, orientation fixed.
+"""
+
+import numpy as np
+from pydrake.systems.framework import System
+
+from anno_drake.cartesian_reference import (
+    CartesianReference,
+    LinearMove,
+    PiecewiseLinearSpeed,
+)
+from anno_drake.jacobian_controller import DEFAULT_GAIN
+from anno_drake.kinematics import fk
+from anno_drake.limits import NUM_JOINTS
+from anno_drake.velocity_control import (
+    MakeVelocityControlDiagram,
+    SimulateVelocityLab,
+    VelocityLabDiagram,
+)
+
+HOME = np.zeros(NUM_JOINTS)
+DIRECTION = np.array([1.0, 0.0, -1.0]) / np.sqrt(2.0)
+SPEED_PROFILE = PiecewiseLinearSpeed(times=[0.0, 4.0, 7.0, 12.0], speeds=[0.0, 0.02, 0.02, 0.0])
+# Where the ee must stop (SPEC.md): home + 0.15 m along the direction.
+THEORETICAL_STOP = np.array([0.334966, 0.0, 0.347934])
+SEED_SIMULATED_STOP = np.array([0.34861, -0.000002, 0.347941])
+SEED_REPORTED_ERROR = 1e-4
+SEED_ACTUAL_ERROR = float(np.linalg.norm(SEED_SIMULATED_STOP - THEORETICAL_STOP))
+# Time after the reference stops for the arm to come to rest.
+SETTLE_TIME = 1.0
+
+
+def MakeLab2Reference() -> CartesianReference:
+    """The straight-line reference from home."""
+    return CartesianReference(fk(HOME), [LinearMove(DIRECTION, SPEED_PROFILE)])
+
+
+def MakeLab2Diagram(
+    gain: float = DEFAULT_GAIN, controller: System | None = None, meshcat=None
+) -> VelocityLabDiagram:
+    """The Lab 2 diagram: line reference, controller (built-in with `gain`, or a replacement),
+    velocity-controlled arm."""
+    return MakeVelocityControlDiagram(
+        MakeLab2Reference(), gain=gain, controller=controller, meshcat=meshcat, name="lab2"
+    )
+
+
+def _measure(lab: VelocityLabDiagram) -> dict:
+    duration = lab.reference.end_time + SETTLE_TIME
+    run = SimulateVelocityLab(lab, HOME, duration)
+    p = run.X_WE[:, :3, 3]
+    start = fk(HOME)[:3, 3]
+    # Deviation from the line: distance to the segment from start to the exact stop.
+    exact_stop = start + SPEED_PROFILE.distance * DIRECTION
+    along = np.clip((p - start) @ DIRECTION, 0.0, SPEED_PROFILE.distance)
+    deviation = np.linalg.norm(p - (start + along[:, None] * DIRECTION), axis=1)
+    return {
+        "exact_stop": exact_stop,
+        "simulated_stop": p[-1],
+        "stop_error": float(np.linalg.norm(p[-1] - exact_stop)),
+        "max_path_deviation": float(deviation.max()),
+        "max_joint_speed": float(np.abs(run.v).max()),
+        "run": run,
+    }
+
+
+def RunLab2(gain: float = DEFAULT_GAIN, controller: System | None = None) -> dict:
+    """Simulates Lab 2 closed loop (or with `controller`) and once open loop (K = 0).
+
+    Returns:
+        The figures of `diagrams/lab2_velocity.py --json` plus "run" (the logs).
+    """
+    closed = _measure(MakeLab2Diagram(gain=gain, controller=controller))
+    open_loop = _measure(MakeLab2Diagram(gain=0.0))
+    return {
+        "theoretical_stop": THEORETICAL_STOP,
+        "simulated_stop": closed["simulated_stop"],
+        "stop_error": closed["stop_error"],
+        "max_path_deviation": closed["max_path_deviation"],
+        "max_joint_speed": closed["max_joint_speed"],
+        "open_loop_stop_error": open_loop["stop_error"],
+        "open_loop_max_path_deviation": open_loop["max_path_deviation"],
+        "run": closed["run"],
+    }

@@ -1,0 +1,118 @@
+"""The diagram shared by the velocity labs (2 and 4): reference -> controller -> arm.
+
+    reference (V_WE, X_WE) --> controller --velocity_command--> station (arm.velocity)
+                                   ^----------- arm.state ----------'
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import LogVectorOutput
+
+from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.cartesian_reference import CartesianReference, CartesianReferenceSource
+from anno_drake.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
+from anno_drake.kinematics import _transform_from_pose
+from anno_drake.limits import NUM_JOINTS
+
+# Loggers sample every 5 ms: the figures (stops, drifts, peaks) change slowly on that scale.
+LOG_PERIOD = 5e-3
+
+
+@dataclass
+class VelocityLabDiagram:
+    """A built velocity-lab diagram and its handles.
+
+    Attributes:
+        diagram: the whole diagram.
+        station: the arm station inside it.
+        reference: the Cartesian reference it follows.
+        loggers: "ee_pose", "state", "velocity_commanded" -> VectorLogSink.
+    """
+
+    diagram: Diagram
+    station: Diagram
+    reference: CartesianReference
+    loggers: dict
+
+
+def MakeVelocityControlDiagram(
+    reference: CartesianReference,
+    *,
+    gain: float = DEFAULT_GAIN,
+    controller: System | None = None,
+    meshcat=None,
+    name: str = "velocity_lab",
+) -> VelocityLabDiagram:
+    """Wires a Cartesian reference, a controller and the velocity-controlled arm.
+
+    Args:
+        reference: what the ee should do.
+        gain: feedback gain of the built-in controller (0: open loop); ignored with `controller`.
+        controller: a system for the controller role: inputs `V_WE_desired` (6), optionally
+            `X_WE_desired` (6), `arm_state` (12); output `velocity_command` (6).
+        meshcat: optional Meshcat instance.
+    """
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem(
+        "station", MakeArmStation(StationConfig(interface="velocity"), meshcat=meshcat)
+    )
+    source = builder.AddNamedSystem("reference", CartesianReferenceSource(reference))
+    controller = builder.AddNamedSystem(
+        "controller", controller or JacobianVelocityController(gain=gain)
+    )
+    builder.Connect(source.GetOutputPort("V_WE"), controller.GetInputPort("V_WE_desired"))
+    if controller.HasInputPort("X_WE_desired"):
+        builder.Connect(source.GetOutputPort("X_WE"), controller.GetInputPort("X_WE_desired"))
+    builder.Connect(station.GetOutputPort("arm.state"), controller.GetInputPort("arm_state"))
+    builder.Connect(controller.GetOutputPort("velocity_command"),
+                    station.GetInputPort("arm.velocity"))
+    loggers = {
+        "ee_pose": LogVectorOutput(station.GetOutputPort("arm.ee_pose_measured"), builder,
+                                   LOG_PERIOD),
+        "state": LogVectorOutput(station.GetOutputPort("arm.state"), builder, LOG_PERIOD),
+        "velocity_commanded": LogVectorOutput(
+            station.GetOutputPort("arm.velocity_commanded"), builder, LOG_PERIOD
+        ),
+        "reference_pose": LogVectorOutput(source.GetOutputPort("X_WE"), builder, LOG_PERIOD),
+    }
+    for key, logger in loggers.items():
+        logger.set_name(f"log_{key}")
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return VelocityLabDiagram(diagram, station, reference, loggers)
+
+
+@dataclass
+class VelocityLabRun:
+    """Logged results of a run: times (T,), ee transforms (T, 4, 4), q and v (T, 6)."""
+
+    times: np.ndarray
+    X_WE: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    velocity_commanded: np.ndarray
+    reference_pose: np.ndarray
+
+
+def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float) -> VelocityLabRun:
+    """Starts the arm at rest at q_start and simulates `duration` seconds."""
+    q_start = np.asarray(q_start, dtype=float)
+    if q_start.shape != (NUM_JOINTS,):
+        raise ValueError(f"q_start must have {NUM_JOINTS} entries, got {q_start.shape}")
+    context = lab.diagram.CreateDefaultContext()
+    SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context), q_start)
+    simulator = Simulator(lab.diagram, context)
+    simulator.AdvanceTo(duration)
+    logs = {key: logger.FindLog(context) for key, logger in lab.loggers.items()}
+    poses = logs["ee_pose"].data().T
+    return VelocityLabRun(
+        times=logs["ee_pose"].sample_times(),
+        X_WE=np.array([_transform_from_pose(pose) for pose in poses]),
+        q=logs["state"].data()[:NUM_JOINTS].T,
+        v=logs["state"].data()[NUM_JOINTS:].T,
+        velocity_commanded=logs["velocity_commanded"].data().T,
+        reference_pose=logs["reference_pose"].data().T,
+    )

@@ -1,0 +1,68 @@
+#!/usr/bin/env python3
+"""Lab 2: the ee along a straight line at a prescribed speed, by the Jacobian.
+
+From home the ee origin moves along (1, 0, -1)/sqrt(2) with the speed profile
+v(t) = 0.005 t (0..4 s), 0.02 m/s (4..7 s), 0.02 - 0.004 (t - 7) (7..12 s), 0 after: 0.15 m,
+orientation fixed. The controller sends qdot = J^+ (V_des + K * pose error) to the arm's
+velocity interface; K = 10/s by default, and a second run with K = 0 (the course's open-loop
+qdot = J^-1 v) shows what the feedback buys. The stop is read from the simulated plant.
+
+JSON (--json FILE): {"theoretical_stop", "simulated_stop", "stop_error", "max_path_deviation",
+"max_joint_speed", "open_loop_stop_error"} (m, m/s, rad/s).
+"""
+
+import sys
+
+from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.jacobian_controller import DEFAULT_GAIN
+from anno_drake.lab2_velocity import (
+    SEED_ACTUAL_ERROR,
+    SEED_REPORTED_ERROR,
+    SEED_SIMULATED_STOP,
+    RunLab2,
+)
+
+JSON_KEYS = ("theoretical_stop", "simulated_stop", "stop_error", "max_path_deviation",
+             "max_joint_speed", "open_loop_stop_error")
+
+
+def _point(p) -> str:
+    return "(" + ", ".join(f"{value:.6f}" for value in p) + ")"
+
+
+def Report(results: dict) -> str:
+    """The Lab 2 figures as text."""
+    rows = [
+        ["theoretical stop (m)", _point(results["theoretical_stop"]), "(0.3349, -, 0.3479)"],
+        ["simulated stop (m)", _point(results["simulated_stop"]), _point(SEED_SIMULATED_STOP)],
+        ["stop error (m)", f"{results['stop_error']:.2e}",
+         f"{SEED_ACTUAL_ERROR:.2e} (reported {SEED_REPORTED_ERROR:.0e})"],
+        ["max deviation from the line (m)", f"{results['max_path_deviation']:.2e}", "-"],
+        ["max joint speed (rad/s)", f"{results['max_joint_speed']:.4f}", "-"],
+        ["open loop (K = 0) stop error (m)", f"{results['open_loop_stop_error']:.2e}", "-"],
+    ]
+    return "\n".join([
+        "Lab 2 - straight line by the Jacobian (velocity control)",
+        FormatTable(["figure", "this simulation", "seed"], rows),
+        f"(the seed reported an error of {SEED_REPORTED_ERROR:.0e} m; its own stop "
+        f"coordinates give {SEED_ACTUAL_ERROR:.2e} m, almost all of it in x)",
+    ])
+
+
+def main(argv=None) -> int:
+    parser = MakeLabArgumentParser(__doc__)
+    parser.add_argument("--gain", type=float, default=DEFAULT_GAIN, metavar="K",
+                        help="feedback gain on the pose error, 1/s (default %(default)s)")
+    args = parser.parse_args(argv)
+    if not args.gain >= 0:
+        parser.error(f"--gain must be >= 0, got {args.gain}")
+    results = RunLab2(gain=args.gain)
+    if not args.quiet:
+        print(Report(results))
+    if args.json:
+        WriteJson(args.json, {key: results[key] for key in JSON_KEYS})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

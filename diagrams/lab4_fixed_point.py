@@ -1,0 +1,56 @@
+#!/usr/bin/env python3
+"""Lab 4: the ee turning about a fixed point, by the Jacobian.
+
+The ee origin is held at home, (0.2289, 0, 0.454), while the tool turns: 45 degrees about the
+world x axis and back, 45 degrees about the world y axis and back, then tilted 30 degrees and
+swept once around a cone about the vertical, and back upright (27.5 s). The reference is a pure
+rotation, V = [w; 0]; the controller sends qdot = J^+ (V + K * pose error) to the arm's velocity
+interface, K = 10/s by default, and a second run with K = 0 (the course's qdot = J^-1 [0; w])
+shows the drift without feedback. Positions are read from the simulated plant.
+
+JSON (--json FILE): {"max_drift", "rotation_deg", "final_orientation_error",
+"open_loop_max_drift"} (m, degrees, rad).
+"""
+
+import sys
+
+from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.jacobian_controller import DEFAULT_GAIN
+from anno_drake.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
+
+JSON_KEYS = ("max_drift", "rotation_deg", "final_orientation_error", "open_loop_max_drift")
+
+
+def Report(results: dict) -> str:
+    """The Lab 4 figures as text."""
+    rows = [
+        ["largest drift of the ee origin (m)", f"{results['max_drift']:.2e}",
+         f"{SEED_MAX_DRIFT:.2e}"],
+        ["largest rotation from the start (deg)", f"{results['rotation_deg']:.2f}", ">= 40"],
+        ["final orientation error (rad)", f"{results['final_orientation_error']:.2e}", "-"],
+        ["max joint speed (rad/s)", f"{results['max_joint_speed']:.4f}", "-"],
+        ["open loop (K = 0) largest drift (m)", f"{results['open_loop_max_drift']:.2e}", "-"],
+    ]
+    return "\n".join([
+        "Lab 4 - rotation about a fixed point (velocity control)",
+        FormatTable(["figure", "this simulation", "seed"], rows),
+    ])
+
+
+def main(argv=None) -> int:
+    parser = MakeLabArgumentParser(__doc__)
+    parser.add_argument("--gain", type=float, default=DEFAULT_GAIN, metavar="K",
+                        help="feedback gain on the pose error, 1/s (default %(default)s)")
+    args = parser.parse_args(argv)
+    if not args.gain >= 0:
+        parser.error(f"--gain must be >= 0, got {args.gain}")
+    results = RunLab4(gain=args.gain)
+    if not args.quiet:
+        print(Report(results))
+    if args.json:
+        WriteJson(args.json, {key: results[key] for key in JSON_KEYS})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
