@@ -34,11 +34,11 @@ TOOL_LENGTH = MDH_D[5]
 R_6EE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 # Tolerances. A solution is kept when fk reproduces the target to FK_CHECK_TOLERANCE (metres for
-# the position, radians for the orientation). Below WRIST_SINGULAR_SINE the wrist is treated as
-# singular and joint 4 is taken from q_near.
+# the position, radians for the orientation). Near the wrist singularity joint 4 is taken from
+# q_near where that moves the ee orientation by less than WRIST_SPLIT_TOLERANCE (rad).
 FK_CHECK_TOLERANCE = 1e-9
 REACH_TOLERANCE = 1e-12
-WRIST_SINGULAR_SINE = 1e-6
+WRIST_SPLIT_TOLERANCE = 1e-11
 SHOULDER_SINGULAR_RADIUS = 1e-12
 LIMIT_TOLERANCE = 1e-12
 
@@ -53,11 +53,15 @@ class UnreachablePoseError(ValueError):
 # Input checking.
 
 
-def _as_array(value, shape: tuple, name: str) -> np.ndarray:
+def _as_float_array(value, name: str) -> np.ndarray:
     try:
-        array = np.asarray(value, dtype=float)
+        return np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:
         raise ValueError(f"{name} must be numeric, got {value!r}") from error
+
+
+def _as_array(value, shape: tuple, name: str) -> np.ndarray:
+    array = _as_float_array(value, name)
     if array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
     if not np.all(np.isfinite(array)):
@@ -66,7 +70,7 @@ def _as_array(value, shape: tuple, name: str) -> np.ndarray:
 
 
 def _as_joint_batch(q, name: str) -> np.ndarray:
-    array = np.asarray(q, dtype=float)
+    array = _as_float_array(q, name)
     if array.ndim != 2 or array.shape[1] != NUM_JOINTS:
         raise ValueError(f"{name} must have shape (N, {NUM_JOINTS}), got {array.shape}")
     if not np.all(np.isfinite(array)):
@@ -75,7 +79,7 @@ def _as_joint_batch(q, name: str) -> np.ndarray:
 
 
 def _as_transform_batch(X, name: str) -> np.ndarray:
-    array = np.asarray(X, dtype=float)
+    array = _as_float_array(X, name)
     if array.ndim != 3 or array.shape[1:] != (4, 4):
         raise ValueError(f"{name} must have shape (N, 4, 4), got {array.shape}")
     if not np.all(np.isfinite(array)):
@@ -95,7 +99,7 @@ def _as_transform_batch(X, name: str) -> np.ndarray:
 
 
 def _as_transform(X, name: str = "X") -> np.ndarray:
-    array = np.asarray(X, dtype=float)
+    array = _as_float_array(X, name)
     if array.shape != (4, 4):
         raise ValueError(f"{name} must have shape (4, 4), got {array.shape}")
     return _as_transform_batch(array[None], name)[0]
@@ -138,7 +142,7 @@ def _pose_from_transform(X) -> np.ndarray:
     """transform_to_pose without input checks, for the per-step paths."""
     R = X[:3, :3] if isinstance(X, np.ndarray) else np.asarray(X)[:3, :3]
     r00, r01, r02 = float(R[0, 0]), float(R[0, 1]), float(R[0, 2])
-    r10, r20, r21, r22 = float(R[1, 0]), float(R[2, 0]), float(R[2, 1]), float(R[2, 2])
+    r10, r20, r21 = float(R[1, 0]), float(R[2, 0]), float(R[2, 1])
     horizontal = math.hypot(r00, r10)
     pitch = math.atan2(-r20, horizontal)
     if horizontal < 1e-12:
@@ -146,8 +150,13 @@ def _pose_from_transform(X) -> np.ndarray:
         yaw = 0.0
         roll = math.atan2(-r01, -r02) if pitch < 0 else math.atan2(r01, r02)
     else:
-        roll = math.atan2(r21, r22)
+        # Roll from Rx(roll) = Ry(pitch)^T Rz(yaw)^T R, consistent with this yaw: reading it
+        # from r21 and r22 alone loses roll - yaw near gimbal lock.
         yaw = math.atan2(r10, r00)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        r11 = float(R[1, 1])
+        roll = math.atan2(sp * (cy * r01 + sy * r11) + cp * r21, -sy * r01 + cy * r11)
     return np.array([X[0, 3], X[1, 3], X[2, 3], roll, pitch, yaw], dtype=float)
 
 
@@ -366,28 +375,28 @@ def _ik_branches(X: np.ndarray, q_near: np.ndarray) -> dict:
     M = np.einsum("nbki,nkj->nbij", R_03, R_6 @ R_x_minus)  # (N, 4, 3, 3)
 
     cosine5 = np.clip(M[..., 1, 1], -1.0, 1.0)
-    sine5_abs = np.sqrt(1.0 - cosine5**2)
-    regular = sine5_abs > WRIST_SINGULAR_SINE
+    # |sin theta5| from the off-diagonal entries: sqrt(1 - cos^2) loses half the digits near 0.
+    sine5_abs = np.hypot(M[..., 1, 0], M[..., 1, 2])
     theta5 = np.stack(
         [np.arctan2(sine5_abs, cosine5), np.arctan2(-sine5_abs, cosine5)], axis=2
     )  # (N, 4, 2)
     sign = np.array([1.0, -1.0])
-    # Regular wrist: Ry(a) Rz(b) Ry(c) has M[2,1] = sa sb, M[0,1] = -ca sb, M[1,2] = sb sc,
-    # M[1,0] = sb cc.
-    angle_a = np.arctan2(sign * M[..., 2, 1, None], -sign * M[..., 0, 1, None])
-    angle_c = np.arctan2(sign * M[..., 1, 2, None], sign * M[..., 1, 0, None])
-    # Singular wrist (joints 4 and 6 aligned): keep joint 4 at q_near and give joint 6 the rest,
-    # computed exactly from Ry(c) = Rz(-b) Ry(-a) M.
+    # Ry(a) Rz(b) Ry(c) has M[2,1] = sa sb and M[0,1] = -ca sb.
+    regular_a = np.arctan2(sign * M[..., 2, 1, None], -sign * M[..., 0, 1, None])
+    # Near the wrist singularity (joints 4 and 6 aligned) only a + c or a - c is defined: keep
+    # joint 4 at q_near when that changes the pose by less than WRIST_SPLIT_TOLERANCE (the
+    # error of doing so is |sin b| |a_near - a|).
     near_a = -(q_near[:, 3] + JOINT_OFFSETS[3])[:, None, None] * np.ones((1, 4, 2))
+    split_error = sine5_abs[..., None] * np.abs(
+        np.remainder(near_a - regular_a + np.pi, 2 * np.pi) - np.pi
+    )
+    angle_a = np.where(split_error < WRIST_SPLIT_TOLERANCE, near_a, regular_a)
+    # Given a, c follows exactly from Ry(c) = Rz(-b) Ry(-a) M (row 0: N[0, 0], N[0, 2]).
     cb, sb = np.cos(theta5), np.sin(theta5)
-    ca, sa = np.cos(near_a), np.sin(near_a)
-    # N = Rz(-b) Ry(-a) M; only N[0, 0] and N[0, 2] are needed for c.
+    ca, sa = np.cos(angle_a), np.sin(angle_a)
     Ry_row0 = ca[..., None] * M[:, :, None, 0, :] - sa[..., None] * M[:, :, None, 2, :]
-    Ry_row1 = M[:, :, None, 1, :] * np.ones((1, 1, 2, 1))
-    N_row0 = cb[..., None] * Ry_row0 + sb[..., None] * Ry_row1
-    singular_c = np.arctan2(N_row0[..., 2], N_row0[..., 0])
-    angle_a = np.where(regular[..., None], angle_a, near_a)
-    angle_c = np.where(regular[..., None], angle_c, singular_c)
+    N_row0 = cb[..., None] * Ry_row0 + sb[..., None] * M[:, :, None, 1, :]
+    angle_c = np.arctan2(N_row0[..., 2], N_row0[..., 0])
 
     theta = np.empty((n, 4, 2, NUM_JOINTS))
     theta[..., 0] = theta1_4[..., None]

@@ -4,9 +4,6 @@ The oracles are: the figures of SPEC.md (Lab 1's FK groups, section 2's IK solut
 reference forward kinematics written here straight from SPEC.md's MDH table as a product of
 elementary transforms, Drake's MultibodyPlant of `models/anno.sdf`, central finite differences,
 and closed forms (Rodrigues' formula, the Frobenius distance of rotations).
-
-Tests marked `xfail(strict=True)` document bugs found in kinematics.py (see their reasons); they
-are strict so that they fail, and the marker gets removed, once the bug is fixed.
 """
 
 import numpy as np
@@ -386,15 +383,6 @@ def test_wrist_singularity_solutions_reproduce_pose(delta, near_generating_q):
         assert valid.shape == (1, 8)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "kinematics bug: sin(theta5) is computed as sqrt(1 - cos^2), so near theta5 = 0 it is "
-        "wrong by up to 1.5e-8 (sqrt of the rounding error in M[1, 1]); the wrist branches "
-        "through the generating q then miss the pose by more than FK_CHECK_TOLERANCE and are "
-        "dropped"
-    ),
-)
 @pytest.mark.parametrize("delta", [0.0, 1e-9, -1e-9, 1e-8])
 def test_wrist_singularity_matches_generating_q(delta):
     for q in _wrist_singular_joint_vectors(delta):
@@ -408,14 +396,6 @@ def test_wrist_singularity_matches_generating_q(delta):
         assert best[3] == pytest.approx(q[3], abs=1e-12)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "kinematics bug: for 1e-9 < |sin(theta5)| < WRIST_SINGULAR_SINE = 1e-6 joint 4 is taken "
-        "from q_near, which misses the pose by about |sin(theta5)| |q4 - q_near[3]| > 1e-9, so "
-        "the wrist branches of the generating arm configuration are dropped"
-    ),
-)
 @pytest.mark.parametrize("delta", [1e-8, 1e-7, 5e-7])
 def test_near_wrist_singularity_keeps_the_arm_branch(delta):
     # q_near = 0 is far from the generating q4: joints 1, 2, 3 and 5 must still be found.
@@ -593,15 +573,6 @@ def test_transform_round_trip_at_gimbal_lock(pitch):
             np.testing.assert_allclose(pose_to_transform(pose), X, rtol=0, atol=1e-12)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "kinematics bug: transform_to_pose takes roll and yaw from separate entries scaled by "
-        "cos(pitch); when 1e-12 < cos(pitch) << 1 a rounding error of 1e-16 in the matrix "
-        "turns roll - yaw wrong by 1e-16 / cos(pitch) (1e-4 at 1e-12), so the matrix does not "
-        "survive the round trip"
-    ),
-)
 @pytest.mark.parametrize("offset", [1e-11, 1e-10, 1e-9])
 def test_transform_round_trip_near_gimbal_lock_with_rounding(offset):
     rng = np.random.default_rng(9)
@@ -729,14 +700,6 @@ def test_bad_q_near(function, q_near):
     assert not isinstance(error.value, UnreachablePoseError)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "kinematics bug (minor): the batch and transform checks call np.asarray outside a "
-        "try block, so a ragged or non-numeric argument raises numpy's ValueError, which does "
-        "not name the argument"
-    ),
-)
 @pytest.mark.parametrize(
     "function, argument, name",
     [

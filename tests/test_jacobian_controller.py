@@ -1,0 +1,130 @@
+"""JacobianVelocityController on static contexts, against the closed-form Jacobian."""
+
+import numpy as np
+import pytest
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RotationMatrix
+from pydrake.systems.analysis import Simulator
+
+from anno_drake.jacobian_controller import (
+    JacobianVelocityController,
+    damped_pseudoinverse_solve,
+    rotation_error_vector,
+    scale_to_limits,
+)
+from anno_drake.kinematics import fk, jacobian, transform_to_pose
+from anno_drake.limits import HARDWARE_VELOCITY_LIMIT
+
+REGULAR_Q = np.array([0.3, -0.6, 0.4, 0.2, 0.9, -0.1])
+WRIST_SINGULAR_Q = np.array([0.3, -0.6, 0.4, 0.2, np.pi / 2, -0.1])
+ELBOW_SINGULAR_Q = np.array([0.3, -0.6, np.pi / 2, 0.2, 0.9, -0.1])
+
+
+def axis_rotation(axis, angle):
+    """Drake's rotation about a unit axis (independent of the code under test)."""
+    axis = np.asarray(axis, dtype=float)
+    return RotationMatrix(AngleAxis(angle, axis / np.linalg.norm(axis))).matrix()
+
+
+def _command(controller, q, V, pose=None):
+    """The controller's output after its initialization sample, on a static context."""
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("V_WE_desired").FixValue(context, V)
+    controller.GetInputPort("arm_state").FixValue(context, np.concatenate([q, np.zeros(6)]))
+    if controller.HasInputPort("X_WE_desired"):
+        controller.GetInputPort("X_WE_desired").FixValue(
+            context, transform_to_pose(fk(q)) if pose is None else pose
+        )
+    Simulator(controller, context).Initialize()
+    return controller.GetOutputPort("velocity_command").Eval(context)
+
+
+def test_output_is_least_squares_solution_away_from_singularities():
+    rng = np.random.default_rng(3)
+    controller = JacobianVelocityController(gain=0.0)
+    for _ in range(20):
+        q = REGULAR_Q + rng.uniform(-0.2, 0.2, 6)
+        V = rng.uniform(-0.05, 0.05, 6)
+        expected = np.linalg.lstsq(jacobian(q), V, rcond=None)[0]
+        np.testing.assert_allclose(_command(controller, q, V), expected, atol=1e-10)
+
+
+def test_feedback_adds_gain_times_pose_error():
+    gain = 7.0
+    controller = JacobianVelocityController(gain=gain)
+    q = REGULAR_Q
+    X = fk(q)
+    # Desired pose: 1 mm along y and 0.01 rad about z away from the current one.
+    X_desired = X.copy()
+    X_desired[:3, 3] += [0.0, 1e-3, 0.0]
+    X_desired[:3, :3] = axis_rotation([0.0, 0.0, 1.0], 0.01) @ X[:3, :3]
+    V = np.array([0.0, 0.0, 0.01, 0.02, 0.0, 0.0])
+    error = np.array([0.0, 0.0, 0.01, 0.0, 1e-3, 0.0])
+    expected = np.linalg.solve(jacobian(q), V + gain * error)
+    actual = _command(controller, q, V, transform_to_pose(X_desired))
+    np.testing.assert_allclose(actual, expected, atol=1e-10)
+
+
+@pytest.mark.parametrize("q_singular", [WRIST_SINGULAR_Q, ELBOW_SINGULAR_Q])
+@pytest.mark.parametrize("offset", [0.0, 1e-9, 1e-6, 1e-3])
+def test_finite_and_within_limits_at_and_near_singularities(q_singular, offset):
+    controller = JacobianVelocityController(gain=0.0)
+    q = q_singular.copy()
+    q[4 if q_singular is WRIST_SINGULAR_Q else 2] += offset
+    sigma_min = np.linalg.svd(jacobian(q), compute_uv=False)[-1]
+    assert sigma_min < 2e-3  # really at or near a singularity
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        V = rng.uniform(-0.1, 0.1, 6)
+        command = _command(controller, q, V)
+        assert np.all(np.isfinite(command))
+        assert np.all(np.abs(command) <= HARDWARE_VELOCITY_LIMIT + 1e-12)
+
+
+def test_damped_solution_is_exact_when_well_conditioned_and_bounded_otherwise():
+    J = jacobian(REGULAR_Q)
+    V = np.array([0.1, -0.2, 0.05, 0.01, 0.02, -0.03])
+    qdot, sigma_min = damped_pseudoinverse_solve(J, V)
+    assert sigma_min > 0.02
+    np.testing.assert_allclose(J @ qdot, V, atol=1e-12)
+    J_singular = jacobian(WRIST_SINGULAR_Q)
+    qdot, sigma_min = damped_pseudoinverse_solve(J_singular, V)
+    assert sigma_min < 1e-12
+    # With damping lambda, |qdot| <= |V| / (2 lambda) for every singular direction.
+    assert np.linalg.norm(qdot) <= np.linalg.norm(V) / (2 * 0.02) + 1e-9
+
+
+def test_scaling_keeps_direction():
+    limit = np.full(6, 1.0)
+    qdot = np.array([4.0, -2.0, 1.0, 0.0, 0.5, -1.0])
+    scaled = scale_to_limits(qdot, limit)
+    assert np.max(np.abs(scaled)) == pytest.approx(1.0)
+    np.testing.assert_allclose(scaled * 4.0, qdot)
+    np.testing.assert_array_equal(scale_to_limits(qdot / 10, limit), qdot / 10)
+
+
+def test_rotation_error_vector():
+    R = axis_rotation([1.0, 2.0, 2.0], 0.0) @ fk(REGULAR_Q)[:3, :3]
+    axis = np.array([1.0, 2.0, 2.0]) / 3.0
+    for angle in [0.0, 1e-8, 0.3, 2.0, np.pi]:
+        R_desired = axis_rotation(axis, angle) @ R
+        vector = rotation_error_vector(R, R_desired)
+        if angle == np.pi:
+            # Half a turn: +axis and -axis are the same rotation.
+            assert abs(abs(vector @ axis) - np.pi) < 1e-9
+        else:
+            np.testing.assert_allclose(vector, angle * axis, atol=1e-12)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="gain"):
+        JacobianVelocityController(gain=-1.0)
+    with pytest.raises(ValueError, match="period"):
+        JacobianVelocityController(period=0.0)
+    with pytest.raises(ValueError, match="velocity_limit"):
+        JacobianVelocityController(velocity_limit=[1.0] * 5)
+
+
+def test_open_loop_has_no_pose_input():
+    assert not JacobianVelocityController(gain=0.0).HasInputPort("X_WE_desired")
+    assert JacobianVelocityController(gain=1.0).HasInputPort("X_WE_desired")
