@@ -199,7 +199,7 @@ def MakeArmStation(
     for actuator, p, d in zip(arm_actuators, gains, damping, strict=True):
         actuator.set_controller_gains(PdControllerGains(p=p, d=d))
     plant.Finalize()
-    _ExcludeArmSelfCollisions(plant, scene_graph, arm)
+    ApplyArmCollisionFilters(plant, scene_graph)
 
     # Gravity compensation on the measured state. It uses this plant (owned by the diagram, so
     # it lives as long as the system does); the scene is welded, so the arm has all the dofs.
@@ -297,14 +297,28 @@ def _resolve(parser: Parser, url: str) -> str:
     return url
 
 
-def _ExcludeArmSelfCollisions(plant: MultibodyPlant, scene_graph: SceneGraph, arm) -> None:
-    """The servos and joint limits keep the arm from folding into itself: skip those pairs."""
+def ApplyArmCollisionFilters(plant: MultibodyPlant, scene_graph: SceneGraph) -> None:
+    """Skips the collision pairs the task never needs.
+
+    The servos and joint limits keep the arm from folding into itself, so arm-vs-arm pairs are
+    excluded; the base and the shoulder column stand on the table, so they are excluded against
+    a model named "table" (links 2 to 6 still count against it).
+    """
+    arm = plant.GetModelInstanceByName(ARM_MODEL_NAME)
     geometries = GeometrySet()
     for body_index in plant.GetBodyIndices(arm):
         geometries.Add(plant.GetCollisionGeometriesForBody(plant.get_body(body_index)))
-    scene_graph.collision_filter_manager().Apply(
-        CollisionFilterDeclaration().ExcludeWithin(geometries)
-    )
+    manager = scene_graph.collision_filter_manager()
+    manager.Apply(CollisionFilterDeclaration().ExcludeWithin(geometries))
+    if plant.HasModelInstanceNamed("table"):
+        table = plant.GetModelInstanceByName("table")
+        table_geometries = GeometrySet()
+        for body_index in plant.GetBodyIndices(table):
+            table_geometries.Add(plant.GetCollisionGeometriesForBody(plant.get_body(body_index)))
+        standing = GeometrySet()
+        for name in (BASE_FRAME_NAME, "link1"):
+            standing.Add(plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, arm)))
+        manager.Apply(CollisionFilterDeclaration().ExcludeBetween(standing, table_geometries))
 
 
 def SetArmPositions(station: Diagram, station_context: Context, q) -> None:

@@ -55,7 +55,7 @@ class MotionLimits:
                 j = int(bad[0])
                 raise ValueError(
                     f"{label}[{j}] (joint {j + 1}) must be a positive finite number, "
-                    f"got {values[j]!r}"
+                    f"got {float(values[j])}"
                 )
             out.append(values)
         return out[0], out[1]

@@ -1,0 +1,223 @@
+"""The Lab 5 scenario: where A, B, the bell and the obstacle are, and the task's tolerances.
+
+Scenarios are YAML files loaded into `Lab5Scenario` with `pydrake.common.yaml.yaml_load_typed`;
+any field left out keeps its default (SPEC.md's scene). `LoadLab5Scenario` checks the file
+before anything is simulated and names the bad field in its error.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from pydrake.common.yaml import yaml_load_typed
+
+from anno_drake.kinematics import UnreachablePoseError, ik_nearest, pose_to_transform
+from anno_drake.limits import NUM_JOINTS, MotionLimits
+
+DEFAULT_SCENARIO_PATH = Path(__file__).resolve().parent.parent / "models" / "lab5_default.yaml"
+
+# Footprint of the arm's base box (m, half-widths about the base origin): an obstacle may not
+# stand on it.
+BASE_HALF_WIDTH = 0.15
+
+
+@dataclass
+class BellConfig:
+    """The bell: a sphere; a strike is the ee origin within tolerance of its centre.
+
+    Attributes:
+        center: [x, y, z] (m).
+        radius: (m).
+    """
+
+    center: list[float] = field(default_factory=lambda: [0.28, -0.24, 0.08])
+    radius: float = 0.015
+
+
+@dataclass
+class ObstacleConfig:
+    """The obstacle ("bottle"): an upright cylinder standing on the table.
+
+    Attributes:
+        center: centre of the cylinder [x, y, z] (m).
+        radius: (m).
+        height: (m).
+    """
+
+    center: list[float] = field(default_factory=lambda: [0.27, 0.0, 0.11])
+    radius: float = 0.03
+    height: float = 0.22
+
+
+@dataclass
+class Lab5Scenario:
+    """Everything the bell task depends on.
+
+    Attributes:
+        start_pose: ee pose A where the arm starts at rest, [x, y, z, roll, pitch, yaw].
+        waypoint_b: position of B [x, y, z] (m).
+        bell: the bell.
+        obstacle: the obstacle.
+        tool_rpy_at_b: tool orientation [roll, pitch, yaw] at B (rad).
+        tool_rpy_at_bell: tool orientation at the bell (rad).
+        free_tool_yaw: when true only the tool axis is prescribed at B and the bell; its turn
+            about that axis is free, so joint 6 need not move.
+        strike_tolerance: a strike is the ee origin within this distance of the bell centre,
+            the return within this distance of B (m).
+        clearance_margin: least distance kept between the arm and the obstacle, and between
+            links 2 to 6 and the table (m).
+        duration: simulated time (s).
+        limits: joint velocity and acceleration limits of the motion.
+    """
+
+    start_pose: list[float] = field(
+        default_factory=lambda: [0.2289, 0.0, 0.454, 1.57, 0.0, 0.0]
+    )
+    waypoint_b: list[float] = field(default_factory=lambda: [0.26, 0.15, 0.08])
+    bell: BellConfig = field(default_factory=BellConfig)
+    obstacle: ObstacleConfig = field(default_factory=ObstacleConfig)
+    tool_rpy_at_b: list[float] = field(default_factory=lambda: [1.57, 0.0, 0.0])
+    tool_rpy_at_bell: list[float] = field(default_factory=lambda: [1.57, 0.0, 0.0])
+    free_tool_yaw: bool = True
+    strike_tolerance: float = 0.005
+    clearance_margin: float = 0.010
+    duration: float = 100.0
+    limits: MotionLimits = field(default_factory=MotionLimits)
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value is malformed; the message names the field."""
+
+
+def _check_fields(data, schema, path: str) -> None:
+    """Names unknown keys and wrong kinds with their full path (yaml_load_typed does not)."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path or 'the scenario'} must be a mapping of fields, got {data!r}")
+    fields = {item.name: item for item in dataclasses.fields(schema)}
+    for key, value in data.items():
+        name = f"{path}.{key}" if path else str(key)
+        if key not in fields:
+            raise ScenarioError(f"unknown field '{name}'; known fields: {', '.join(fields)}")
+        default = getattr(schema(), key)
+        if dataclasses.is_dataclass(default):
+            _check_fields(value, type(default), name)
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ScenarioError(f"{name} must be true or false, got {value!r}")
+        elif isinstance(default, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ScenarioError(f"{name} must be a number, got {value!r}")
+        elif isinstance(default, list):
+            if not isinstance(value, list) or not all(
+                isinstance(item, (int, float)) and not isinstance(item, bool) for item in value
+            ):
+                raise ScenarioError(f"{name} must be a list of numbers, got {value!r}")
+
+
+def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = None):
+    """Loads and checks a scenario from a YAML file (or YAML text); defaults fill the rest.
+
+    Raises:
+        ScenarioError: naming the field, for unknown keys, wrong kinds, bad sizes, negative
+            sizes, limits <= 0, B or the bell out of reach, an obstacle on the arm's base.
+    """
+    if data is None:
+        path = Path(filename) if filename is not None else DEFAULT_SCENARIO_PATH
+        if not path.exists():
+            raise ScenarioError(f"scenario file {path} does not exist")
+        data = path.read_text()
+    try:
+        raw = yaml.safe_load(data)
+    except yaml.YAMLError as error:
+        raise ScenarioError(f"the scenario is not valid YAML: {error}") from error
+    _check_fields(raw if raw is not None else {}, Lab5Scenario, "")
+    scenario = yaml_load_typed(schema=Lab5Scenario, data=data or "{}",
+                               defaults=Lab5Scenario())
+    CheckLab5Scenario(scenario)
+    return scenario
+
+
+def _vector(value, size: int, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        raise ScenarioError(f"{name} must be {size} finite numbers, got {value!r}")
+    return array
+
+
+def _positive(value, name: str) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ScenarioError(f"{name} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def ScenarioJointTargets(scenario: Lab5Scenario) -> dict:
+    """Joint positions at A, B and the bell (IK nearest home, then nearest each other).
+
+    Returns:
+        {"A": q_A, "B": q_B, "bell": q_bell}. With `free_tool_yaw`, joint 6 at B and at the bell
+        takes the value it has at A, which turns the tool about its own axis only.
+
+    Raises:
+        ScenarioError: naming the field whose pose is out of reach.
+    """
+    home = np.zeros(NUM_JOINTS)
+    targets = {}
+    poses = {
+        "start_pose": np.asarray(scenario.start_pose, dtype=float),
+        "waypoint_b": np.concatenate([scenario.waypoint_b, scenario.tool_rpy_at_b]),
+        "bell.center": np.concatenate([scenario.bell.center, scenario.tool_rpy_at_bell]),
+    }
+    q_near = home
+    for key, name in (("A", "start_pose"), ("B", "waypoint_b"), ("bell", "bell.center")):
+        try:
+            q = ik_nearest(pose_to_transform(poses[name]), q_near)
+        except UnreachablePoseError as error:
+            raise ScenarioError(f"{name} cannot be reached: {error}") from error
+        targets[key] = q
+        q_near = q
+    if scenario.free_tool_yaw:
+        for key in ("B", "bell"):
+            targets[key][5] = targets["A"][5]
+    return targets
+
+
+def CheckLab5Scenario(scenario: Lab5Scenario) -> None:
+    """Raises ScenarioError naming the first bad field of a scenario."""
+    _vector(scenario.start_pose, 6, "start_pose")
+    _vector(scenario.waypoint_b, 3, "waypoint_b")
+    _vector(scenario.tool_rpy_at_b, 3, "tool_rpy_at_b")
+    _vector(scenario.tool_rpy_at_bell, 3, "tool_rpy_at_bell")
+    _vector(scenario.bell.center, 3, "bell.center")
+    _positive(scenario.bell.radius, "bell.radius")
+    center = _vector(scenario.obstacle.center, 3, "obstacle.center")
+    radius = _positive(scenario.obstacle.radius, "obstacle.radius")
+    height = _positive(scenario.obstacle.height, "obstacle.height")
+    _positive(scenario.strike_tolerance, "strike_tolerance")
+    _positive(scenario.clearance_margin, "clearance_margin")
+    _positive(scenario.duration, "duration")
+    try:
+        scenario.limits.validated("limits")
+    except ValueError as error:
+        raise ScenarioError(str(error)) from error
+    # The obstacle stands on the table and off the base's footprint.
+    if abs(center[2] - 0.5 * height) > 1e-9:
+        raise ScenarioError(
+            f"obstacle.center z = {center[2]} must be half the height ({0.5 * height}): the "
+            "obstacle stands on the table"
+        )
+    dx = max(abs(center[0]) - BASE_HALF_WIDTH, 0.0)
+    dy = max(abs(center[1]) - BASE_HALF_WIDTH, 0.0)
+    if math.hypot(dx, dy) < radius:
+        raise ScenarioError(
+            f"obstacle.center {center[:2].tolist()} with radius {radius} overlaps the arm's "
+            f"base ({2 * BASE_HALF_WIDTH} m square about the origin)"
+        )
+    for name, point in (("waypoint_b", scenario.waypoint_b), ("bell.center", scenario.bell.center)):
+        point = np.asarray(point, dtype=float)
+        inside_radius = math.hypot(point[0] - center[0], point[1] - center[1]) < radius
+        if inside_radius and point[2] <= height:
+            raise ScenarioError(f"{name} {point.tolist()} lies inside the obstacle")
+    ScenarioJointTargets(scenario)
