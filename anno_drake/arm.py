@@ -38,6 +38,7 @@ from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
+    DiscreteDerivative,
     Demultiplexer,
     LinearSystem,
     MatrixGain,
@@ -113,6 +114,8 @@ class StationConfig:
         damping_ratio: servo damping as a fraction of critical at the home pose.
         position_slew_rate: gain (1/s) with which the position interface's reference
             approaches the command, its speed clipped to velocity_limit.
+        acceleration_feedforward: add inverse-dynamics torque for the reference's
+            acceleration (else gravity compensation only).
     """
 
     interface: str = "position"
@@ -125,6 +128,7 @@ class StationConfig:
     position_gains: list[float] = field(default_factory=lambda: list(DEFAULT_POSITION_GAINS))
     damping_ratio: float = DEFAULT_DAMPING_RATIO
     position_slew_rate: float = DEFAULT_POSITION_SLEW_RATE
+    acceleration_feedforward: bool = True
 
     def check(self) -> None:
         """Raises ValueError naming the first bad field."""
@@ -201,25 +205,36 @@ def MakeArmStation(
     plant.Finalize()
     ApplyArmCollisionFilters(plant, scene_graph)
 
-    # Gravity compensation on the measured state. It uses this plant (owned by the diagram, so
-    # it lives as long as the system does); the scene is welded, so the arm has all the dofs.
+    # Feed-forward torque on the measured state: gravity, and with acceleration_feedforward also
+    # M(q) a_ref + C(q, v) v for the reference's acceleration (its velocity's backward
+    # difference), so that the servos track without the lag a pure PD has. It uses this plant
+    # (owned by the diagram, so it lives as long as the system does); the scene is welded, so
+    # the arm has all the dofs.
     if plant.num_positions() != NUM_JOINTS or plant.num_velocities() != NUM_JOINTS:
         raise ValueError(
             "the scene must not add degrees of freedom to the station's plant, got "
             f"{plant.num_positions()} positions"
         )
-    gravity = builder.AddNamedSystem(
-        "gravity_compensation",
-        InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation),
-    )
-    builder.Connect(plant.get_state_output_port(arm), gravity.get_input_port_estimated_state())
-    builder.Connect(gravity.get_output_port_generalized_force(),
+    mode = (InverseDynamics.InverseDynamicsMode.kInverseDynamics
+            if config.acceleration_feedforward
+            else InverseDynamics.InverseDynamicsMode.kGravityCompensation)
+    feedforward = builder.AddNamedSystem("feedforward", InverseDynamics(plant, mode))
+    builder.Connect(plant.get_state_output_port(arm),
+                    feedforward.get_input_port_estimated_state())
+    builder.Connect(feedforward.get_output_port_generalized_force(),
                     plant.get_actuation_input_port(arm))
 
     limit = np.asarray(config.velocity_limit, dtype=float)
     clip, integrator = _AddVelocityReference(
         builder, plant.get_desired_state_input_port(arm), limit, config.time_step
     )
+    if config.acceleration_feedforward:
+        derivative = builder.AddNamedSystem(
+            "reference_acceleration", DiscreteDerivative(NUM_JOINTS, config.time_step)
+        )
+        builder.Connect(clip.get_output_port(), derivative.get_input_port())
+        builder.Connect(derivative.get_output_port(),
+                        feedforward.get_input_port_desired_acceleration())
     builder.ExportOutput(integrator.get_output_port(), "arm.position_commanded")
     builder.ExportOutput(clip.get_output_port(), "arm.velocity_commanded")
     if config.interface == "velocity":

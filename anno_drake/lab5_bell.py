@@ -1,0 +1,137 @@
+"""Lab 5: ring the bell around the obstacle, as often as the motion limits allow.
+
+    planner (before the simulation) -> BellRinger --velocity_command--> station (arm.velocity)
+                                          ^-- arm.ee_pose_measured, arm.state --'
+    station.query_object -> CollisionMonitor
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.bell_planner import BellPlan, PlanBellRinging
+from anno_drake.bell_ringer import BellRinger, CollisionMonitor
+from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
+from anno_drake.limits import NUM_JOINTS
+from anno_drake.scenario import Lab5Scenario
+
+# SPEC.md: the seed's and the other report's strike counts, and the bound.
+SEED_STRIKES = 10
+OTHER_REPORT_STRIKES = 9
+STRIKE_BOUND = 13
+STATE_LOG_PERIOD = 1e-3
+
+
+@dataclass
+class Lab5Diagram:
+    """A built Lab 5 diagram and its handles."""
+
+    diagram: Diagram
+    station: Diagram
+    ringer: BellRinger
+    monitor: CollisionMonitor
+    plan: BellPlan
+    scenario: Lab5Scenario
+    state_logger: object
+
+
+def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshcat=None,
+                    duration: float | None = None) -> Lab5Diagram:
+    """Plans (unless given a plan) and wires the Lab 5 diagram for a checked scenario."""
+    plan = plan or PlanBellRinging(scenario)
+    duration = scenario.duration if duration is None else duration
+    builder = DiagramBuilder()
+    obstacle_ids = []
+
+    def add_scene(plant, parser):
+        obstacle_ids.append(AddLab5Scene(plant, parser, scenario))
+
+    station = builder.AddNamedSystem(
+        "station",
+        MakeArmStation(StationConfig(interface="velocity"), add_scene=add_scene, meshcat=meshcat),
+    )
+    ringer = builder.AddNamedSystem(
+        "bell_ringer",
+        BellRinger(plan, scenario.bell.center, scenario.waypoint_b, scenario.strike_tolerance,
+                   end_time=duration),
+    )
+    builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), ringer.GetInputPort("ee_pose"))
+    builder.Connect(station.GetOutputPort("arm.state"), ringer.GetInputPort("arm_state"))
+    builder.Connect(ringer.GetOutputPort("velocity_command"), station.GetInputPort("arm.velocity"))
+    monitor = builder.AddNamedSystem(
+        "collision_monitor",
+        CollisionMonitor(obstacle_ids[0], max_distance=MonitorRange(scenario)),
+    )
+    builder.Connect(station.GetOutputPort("query_object"), monitor.GetInputPort("query_object"))
+    state_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, STATE_LOG_PERIOD)
+    state_logger.set_name("log_state")
+    diagram = builder.Build()
+    diagram.set_name("lab5")
+    return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger)
+
+
+def MonitorRange(scenario: Lab5Scenario) -> float:
+    """Distances the collision monitor computes (beyond it pairs are culled)."""
+    return max(0.05, 3 * scenario.clearance_margin)
+
+
+def _peak_ratios(times, state, scenario) -> tuple[float, float]:
+    velocity_limit, acceleration_limit = scenario.limits.validated("limits")
+    v = state[NUM_JOINTS:].T
+    acceleration = np.diff(v, axis=0) / np.diff(times)[:, None]
+    return (float(np.max(np.abs(v) / velocity_limit)),
+            float(np.max(np.abs(acceleration) / acceleration_limit)))
+
+
+def RunLab5(scenario: Lab5Scenario, duration: float | None = None) -> dict:
+    """Plans, simulates and measures Lab 5.
+
+    Returns:
+        The figures of `diagrams/lab5_bell.py --json` (see there) plus "plan".
+    """
+    duration = scenario.duration if duration is None else duration
+    start = time.perf_counter()
+    plan = PlanBellRinging(scenario, MakeLab5Geometry(scenario))
+    planning_time = time.perf_counter() - start
+    lab = MakeLab5Diagram(scenario, plan, duration=duration)
+    context = lab.diagram.CreateDefaultContext()
+    SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context),
+                    plan.targets["A"])
+    simulator = Simulator(lab.diagram, context)
+    wall = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    simulation_time = time.perf_counter() - wall
+    strikes = lab.ringer.Status(lab.ringer.GetMyContextFromRoot(context)).strikes
+    monitor = lab.monitor.Status(lab.monitor.GetMyContextFromRoot(context))
+    log = lab.state_logger.FindLog(context)
+    velocity_ratio, acceleration_ratio = _peak_ratios(log.sample_times(), log.data(), scenario)
+    return {
+        "strikes": len(strikes),
+        "strike_times": [t for t, _ in strikes],
+        "strike_errors": [d for _, d in strikes],
+        "min_clearance": monitor.min_clearance,
+        "min_table_clearance": monitor.min_table_clearance,
+        "collisions": len(monitor.penetrations),
+        "penetrations": monitor.penetrations,
+        "monitor_range": MonitorRange(scenario),
+        "cycle_time": plan.cycle_time,
+        "planning_time": planning_time,
+        "max_velocity_ratio": velocity_ratio,
+        "max_acceleration_ratio": acceleration_ratio,
+        "planned_velocity_ratio": plan.velocity_ratio,
+        "planned_acceleration_ratio": plan.acceleration_ratio,
+        "planned_min_clearance": plan.min_clearance,
+        "swing_time": plan.swing.duration,
+        "swing_lower_bound": plan.swing_lower_bound,
+        "approach_time": plan.approach.duration,
+        "approach_lower_bound": plan.approach_lower_bound,
+        "route": plan.route,
+        "simulation_wall_time": simulation_time,
+        "duration": duration,
+        "plan": plan,
+    }

@@ -1,0 +1,90 @@
+#!/usr/bin/env python3
+"""Lab 5: ring the bell around the obstacle, as often as the course's motion limits allow.
+
+From A the arm goes to B, then swings B -> bell -> B ... for the scenario's duration (100 s),
+never closer to the obstacle than the clearance margin (10 mm; links 2 to 6 keep it from the
+table too). The motion is planned before the simulation: a time-optimal B -> bell swing from
+Drake's KinematicTrajectoryOptimization with SceneGraph distance constraints, reversed for the
+way back, and an approach A -> B that joins it smoothly. A state machine (BellRinger) sequences
+it through the arm's velocity interface, counting a strike when the ee origin comes within the
+tolerance (5 mm) of the bell centre and only after a return within it of B; a CollisionMonitor
+reads SceneGraph's distances during the simulation. Under the course limits at most 13 strikes
+fit in 100 s (SPEC.md); the seed reached 10.
+
+JSON (--json FILE): {"strikes", "strike_times", "strike_errors", "min_clearance",
+"collisions", "cycle_time", "planning_time", "max_velocity_ratio", "max_acceleration_ratio"}
+(s, m; ratios are the simulated peak |qdot| and |qddot| over the limits, all joints).
+"""
+
+import sys
+from pathlib import Path
+
+from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, STRIKE_BOUND, RunLab5
+from anno_drake.scenario import DEFAULT_SCENARIO_PATH, LoadLab5Scenario, ScenarioError
+
+JSON_KEYS = ("strikes", "strike_times", "strike_errors", "min_clearance", "collisions",
+             "cycle_time", "planning_time", "max_velocity_ratio", "max_acceleration_ratio")
+
+
+def _at_least(distance: float, monitor_range: float) -> str:
+    # The monitor culls distances beyond its range, so the true minimum may be larger.
+    return f">= {monitor_range:.3f}" if distance >= monitor_range else f"{distance:.4f}"
+
+
+def Report(results: dict) -> str:
+    """The Lab 5 figures as text."""
+    errors = results["strike_errors"]
+    rows = [
+        ["strikes", f"{results['strikes']} in {results['duration']:g} s",
+         f"{SEED_STRIKES} (other report: {OTHER_REPORT_STRIKES}; bound {STRIKE_BOUND})"],
+        ["largest strike distance from the bell centre (m)",
+         f"{max(errors):.1e}" if errors else "-", "3.2e-03"],
+        ["min clearance to the obstacle (m)",
+         _at_least(results["min_clearance"], results["monitor_range"]), "-"],
+        ["min clearance links 2-6 to the table (m)", _at_least(results["min_table_clearance"],
+                                                               results["monitor_range"]), "-"],
+        ["collisions (samples in penetration)", str(results["collisions"]), "-"],
+        ["cycle B -> bell -> B (s)", f"{results['cycle_time']:.4f}",
+         f"bound {2 * results['swing_lower_bound']:.4f}"],
+        ["approach A -> B (s)", f"{results['approach_time']:.4f}",
+         f"bound {results['approach_lower_bound']:.4f}"],
+        ["planning time (s)", f"{results['planning_time']:.2f}", "-"],
+        ["peak velocity / limit (simulated, planned)",
+         f"{results['max_velocity_ratio']:.4f}, {results['planned_velocity_ratio']:.4f}", "-"],
+        ["peak acceleration / limit (simulated, planned)",
+         f"{results['max_acceleration_ratio']:.4f}, "
+         f"{results['planned_acceleration_ratio']:.4f}", "-"],
+    ]
+    times = ", ".join(f"{t:.2f}" for t in results["strike_times"])
+    return "\n".join([
+        f"Lab 5 - ring the bell around the obstacle (route: {results['route']})",
+        FormatTable(["figure", "this simulation", "seed"], rows),
+        f"strike times (s): {times}",
+    ])
+
+
+def main(argv=None) -> int:
+    parser = MakeLabArgumentParser(__doc__)
+    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO_PATH, metavar="FILE",
+                        help="scenario YAML (default: SPEC.md's scene, %(default)s)")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="simulated seconds (default: the scenario's, 100)")
+    args = parser.parse_args(argv)
+    if args.duration is not None and not args.duration > 0:
+        parser.error(f"--duration must be positive, got {args.duration}")
+    try:
+        scenario = LoadLab5Scenario(args.scenario)
+    except ScenarioError as error:
+        print(f"error: {args.scenario}: {error}", file=sys.stderr)
+        return 2
+    results = RunLab5(scenario, duration=args.duration)
+    if not args.quiet:
+        print(Report(results))
+    if args.json:
+        WriteJson(args.json, {key: results[key] for key in JSON_KEYS})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
