@@ -38,8 +38,8 @@ from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
-    DiscreteDerivative,
     Demultiplexer,
+    DiscreteDerivative,
     LinearSystem,
     MatrixGain,
     Multiplexer,
