@@ -75,10 +75,16 @@ class Segment:
         return self._spline.value(self._time(t)).ravel()
 
     def velocity(self, t: float) -> np.ndarray:
+        """Joint velocities; zero outside [0, duration], where the segment holds its ends."""
+        if not 0.0 <= t <= self.duration:
+            return np.zeros(NUM_JOINTS)
         v = self._velocity.value(self._time(t)).ravel()
         return -v if self._reverse else v
 
     def acceleration(self, t: float) -> np.ndarray:
+        """Joint accelerations; zero outside [0, duration]."""
+        if not 0.0 <= t <= self.duration:
+            return np.zeros(NUM_JOINTS)
         return self._acceleration.value(self._time(t)).ravel()
 
     def control_point_bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -24,7 +24,7 @@ class Mode(enum.IntEnum):
     TO_B = 0  # first approach A -> B, or on the way back from the bell
     TO_BELL = 1  # swinging from B to the bell
     STRIKE = 2  # within tolerance of the bell, strike counted, swing not yet finished
-    DONE = 3  # the task's time is over: hold still
+    DONE = 3  # the task's time is over: finish the current segment, then hold still
 
 
 @dataclass
@@ -138,7 +138,7 @@ class BellRinger(LeafSystem):
             time_struck, closest = status.strikes[-1]
             status.strikes[-1] = (time_struck, min(closest, distance_to_bell))
         if now >= self._end_time:
-            status.mode = Mode.DONE
+            status.mode = Mode.DONE  # no segment starts any more
         elif status.mode != Mode.DONE:
             segment = self._segment(status.segment)
             planned_end = status.segment_start + segment.duration
@@ -158,10 +158,7 @@ class BellRinger(LeafSystem):
         index = status.segment
         segment = self._segment(index)
         elapsed = context.get_time() - status.segment_start
-        if status.mode == Mode.DONE:
-            output.SetFromVector(self._gain * (segment.value(segment.duration) - q))
-            return
-        if elapsed > segment.duration:
+        if elapsed > segment.duration and status.mode != Mode.DONE:
             # Between the planned end and the update that switches segments: continue into the
             # next one if the goal is reached, so that the command stays smooth.
             p = self._ee_pose_port.Eval(context)[:3]

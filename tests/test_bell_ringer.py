@@ -1,0 +1,153 @@
+"""BellRinger on hand-made inputs, and CollisionMonitor against the planner's own geometry."""
+
+import numpy as np
+import pytest
+from pydrake.math import BsplineBasis
+from pydrake.systems.analysis import Simulator
+from pydrake.trajectories import BsplineTrajectory
+
+from anno_drake.bell_planner import BellPlan, Segment
+from anno_drake.bell_ringer import BellRinger, CollisionMonitor, Mode
+from anno_drake.kinematics import fk
+
+BELL = np.array([0.28, -0.24, 0.08])
+B = np.array([0.26, 0.15, 0.08])
+AWAY = np.array([0.2289, 0.0, 0.454])
+TOLERANCE = 0.005
+
+
+def _line(q_from, q_to, duration) -> Segment:
+    """A joint-space straight line as a linear B-spline (the ringer only follows it)."""
+    basis = BsplineBasis(2, 2, initial_parameter_value=0.0, final_parameter_value=duration)
+    return Segment(BsplineTrajectory(basis, [np.reshape(q_from, (6, 1)),
+                                             np.reshape(q_to, (6, 1))]))
+
+
+def _plan() -> BellPlan:
+    q_a, q_b, q_bell = np.zeros(6), np.full(6, 0.1), np.full(6, -0.1)
+    return BellPlan(
+        targets={"A": q_a, "B": q_b, "bell": q_bell}, approach=_line(q_a, q_b, 1.0),
+        swing=_line(q_b, q_bell, 2.0), planning_time=0.0, min_clearance=1.0,
+        min_table_clearance=1.0, velocity_ratio=0.5, acceleration_ratio=0.5,
+        swing_lower_bound=2.0, approach_lower_bound=1.0, route="test",
+    )
+
+
+class _Driver:
+    """Runs a BellRinger alone, its ee position set by hand."""
+
+    def __init__(self):
+        self.ringer = BellRinger(_plan(), BELL, B, TOLERANCE, end_time=100.0)
+        self.context = self.ringer.CreateDefaultContext()
+        self.ringer.GetInputPort("arm_state").FixValue(self.context, np.zeros(12))
+        self.simulator = Simulator(self.ringer, self.context)
+        self.place(AWAY)
+
+    def place(self, p):
+        self.ringer.GetInputPort("ee_pose").FixValue(self.context, [*p, 0.0, 0.0, 0.0])
+
+    def run_until(self, t):
+        self.simulator.AdvanceTo(t)
+        status = self.ringer.Status(self.context)
+        return status.mode, len(status.strikes)
+
+
+def test_no_strike_without_first_reaching_b():
+    driver = _Driver()
+    driver.place(BELL)  # at the bell from the start, never at B
+    assert driver.run_until(5.0) == (Mode.TO_B, 0)
+
+
+def test_strike_sequence_needs_return_to_b():
+    driver = _Driver()
+    assert driver.run_until(0.5) == (Mode.TO_B, 0)
+    driver.place(B)
+    # The approach ends at 1 s: with B reached, the swing to the bell starts.
+    assert driver.run_until(1.2) == (Mode.TO_BELL, 0)
+    driver.place(BELL + [0.003, 0.0, 0.0])  # within tolerance
+    assert driver.run_until(1.5) == (Mode.STRIKE, 1)
+    driver.place(BELL + [0.001, 0.0, 0.0])  # closer: the strike's distance improves
+    # The swing ends at 3 s, the bell reached: back towards B, still one strike.
+    assert driver.run_until(3.5) == (Mode.TO_B, 1)
+    assert driver.run_until(6.0) == (Mode.TO_B, 1)  # waits at the bell: B not reached
+    driver.place(B)
+    mode, strikes = driver.run_until(6.5)
+    assert (mode, strikes) == (Mode.TO_BELL, 1)
+    driver.place(BELL)
+    assert driver.run_until(7.0) == (Mode.STRIKE, 2)
+    status = driver.ringer.Status(driver.context)
+    assert status.strikes[0][1] == pytest.approx(0.001)
+    assert status.strikes[1][1] == pytest.approx(0.0, abs=1e-12)
+    assert driver.ringer.GetOutputPort("strike_count").Eval(driver.context)[0] == 2
+
+
+def test_just_outside_tolerance_is_not_a_strike():
+    driver = _Driver()
+    driver.place(B)
+    driver.run_until(1.2)
+    driver.place(BELL + [0.0, 0.0, 1.001 * TOLERANCE])
+    assert driver.run_until(2.0) == (Mode.TO_BELL, 0)
+
+
+def test_done_finishes_the_segment_then_holds_still():
+    plan = _plan()
+    ringer = BellRinger(plan, BELL, B, TOLERANCE, end_time=0.5)
+    context = ringer.CreateDefaultContext()
+    ringer.GetInputPort("ee_pose").FixValue(context, [*B, 0, 0, 0])
+    q_b = plan.targets["B"]
+    ringer.GetInputPort("arm_state").FixValue(context, np.concatenate([q_b, np.zeros(6)]))
+    simulator = Simulator(ringer, context)
+    simulator.AdvanceTo(0.75)
+    assert ringer.Status(context).mode == Mode.DONE
+    # Still on the approach (it ends at 1 s): its planned velocity, plus feedback.
+    expected = plan.approach.velocity(0.75) + 20.0 * (plan.approach.value(0.75) - q_b)
+    np.testing.assert_allclose(ringer.GetOutputPort("velocity_command").Eval(context), expected)
+    simulator.AdvanceTo(3.0)
+    # At B and the approach over: no new swing, no command.
+    assert ringer.Status(context).segment == 0
+    np.testing.assert_allclose(ringer.GetOutputPort("velocity_command").Eval(context), 0.0,
+                               atol=1e-15)
+
+
+def test_command_is_planned_velocity_plus_feedback():
+    plan = _plan()
+    ringer = BellRinger(plan, BELL, B, TOLERANCE, end_time=10.0, position_gain=3.0)
+    context = ringer.CreateDefaultContext()
+    q = np.full(6, 0.02)
+    ringer.GetInputPort("ee_pose").FixValue(context, [*AWAY, 0, 0, 0])
+    ringer.GetInputPort("arm_state").FixValue(context, np.concatenate([q, np.zeros(6)]))
+    Simulator(ringer, context).AdvanceTo(0.5)
+    expected = plan.approach.velocity(0.5) + 3.0 * (plan.approach.value(0.5) - q)
+    np.testing.assert_allclose(ringer.GetOutputPort("velocity_command").Eval(context), expected)
+
+
+def test_collision_monitor_matches_scene_geometry():
+    from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
+    from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
+    from anno_drake.scenario import Lab5Scenario, ScenarioJointTargets
+
+    scenario = Lab5Scenario()
+    targets = ScenarioJointTargets(scenario)
+    # Halfway along the straight joint path from B to the bell the arm is in the bottle.
+    q_inside = 0.5 * (targets["B"] + targets["bell"])
+    geometry = MakeLab5Geometry(scenario)
+    expected_obstacle, _ = geometry.Clearances(q_inside)
+    assert expected_obstacle < 0
+
+    ids = []
+    station = MakeArmStation(StationConfig(interface="velocity"),
+                             add_scene=lambda plant, parser: ids.append(
+                                 AddLab5Scene(plant, parser, scenario)))
+    monitor = CollisionMonitor(ids[0], max_distance=0.05)
+    station_context = station.CreateDefaultContext()
+    SetArmPositions(station, station_context, q_inside)
+    monitor_context = monitor.CreateDefaultContext()
+    monitor.GetInputPort("query_object").FixValue(
+        monitor_context, station.GetOutputPort("query_object").Eval(station_context)
+    )
+    Simulator(monitor, monitor_context).AdvanceTo(1e-3)  # one sample, at t = 0
+    status = monitor.Status(monitor_context)
+    assert status.min_clearance == pytest.approx(expected_obstacle, abs=1e-12)
+    assert status.penetrations and all(depth > 0 for _, _, depth in status.penetrations)
+    assert any("obstacle" in names for _, names, _ in status.penetrations)
+    assert fk(q_inside)[2, 3] < scenario.obstacle.height  # the ee is low, beside the bottle

@@ -1,0 +1,102 @@
+"""Lab 5 scenario files: defaults, and every kind of bad input named by its field."""
+
+import dataclasses
+
+import pytest
+
+from anno_drake.scenario import (
+    DEFAULT_SCENARIO_PATH,
+    Lab5Scenario,
+    LoadLab5Scenario,
+    ScenarioError,
+    ScenarioJointTargets,
+)
+
+
+def test_default_file_is_spec_scene():
+    assert LoadLab5Scenario(DEFAULT_SCENARIO_PATH) == Lab5Scenario()
+    scenario = LoadLab5Scenario()
+    assert scenario.bell.center == [0.28, -0.24, 0.08]
+    assert scenario.waypoint_b == [0.26, 0.15, 0.08]
+    assert scenario.obstacle.center == [0.27, 0.0, 0.11]
+
+
+def test_partial_file_keeps_defaults():
+    scenario = LoadLab5Scenario(data="bell: {radius: 0.02}\nduration: 30\n")
+    assert scenario.bell.radius == 0.02
+    assert scenario.bell.center == [0.28, -0.24, 0.08]
+    assert scenario.duration == 30.0
+
+
+def test_spec_joint_targets():
+    targets = ScenarioJointTargets(Lab5Scenario())
+    # SPEC.md section 2 (joint 6 is free: it keeps A's value).
+    assert targets["B"][:5] == pytest.approx([0.5234, -1.2835, 0.0904, 0.0, 1.1927], abs=2e-3)
+    assert targets["bell"][:5] == pytest.approx([-0.7085, -1.4472, 0.5651, 0.0, 0.8826],
+                                                abs=2e-3)
+    assert targets["B"][5] == targets["bell"][5] == targets["A"][5]
+
+
+@pytest.mark.parametrize(
+    "text, field_name",
+    [
+        ("bel: {radius: 0.02}", "bel"),
+        ("bell: {radus: 0.02}", "bell.radus"),
+        ("limits: {velocty: [1, 1, 1, 1, 1, 1]}", "limits.velocty"),
+        ("duration: fast", "duration"),
+        ("free_tool_yaw: 3", "free_tool_yaw"),
+        ("waypoint_b: [0.26, 0.15]", "waypoint_b"),
+        ("bell: {center: [0.28, -0.24, nan]}", "bell.center"),
+        ("obstacle: {radius: -0.03}", "obstacle.radius"),
+        ("obstacle: {height: 0}", "obstacle.height"),
+        ("bell: {radius: -1}", "bell.radius"),
+        ("strike_tolerance: -0.005", "strike_tolerance"),
+        ("clearance_margin: 0", "clearance_margin"),
+        ("duration: -100", "duration"),
+        ("limits: {velocity: [0.7854, 0.6981, 0.0, 0.9599, 0.9599, 0.9599]}", "limits.velocity"),
+        ("limits: {acceleration: [0.3, 0.2, 0.3, -0.4, 0.4, 0.4]}", "limits.acceleration"),
+        ("bell: {center: [0.7, 0.0, 0.1]}", "bell.center"),
+        ("waypoint_b: [0.0, 0.6, 0.08]", "waypoint_b"),
+        ("obstacle: {center: [0.1, 0.05, 0.11]}", "obstacle.center"),
+        ("obstacle: {center: [0.27, 0.0, 0.3]}", "obstacle.center"),
+        ("bell: {center: [0.27, 0.0, 0.08]}", "bell.center"),
+        ("- just a list", "scenario"),
+        ("bell: [1, 2, 3]", "bell"),
+    ],
+)
+def test_bad_scenario_names_the_field(text, field_name):
+    with pytest.raises(ScenarioError) as error:
+        LoadLab5Scenario(data=text)
+    assert field_name in str(error.value)
+
+
+def test_bad_yaml_and_missing_file(tmp_path):
+    with pytest.raises(ScenarioError, match="YAML"):
+        LoadLab5Scenario(data="bell: {center: [1, 2")
+    with pytest.raises(ScenarioError, match="does not exist"):
+        LoadLab5Scenario(tmp_path / "missing.yaml")
+
+
+def test_out_of_reach_message_says_how_far():
+    with pytest.raises(ScenarioError, match=r"bell\.center cannot be reached.*out of reach"):
+        LoadLab5Scenario(data="bell: {center: [0.8, 0.0, 0.1]}")
+
+
+def test_script_reports_bad_scenario_before_simulating(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "diagrams" / "lab5_bell.py"
+    spec = importlib.util.spec_from_file_location("lab5_script", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("bell:\n  center: [0.9, 0.0, 0.1]\n")
+    assert module.main(["--scenario", str(bad), "--quiet"]) == 2
+    assert "bell.center" in capsys.readouterr().err
+
+
+def test_dataclass_fields_are_documented():
+    doc = Lab5Scenario.__doc__
+    for item in dataclasses.fields(Lab5Scenario):
+        assert item.name in doc
