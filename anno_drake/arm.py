@@ -179,9 +179,13 @@ def MakeArmStation(
     config = config or StationConfig()
     config.check()
     builder = DiagramBuilder()
+    # Unsampled output ports: with sampled ones (Drake's default) the state the controllers
+    # read during a step is the one sampled at the previous step, a one-step delay that a
+    # position feedback loop turns into a lag of a full step behind its plan.
     plant_config = MultibodyPlantConfig(
         time_step=config.time_step,
         discrete_contact_approximation=config.contact_approximation,
+        use_sampled_output_ports=False,
     )
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     parser = Parser(plant)
@@ -282,11 +286,14 @@ def MakeArmStation(
 def _AddVelocityReference(
     builder: DiagramBuilder, desired_state_port, limit: np.ndarray, time_step: float
 ):
-    """Clip -> integrate -> [q_des; v_des] into the servos. Returns (clip, integrator).
+    """Clip -> integrate -> servo target. Returns (clip, integrator).
 
-    The integrator is discrete, q_des[n+1] = q_des[n] + h v_des[n], updated with the plant's
-    step h: the servos read a piecewise-constant command per step, so this is exact, and the
-    whole station stays discrete (no continuous state for the simulator to integrate).
+    The integrator is discrete, q_ref[n+1] = q_ref[n] + h v[n], updated with the plant's step
+    h: the command is held over each step, so this is exact, and the whole station stays
+    discrete (no continuous state for the simulator to integrate). The servos get
+    [q_ref[n] + h v[n]; v[n]]: SAP applies the PD implicitly, driving the positions at the end
+    of the step towards the target, so the target is where the reference will be then (with
+    q_ref[n] the arm would trail its command by one step).
     """
     clip = builder.AddNamedSystem("velocity_clip", Saturation(-limit, limit))
     identity = np.eye(NUM_JOINTS)
@@ -299,8 +306,14 @@ def _AddVelocityReference(
     builder.Connect(clip.get_output_port(), integrator.get_input_port())
     builder.Connect(integrator.get_output_port(), mux.get_input_port(0))
     builder.Connect(clip.get_output_port(), mux.get_input_port(1))
-    builder.Connect(mux.get_output_port(), desired_state_port)
-    builder.ExportOutput(mux.get_output_port(), "arm.desired_state")
+    zeros = np.zeros((NUM_JOINTS, NUM_JOINTS))
+    target = builder.AddNamedSystem(
+        "servo_target",
+        MatrixGain(np.block([[identity, time_step * identity], [zeros, identity]])),
+    )
+    builder.Connect(mux.get_output_port(), target.get_input_port())
+    builder.Connect(target.get_output_port(), desired_state_port)
+    builder.ExportOutput(target.get_output_port(), "arm.desired_state")
     return clip, integrator
 
 

@@ -64,7 +64,8 @@ class BellRinger(LeafSystem):
     Ports:
         input `ee_pose`: measured ee pose `[x, y, z, roll, pitch, yaw]` (m, rad).
         input `arm_state`: measured `[q; v]` (12).
-        output `velocity_command`: planned qdot + K (planned q - measured q) (rad/s).
+        output `velocity_command`: planned qdot + (h/2) planned qddot + K (planned q -
+            measured q) (rad/s), h being how long the arm holds a command (its step).
         output `mode`: the `Mode` as a number.
         output `strike_count`: strikes so far.
 
@@ -75,6 +76,7 @@ class BellRinger(LeafSystem):
         end_time: after it, the arm holds still (mode DONE).
         period: the state machine's update period (s).
         position_gain: K (1/s).
+        command_hold: h (s), the plant step over which the station holds each command.
     """
 
     def __init__(
@@ -86,8 +88,10 @@ class BellRinger(LeafSystem):
         end_time: float,
         period: float = DEFAULT_RINGER_PERIOD,
         position_gain: float = DEFAULT_POSITION_GAIN,
+        command_hold: float = 1e-3,
     ):
         super().__init__()
+        self._half_step = 0.5 * float(command_hold)
         self._approach = plan.approach
         self._swings = (plan.swing, plan.swing.Reversed())
         self._bell = np.asarray(bell_center, dtype=float)
@@ -165,7 +169,9 @@ class BellRinger(LeafSystem):
             if np.linalg.norm(p - self._goal(index)) <= self._tolerance:
                 elapsed -= segment.duration
                 segment = self._segment(index + 1)
+        # qdot + (h/2) qddot is the plan's mean velocity over the step the command is held for.
         output.SetFromVector(segment.velocity(elapsed)
+                             + self._half_step * segment.acceleration(elapsed)
                              + self._gain * (segment.value(elapsed) - q))
 
     def _CalcMode(self, context: Context, output: BasicVector) -> None:

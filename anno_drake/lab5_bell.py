@@ -58,7 +58,8 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     ringer = builder.AddNamedSystem(
         "bell_ringer",
         BellRinger(plan, scenario.bell.center, scenario.waypoint_b, scenario.strike_tolerance,
-                   end_time=duration),
+                   end_time=duration,
+                   command_hold=station.GetSubsystemByName("plant").time_step()),
     )
     builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), ringer.GetInputPort("ee_pose"))
     builder.Connect(station.GetOutputPort("arm.state"), ringer.GetInputPort("arm_state"))

@@ -1,0 +1,174 @@
+"""Lab 3: quintic joint trajectories through via points, inside the course's motion limits.
+
+The four ee waypoints of SPEC.md go through IK on one consistent branch (each solution nearest
+the previous one, the first nearest home); a minimum-jerk quintic through them, timed as fast
+as the course limits allow, passes points 2 and 3 at speed and stops at point 4. Its joint
+velocities go to the arm's velocity interface as feed-forward, with position feedback on the
+planned q:
+
+    trajectory [q; qdot], qddot --\\
+                                   follower --> station (arm.velocity)
+    arm.position_measured --------/
+
+The follower sends qdot + (h/2) qddot + K (q_plan - q): the command is held over each plant
+step h, and qdot + (h/2) qddot is the plan's mean velocity over the step to second order, so the
+integrated reference does not trail the plan by half a step.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer
+
+from anno_drake.arm import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.kinematics import ik_nearest, pose_to_transform
+from anno_drake.limits import NUM_JOINTS, MotionLimits
+from anno_drake.quintic import QuinticTrajectory, time_quintic_trajectory
+from anno_drake.quintic_source import QuinticTrajectorySource
+
+HOME = np.zeros(NUM_JOINTS)
+WAYPOINTS = np.array([
+    [0.2289, 0.0, 0.454, 1.57, 0.0, 0.0],
+    [0.3, 0.25, 0.322, 1.57, -1.57, 0.0],
+    [0.3, 0.1, 0.172, 1.57, -1.57, 0.0],
+    [0.3, -0.1, 0.122, 1.57, -1.57, 0.0],
+])
+SEED_ERRORS = [4.03e-3, 3.82e-3, 3.73e-3]  # at points 2, 3, 4 (m)
+SEED_SPEEDS = [0.068, 0.026]  # through points 2, 3 (m/s)
+DEFAULT_POSITION_GAIN = 20.0
+# The trajectory is timed to the limits times this: the simulated arm tracks it with a lag of
+# about one step, which adds a few 1e-5 to the peaks.
+LIMIT_SAFETY = 0.999
+SETTLE_TIME = 1.0
+LOG_PERIOD = 1e-3
+
+
+def Lab3JointWaypoints(waypoints=WAYPOINTS) -> np.ndarray:
+    """IK of the ee waypoints on one branch: each solution nearest the previous one."""
+    q_points, q_near = [], HOME
+    for index, pose in enumerate(np.asarray(waypoints, dtype=float)):
+        try:
+            q_near = ik_nearest(pose_to_transform(pose), q_near)
+        except ValueError as error:
+            raise ValueError(f"waypoint {index + 1}: {error}") from error
+        q_points.append(q_near)
+    return np.array(q_points)
+
+
+def MakeLab3Trajectory(limits: MotionLimits | None = None) -> QuinticTrajectory:
+    """The minimum-jerk quintic through the Lab 3 joint waypoints, timed to the limits."""
+    velocity_limit, acceleration_limit = (limits or MotionLimits()).validated("limits")
+    return time_quintic_trajectory(Lab3JointWaypoints(), LIMIT_SAFETY * velocity_limit,
+                                   LIMIT_SAFETY * acceleration_limit)
+
+
+@dataclass
+class Lab3Diagram:
+    """A built Lab 3 diagram and its handles."""
+
+    diagram: Diagram
+    station: Diagram
+    trajectory: QuinticTrajectory
+    state_logger: object
+
+
+def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System | None = None,
+                    position_gain: float = DEFAULT_POSITION_GAIN, meshcat=None) -> Lab3Diagram:
+    """Wires the trajectory role, the follower and the velocity-controlled arm.
+
+    Args:
+        trajectory: default `MakeLab3Trajectory()`.
+        source: a system for the trajectory role (output `state`, [q; qdot], 12, and
+            optionally `acceleration`, 6); default a `QuinticTrajectorySource` of the
+            trajectory.
+        position_gain: K (1/s) of the follower.
+    """
+    trajectory = trajectory or MakeLab3Trajectory()
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem(
+        "station", MakeArmStation(StationConfig(interface="velocity"), meshcat=meshcat)
+    )
+    source = builder.AddNamedSystem("trajectory", source or QuinticTrajectorySource(trajectory))
+    time_step = station.GetSubsystemByName("plant").time_step()
+    has_acceleration = source.HasOutputPort("acceleration")
+    sizes = [2 * NUM_JOINTS, NUM_JOINTS] + ([NUM_JOINTS] if has_acceleration else [])
+    mux = builder.AddNamedSystem("follower_inputs", Multiplexer(sizes))
+    identity = np.eye(NUM_JOINTS)
+    blocks = [position_gain * identity, identity, -position_gain * identity]
+    if has_acceleration:
+        blocks.append(0.5 * time_step * identity)
+    follower = builder.AddNamedSystem("follower", MatrixGain(np.hstack(blocks)))
+    builder.Connect(source.GetOutputPort("state"), mux.get_input_port(0))
+    builder.Connect(station.GetOutputPort("arm.position_measured"), mux.get_input_port(1))
+    if has_acceleration:
+        builder.Connect(source.GetOutputPort("acceleration"), mux.get_input_port(2))
+    builder.Connect(mux.get_output_port(), follower.get_input_port())
+    builder.Connect(follower.get_output_port(), station.GetInputPort("arm.velocity"))
+    state_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, LOG_PERIOD)
+    state_logger.set_name("log_state")
+    diagram = builder.Build()
+    diagram.set_name("lab3")
+    return Lab3Diagram(diagram, station, trajectory, state_logger)
+
+
+def RunLab3(limits: MotionLimits | None = None) -> dict:
+    """Simulates Lab 3 and measures the ee at each via time from the plant.
+
+    Returns:
+        The figures of `diagrams/lab3_trajectory.py --json` plus "trajectory".
+    """
+    velocity_limit, acceleration_limit = (limits or MotionLimits()).validated("limits")
+    lab = MakeLab3Diagram(MakeLab3Trajectory(limits))
+    trajectory = lab.trajectory
+    context = lab.diagram.CreateDefaultContext()
+    station_context = lab.station.GetMyMutableContextFromRoot(context)
+    SetArmPositions(lab.station, station_context, trajectory.via_positions()[0])
+    plant = lab.station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyContextFromRoot(context)
+    ee = plant.GetFrameByName(EE_FRAME_NAME)
+    simulator = Simulator(lab.diagram, context)
+    time_step = plant.time_step()
+
+    def ee_now():
+        X_WE = plant.CalcRelativeTransform(plant_context, plant.world_frame(), ee)
+        V_WE = ee.CalcSpatialVelocityInWorld(plant_context)
+        return np.array(X_WE.translation()), np.array(V_WE.translational())
+
+    waypoints = []
+    for target, via_time in zip(WAYPOINTS[1:], trajectory.via_times()[1:]):
+        # The discrete plant's state is defined at its steps: take the steps on either side
+        # of the via time and interpolate linearly between them. (Any time in (t_n, t_n + h]
+        # holds the state of step n + 1, so half a step on is a safe place to read it.)
+        before = np.floor(via_time / time_step + 1e-9) * time_step
+        simulator.AdvanceTo(before)
+        p_before, v_before = ee_now()
+        simulator.AdvanceTo(before + 0.5 * time_step)
+        p_after, v_after = ee_now()
+        fraction = (via_time - before) / time_step
+        p = p_before + fraction * (p_after - p_before)
+        v = v_before + fraction * (v_after - v_before)
+        waypoints.append({
+            "target": target,
+            "time": float(via_time),
+            "reached": p,
+            "error": float(np.linalg.norm(p - target[:3])),
+            "speed": float(np.linalg.norm(v)),
+        })
+    simulator.AdvanceTo(trajectory.end_time() + SETTLE_TIME)
+    log = lab.state_logger.FindLog(context)
+    v = log.data()[NUM_JOINTS:].T
+    acceleration = np.diff(v, axis=0) / np.diff(log.sample_times())[:, None]
+    return {
+        "waypoints": waypoints,
+        "duration": float(trajectory.end_time() - trajectory.start_time()),
+        "max_velocity_ratio": float(np.max(np.abs(v) / velocity_limit)),
+        "max_acceleration_ratio": float(np.max(np.abs(acceleration) / acceleration_limit)),
+        "planned_velocity_ratio": float(np.max(trajectory.peak_velocity() / velocity_limit)),
+        "planned_acceleration_ratio": float(
+            np.max(trajectory.peak_acceleration() / acceleration_limit)
+        ),
+        "segment_durations": trajectory.segment_durations(),
+        "trajectory": trajectory,
+    }

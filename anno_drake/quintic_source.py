@@ -1,0 +1,39 @@
+"""QuinticTrajectorySource: a QuinticTrajectory as a system of time (the role "trajectory")."""
+
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from anno_drake.quintic import QuinticTrajectory
+
+
+class QuinticTrajectorySource(LeafSystem):
+    """Outputs a joint trajectory as pure functions of the context time.
+
+    Ports:
+        output `state`: `[q; qdot]` (2n; rad, rad/s).
+        output `acceleration`: `qddot` (n; rad/s^2).
+
+    Before the start it holds the first point, after the end the last point, at rest.
+    """
+
+    def __init__(self, trajectory: QuinticTrajectory):
+        super().__init__()
+        self._trajectory = trajectory
+        n = trajectory.num_joints()
+        self.DeclareVectorOutputPort("state", 2 * n, self._CalcState,
+                                     prerequisites_of_calc={self.time_ticket()})
+        self.DeclareVectorOutputPort("acceleration", n, self._CalcAcceleration,
+                                     prerequisites_of_calc={self.time_ticket()})
+
+    @property
+    def trajectory(self) -> QuinticTrajectory:
+        return self._trajectory
+
+    def _CalcState(self, context: Context, output: BasicVector) -> None:
+        q, qd, _ = self._trajectory.value(context.get_time())
+        n = self._trajectory.num_joints()
+        output.get_mutable_value()[:n] = q
+        output.get_mutable_value()[n:] = qd
+
+    def _CalcAcceleration(self, context: Context, output: BasicVector) -> None:
+        _, _, qdd = self._trajectory.value(context.get_time())
+        output.SetFromVector(qdd)

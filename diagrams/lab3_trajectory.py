@@ -1,0 +1,62 @@
+#!/usr/bin/env python3
+"""Lab 3: a quintic joint trajectory through four ee waypoints, inside the course's limits.
+
+The waypoints of SPEC.md (home, then (0.3, 0.25, 0.322), (0.3, 0.1, 0.172) and
+(0.3, -0.1, 0.122) with the tool pitched -1.57) go through IK on one branch. A quintic per joint
+per segment joins them, the via velocities and accelerations chosen to minimise the squared jerk
+over the whole path (so the arm passes points 2 and 3 at speed), the segment durations the
+shortest that keep every joint within the course's velocity and acceleration limits (times
+0.999, a margin for tracking). The joint velocities go to the arm's velocity interface as
+feed-forward, with position feedback on the planned q; the ee position and speed at each via
+time are read from the simulated plant.
+
+JSON (--json FILE): {"waypoints": [{"target", "reached", "error", "speed"}, ...], "duration",
+"max_velocity_ratio", "max_acceleration_ratio"} (m, m/s, s; ratios are the simulated peak
+|qdot| / v_max and |qddot| / a_max over all joints).
+"""
+
+import sys
+
+from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS, RunLab3
+
+JSON_KEYS = ("waypoints", "duration", "max_velocity_ratio", "max_acceleration_ratio")
+
+
+def Report(results: dict) -> str:
+    """The Lab 3 figures as text."""
+    rows = []
+    seed_speeds = SEED_SPEEDS + [0.0]
+    for index, (entry, seed_error, seed_speed) in enumerate(
+        zip(results["waypoints"], SEED_ERRORS, seed_speeds)
+    ):
+        rows.append([
+            str(index + 2), f"{entry['time']:.3f}",
+            "(" + ", ".join(f"{value:.4f}" for value in entry["target"][:3]) + ")",
+            f"{entry['error']:.1e}", f"{seed_error:.1e}", f"{entry['speed']:.4f}",
+            f"{seed_speed:.3f}" if index < 2 else "~0",
+        ])
+    return "\n".join([
+        "Lab 3 - quintic trajectory through via points (velocity control)",
+        FormatTable(["point", "time (s)", "target (m)", "error (m)", "seed error (m)",
+                     "ee speed (m/s)", "seed speed (m/s)"], rows),
+        f"duration {results['duration']:.3f} s (segments "
+        + ", ".join(f"{d:.3f}" for d in results["segment_durations"]) + " s); "
+        f"peak |qdot| / v_max = {results['max_velocity_ratio']:.4f}, "
+        f"peak |qddot| / a_max = {results['max_acceleration_ratio']:.4f} (simulated)",
+    ])
+
+
+def main(argv=None) -> int:
+    parser = MakeLabArgumentParser(__doc__)
+    args = parser.parse_args(argv)
+    results = RunLab3()
+    if not args.quiet:
+        print(Report(results))
+    if args.json:
+        WriteJson(args.json, {key: results[key] for key in JSON_KEYS})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

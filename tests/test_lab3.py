@@ -1,0 +1,73 @@
+"""Lab 3 simulated headlessly, and the quintic trajectory source."""
+
+import numpy as np
+import pytest
+
+from anno_drake.kinematics import fk
+from anno_drake.lab3_trajectory import WAYPOINTS, Lab3JointWaypoints, MakeLab3Trajectory, RunLab3
+from anno_drake.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT
+from anno_drake.quintic_source import QuinticTrajectorySource
+
+
+@pytest.fixture(scope="module")
+def results():
+    return RunLab3()
+
+
+def test_via_points_reached_at_speed(results):
+    points = results["waypoints"]
+    assert len(points) == 3
+    for entry in points:
+        assert entry["error"] <= 1e-4
+        np.testing.assert_allclose(entry["reached"], entry["target"][:3], atol=1e-4)
+    assert points[0]["speed"] >= 0.01 and points[1]["speed"] >= 0.01
+    assert points[2]["speed"] <= 1e-3
+
+
+def test_simulated_motion_within_course_limits(results):
+    assert results["max_velocity_ratio"] <= 1.0
+    assert results["max_acceleration_ratio"] <= 1.0
+    # Timed to be fast: the binding limit is nearly reached.
+    assert max(results["max_velocity_ratio"], results["max_acceleration_ratio"]) >= 0.99
+
+
+def test_joint_waypoints_are_one_branch():
+    q_points = Lab3JointWaypoints()
+    for q, pose in zip(q_points, WAYPOINTS, strict=True):
+        np.testing.assert_allclose(fk(q)[:3, 3], pose[:3], atol=1e-12)
+    # Consecutive solutions are the nearest ones: no joint swings by more than pi.
+    assert np.abs(np.diff(q_points, axis=0)).max() < np.pi
+
+
+def test_trajectory_passes_waypoints_with_nonzero_velocity():
+    trajectory = MakeLab3Trajectory()
+    q_points = Lab3JointWaypoints()
+    for index, t in enumerate(trajectory.via_times()):
+        q, qd, _ = trajectory.value(t)
+        np.testing.assert_allclose(q, q_points[index], atol=1e-12)
+        if index in (1, 2):
+            assert np.linalg.norm(qd) > 0.05
+    assert np.all(trajectory.peak_velocity() <= COURSE_VELOCITY_LIMIT)
+    assert np.all(trajectory.peak_acceleration() <= COURSE_ACCELERATION_LIMIT)
+
+
+def test_source_outputs_are_the_trajectory():
+    trajectory = MakeLab3Trajectory()
+    source = QuinticTrajectorySource(trajectory)
+    context = source.CreateDefaultContext()
+    for t in [0.0, 1.3, trajectory.via_times()[2], trajectory.end_time() + 5.0]:
+        context.SetTime(t)
+        q, qd, qdd = trajectory.value(t)
+        np.testing.assert_array_equal(source.GetOutputPort("state").Eval(context),
+                                      np.concatenate([q, qd]))
+        np.testing.assert_array_equal(source.GetOutputPort("acceleration").Eval(context), qdd)
+    # After the end: the last point, at rest.
+    context.SetTime(trajectory.end_time() + 5.0)
+    np.testing.assert_array_equal(source.GetOutputPort("state").Eval(context)[6:], 0.0)
+
+
+def test_unreachable_waypoint_names_it():
+    bad = WAYPOINTS.copy()
+    bad[2, :3] = [0.9, 0.0, 0.2]
+    with pytest.raises(ValueError, match="waypoint 3"):
+        Lab3JointWaypoints(bad)
