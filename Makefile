@@ -10,10 +10,13 @@ LABS := $(sort $(wildcard diagrams/lab*.py))
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
+# pip's output goes to .venv/install.log, shown only when the install fails.
 $(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	@echo "installing anno-drake and its dependencies into $(VENV) (log: $(VENV)/install.log)"
+	@$(BIN)/python -m pip install --upgrade pip > $(VENV)/install.log 2>&1 \
+		&& $(BIN)/python -m pip install -e '.[test]' >> $(VENV)/install.log 2>&1 \
+		|| (cat $(VENV)/install.log; exit 1)
+	@touch $(STAMP)
 
 # Every lab, headless, with its figures against the seed's; JSON under results/.
 run: $(STAMP)

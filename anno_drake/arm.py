@@ -39,7 +39,6 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
     Demultiplexer,
-    DiscreteDerivative,
     LinearSystem,
     MatrixGain,
     Multiplexer,
@@ -210,8 +209,8 @@ def MakeArmStation(
     ApplyArmCollisionFilters(plant, scene_graph)
 
     # Feed-forward torque on the measured state: gravity, and with acceleration_feedforward also
-    # M(q) a_ref + C(q, v) v for the reference's acceleration (its velocity's backward
-    # difference), so that the servos track without the lag a pure PD has. It uses this plant
+    # M(q) a_ref + C(q, v) v for the reference's acceleration, so that the servos track without
+    # the lag a pure PD has. It uses this plant
     # (owned by the diagram, so it lives as long as the system does); the scene is welded, so
     # the arm has all the dofs.
     if plant.num_positions() != NUM_JOINTS or plant.num_velocities() != NUM_JOINTS:
@@ -233,8 +232,15 @@ def MakeArmStation(
         builder, plant.get_desired_state_input_port(arm), limit, config.time_step
     )
     if config.acceleration_feedforward:
+        # a_ref[n] = (v[n] - v[n-1]) / h, the acceleration over the step now commanded: a
+        # discrete linear system with feedthrough (x[n+1] = v[n], y = (v[n] - x[n]) / h).
+        # Drake's DiscreteDerivative reports it one step late, which shows as overshoot.
+        identity = np.eye(NUM_JOINTS)
         derivative = builder.AddNamedSystem(
-            "reference_acceleration", DiscreteDerivative(NUM_JOINTS, config.time_step)
+            "reference_acceleration",
+            LinearSystem(A=np.zeros((NUM_JOINTS, NUM_JOINTS)), B=identity,
+                         C=-identity / config.time_step, D=identity / config.time_step,
+                         time_period=config.time_step),
         )
         builder.Connect(clip.get_output_port(), derivative.get_input_port())
         builder.Connect(derivative.get_output_port(),
