@@ -20,6 +20,7 @@ from anno_drake.kinematics import (
     transform_to_pose,
 )
 from anno_drake.limits import NUM_JOINTS
+from anno_drake.roles import BuildReplacement
 
 HOME = np.zeros(NUM_JOINTS)
 
@@ -66,8 +67,11 @@ def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=Non
 
     Args:
         command: "joints" to command joint positions, "pose" to command ee poses through IK.
-        ik: a system for the IK role (inputs `ee_pose`, `position_measured`; output
-            `position_command`); default `IkSystem`.
+        ik: a system (or a factory of one) for the IK role, see `anno_drake.roles`: inputs
+            `ee_pose`, `position_measured`; output `position_command`. Default `IkSystem`.
+
+    Raises:
+        RoleContractError: when the replacement's ports do not match the role.
         meshcat: optional Meshcat instance to draw the arm in.
     """
     if command not in ("joints", "pose"):
@@ -79,7 +83,7 @@ def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=Non
     if command == "joints":
         builder.ExportInput(station.GetInputPort("arm.position"), "q_command")
     else:
-        ik = builder.AddNamedSystem("ik", ik or IkSystem())
+        ik = builder.AddNamedSystem("ik", BuildReplacement(ik, "ik") if ik else IkSystem())
         builder.Connect(station.GetOutputPort("arm.position_measured"),
                         ik.GetInputPort("position_measured"))
         builder.Connect(ik.GetOutputPort("position_command"), station.GetInputPort("arm.position"))

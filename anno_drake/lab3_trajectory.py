@@ -27,6 +27,7 @@ from anno_drake.kinematics import ik_nearest, pose_to_transform
 from anno_drake.limits import NUM_JOINTS, MotionLimits
 from anno_drake.quintic import QuinticTrajectory, time_quintic_trajectory
 from anno_drake.quintic_source import QuinticTrajectorySource
+from anno_drake.roles import BuildReplacement
 
 HOME = np.zeros(NUM_JOINTS)
 WAYPOINTS = np.array([
@@ -80,9 +81,10 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
 
     Args:
         trajectory: default `MakeLab3Trajectory()`.
-        source: a system for the trajectory role (output `state`, [q; qdot], 12, and
-            optionally `acceleration`, 6); default a `QuinticTrajectorySource` of the
-            trajectory.
+        source: a system (or a factory of one) for the trajectory role, see
+            `anno_drake.roles`: output `state`, [q; qdot] (12), optionally `acceleration` (6).
+            Default a `QuinticTrajectorySource` of the trajectory. The lab still measures at
+            the trajectory's via times.
         position_gain: K (1/s) of the follower.
     """
     trajectory = trajectory or MakeLab3Trajectory()
@@ -90,7 +92,15 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     station = builder.AddNamedSystem(
         "station", MakeArmStation(StationConfig(interface="velocity"), meshcat=meshcat)
     )
-    source = builder.AddNamedSystem("trajectory", source or QuinticTrajectorySource(trajectory))
+    if source is None:
+        source = QuinticTrajectorySource(trajectory)
+    else:
+        velocity_limit, acceleration_limit = MotionLimits().validated("limits")
+        source = BuildReplacement(
+            source, "trajectory", q_points=Lab3JointWaypoints(), velocity_limit=velocity_limit,
+            acceleration_limit=acceleration_limit, via_times=trajectory.via_times(),
+        )
+    source = builder.AddNamedSystem("trajectory", source)
     time_step = station.GetSubsystemByName("plant").time_step()
     has_acceleration = source.HasOutputPort("acceleration")
     sizes = [2 * NUM_JOINTS, NUM_JOINTS] + ([NUM_JOINTS] if has_acceleration else [])
@@ -113,14 +123,18 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     return Lab3Diagram(diagram, station, trajectory, state_logger)
 
 
-def RunLab3(limits: MotionLimits | None = None) -> dict:
+def RunLab3(limits: MotionLimits | None = None, source=None) -> dict:
     """Simulates Lab 3 and measures the ee at each via time from the plant.
+
+    Args:
+        limits: the motion limits (default: the course's).
+        source: a replacement for the trajectory role (see `MakeLab3Diagram`).
 
     Returns:
         The figures of `diagrams/lab3_trajectory.py --json` plus "trajectory".
     """
     velocity_limit, acceleration_limit = (limits or MotionLimits()).validated("limits")
-    lab = MakeLab3Diagram(MakeLab3Trajectory(limits))
+    lab = MakeLab3Diagram(MakeLab3Trajectory(limits), source=source)
     trajectory = lab.trajectory
     context = lab.diagram.CreateDefaultContext()
     station_context = lab.station.GetMyMutableContextFromRoot(context)

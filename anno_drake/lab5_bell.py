@@ -18,6 +18,7 @@ from anno_drake.bell_planner import BellPlan, PlanBellRinging
 from anno_drake.bell_ringer import BellRinger, CollisionMonitor
 from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
 from anno_drake.limits import NUM_JOINTS
+from anno_drake.roles import BuildReplacement
 from anno_drake.scenario import Lab5Scenario
 
 # SPEC.md: the seed's and the other report's strike counts, and the bound.
@@ -38,11 +39,25 @@ class Lab5Diagram:
     plan: BellPlan
     scenario: Lab5Scenario
     state_logger: object
+    ee_logger: object
 
 
 def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshcat=None,
-                    duration: float | None = None) -> Lab5Diagram:
-    """Plans (unless given a plan) and wires the Lab 5 diagram for a checked scenario."""
+                    duration: float | None = None, ringer=None) -> Lab5Diagram:
+    """Plans (unless given a plan) and wires the Lab 5 diagram for a checked scenario.
+
+    Args:
+        scenario: a checked scenario.
+        plan: the planned motion; default `PlanBellRinging(scenario)`.
+        meshcat: optional Meshcat instance.
+        duration: simulated time; default the scenario's.
+        ringer: a system (or a factory of one) for the bell_ringer role, see
+            `anno_drake.roles`: inputs `ee_pose` (6), `arm_state` (12); output
+            `velocity_command` (6). Default `BellRinger`. The lab counts strikes itself.
+
+    Raises:
+        RoleContractError: when the replacement's ports do not match the role.
+    """
     plan = plan or PlanBellRinging(scenario)
     duration = scenario.duration if duration is None else duration
     builder = DiagramBuilder()
@@ -55,12 +70,14 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
         "station",
         MakeArmStation(StationConfig(interface="velocity"), add_scene=add_scene, meshcat=meshcat),
     )
-    ringer = builder.AddNamedSystem(
-        "bell_ringer",
-        BellRinger(plan, scenario.bell.center, scenario.waypoint_b, scenario.strike_tolerance,
-                   end_time=duration,
-                   command_hold=station.GetSubsystemByName("plant").time_step()),
-    )
+    if ringer is None:
+        ringer = BellRinger(plan, scenario.bell.center, scenario.waypoint_b,
+                            scenario.strike_tolerance, end_time=duration,
+                            command_hold=station.GetSubsystemByName("plant").time_step())
+    else:
+        ringer = BuildReplacement(ringer, "bell_ringer", plan=plan, scenario=scenario,
+                                  end_time=duration)
+    ringer = builder.AddNamedSystem("bell_ringer", ringer)
     builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), ringer.GetInputPort("ee_pose"))
     builder.Connect(station.GetOutputPort("arm.state"), ringer.GetInputPort("arm_state"))
     builder.Connect(ringer.GetOutputPort("velocity_command"), station.GetInputPort("arm.velocity"))
@@ -71,14 +88,50 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     builder.Connect(station.GetOutputPort("query_object"), monitor.GetInputPort("query_object"))
     state_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, STATE_LOG_PERIOD)
     state_logger.set_name("log_state")
+    ee_logger = LogVectorOutput(station.GetOutputPort("arm.ee_pose_measured"), builder,
+                                STATE_LOG_PERIOD)
+    ee_logger.set_name("log_ee_pose")
     diagram = builder.Build()
     diagram.set_name("lab5")
-    return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger)
+    return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger,
+                       ee_logger)
 
 
 def MonitorRange(scenario: Lab5Scenario) -> float:
     """Distances the collision monitor computes (beyond it pairs are culled)."""
     return max(0.05, 3 * scenario.clearance_margin)
+
+
+def CountStrikes(times, positions, bell_center, waypoint_b, tolerance: float) -> list:
+    """Strikes in a logged ee path, by the task's rule, independently of any state machine.
+
+    A strike is the ee origin within `tolerance` of the bell centre, counted once; the next one
+    counts only after the ee has been within `tolerance` of B again. The arm starts unarmed, so
+    the first strike needs a visit to B too.
+
+    Args:
+        times: (T,) sample times (s).
+        positions: (T, 3) ee origin positions (m).
+
+    Returns:
+        [(time of the strike, closest distance to the bell centre while within tolerance)].
+    """
+    positions = np.asarray(positions, dtype=float)
+    to_bell = np.linalg.norm(positions - np.asarray(bell_center, dtype=float), axis=1)
+    to_b = np.linalg.norm(positions - np.asarray(waypoint_b, dtype=float), axis=1)
+    strikes, armed, inside = [], False, False
+    for t, distance_bell, distance_b in zip(times, to_bell, to_b):
+        if distance_b <= tolerance:
+            armed = True
+        if distance_bell <= tolerance:
+            if armed:
+                strikes.append([float(t), float(distance_bell)])
+                armed, inside = False, True
+            elif inside:
+                strikes[-1][1] = min(strikes[-1][1], float(distance_bell))
+        else:
+            inside = False
+    return [tuple(strike) for strike in strikes]
 
 
 def _peak_ratios(times, state, scenario) -> tuple[float, float]:
@@ -89,7 +142,7 @@ def _peak_ratios(times, state, scenario) -> tuple[float, float]:
             float(np.max(np.abs(acceleration) / acceleration_limit)))
 
 
-def RunLab5(scenario: Lab5Scenario, duration: float | None = None) -> dict:
+def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None) -> dict:
     """Plans, simulates and measures Lab 5.
 
     Returns:
@@ -99,7 +152,7 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None) -> dict:
     start = time.perf_counter()
     plan = PlanBellRinging(scenario, MakeLab5Geometry(scenario))
     planning_time = time.perf_counter() - start
-    lab = MakeLab5Diagram(scenario, plan, duration=duration)
+    lab = MakeLab5Diagram(scenario, plan, duration=duration, ringer=ringer)
     context = lab.diagram.CreateDefaultContext()
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context),
                     plan.targets["A"])
@@ -107,12 +160,19 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None) -> dict:
     wall = time.perf_counter()
     simulator.AdvanceTo(duration)
     simulation_time = time.perf_counter() - wall
-    strikes = lab.ringer.Status(lab.ringer.GetMyContextFromRoot(context)).strikes
+    ee_log = lab.ee_logger.FindLog(context)
+    strikes = CountStrikes(ee_log.sample_times(), ee_log.data()[:3].T, scenario.bell.center,
+                           scenario.waypoint_b, scenario.strike_tolerance)
+    # The built-in state machine counts too: its count is kept beside the lab's as a check.
+    ringer_strikes = None
+    if isinstance(lab.ringer, BellRinger):
+        ringer_strikes = len(lab.ringer.Status(lab.ringer.GetMyContextFromRoot(context)).strikes)
     monitor = lab.monitor.Status(lab.monitor.GetMyContextFromRoot(context))
     log = lab.state_logger.FindLog(context)
     velocity_ratio, acceleration_ratio = _peak_ratios(log.sample_times(), log.data(), scenario)
     return {
         "strikes": len(strikes),
+        "ringer_strikes": ringer_strikes,
         "strike_times": [t for t, _ in strikes],
         "strike_errors": [d for _, d in strikes],
         "min_clearance": monitor.min_clearance,

@@ -16,6 +16,7 @@ from anno_drake.cartesian_reference import CartesianReference, CartesianReferenc
 from anno_drake.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
 from anno_drake.kinematics import _transform_from_pose
 from anno_drake.limits import NUM_JOINTS
+from anno_drake.roles import BuildReplacement
 
 # Loggers sample every 5 ms: the figures (stops, drifts, peaks) change slowly on that scale.
 LOG_PERIOD = 5e-3
@@ -51,18 +52,25 @@ def MakeVelocityControlDiagram(
     Args:
         reference: what the ee should do.
         gain: feedback gain of the built-in controller (0: open loop); ignored with `controller`.
-        controller: a system for the controller role: inputs `V_WE_desired` (6), optionally
-            `X_WE_desired` (6), `arm_state` (12); output `velocity_command` (6).
+        controller: a system (or a factory of one) for the controller role, see
+            `anno_drake.roles`: inputs `V_WE_desired` (6), optionally `X_WE_desired` (6),
+            `arm_state` (12); output `velocity_command` (6).
         meshcat: optional Meshcat instance.
+
+    Raises:
+        RoleContractError: when the replacement's ports do not match the role.
     """
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem(
-        "station", MakeArmStation(StationConfig(interface="velocity"), meshcat=meshcat)
-    )
+    config = StationConfig(interface="velocity")
+    station = builder.AddNamedSystem("station", MakeArmStation(config, meshcat=meshcat))
     source = builder.AddNamedSystem("reference", CartesianReferenceSource(reference))
-    controller = builder.AddNamedSystem(
-        "controller", controller or JacobianVelocityController(gain=gain)
-    )
+    if controller is None:
+        controller = JacobianVelocityController(gain=gain, velocity_limit=config.velocity_limit)
+    else:
+        controller = BuildReplacement(controller, "controller",
+                                      velocity_limit=np.asarray(config.velocity_limit),
+                                      gain=gain)
+    controller = builder.AddNamedSystem("controller", controller)
     builder.Connect(source.GetOutputPort("V_WE"), controller.GetInputPort("V_WE_desired"))
     if controller.HasInputPort("X_WE_desired"):
         builder.Connect(source.GetOutputPort("X_WE"), controller.GetInputPort("X_WE_desired"))

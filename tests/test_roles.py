@@ -1,0 +1,167 @@
+"""Role contracts: the built-ins meet them, replacements are checked before any simulation."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import LeafSystem
+
+from anno_drake.bell_planner import PlanBellRinging
+from anno_drake.bell_ringer import BellRinger
+from anno_drake.ik_system import IkSystem
+from anno_drake.jacobian_controller import JacobianVelocityController
+from anno_drake.lab1_kinematics import MakeLab1Diagram
+from anno_drake.lab2_velocity import MakeLab2Diagram, MakeLab2Reference
+from anno_drake.lab3_trajectory import MakeLab3Diagram, MakeLab3Trajectory
+from anno_drake.lab5_bell import MakeLab5Diagram
+from anno_drake.quintic_source import QuinticTrajectorySource
+from anno_drake.roles import (
+    ROLES,
+    BuildReplacement,
+    CheckRole,
+    DescribeRoles,
+    LoadReplacement,
+    RoleContractError,
+)
+from anno_drake.scenario import Lab5Scenario
+from anno_drake.velocity_control import SimulateVelocityLab
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.fixture(scope="module")
+def lab5_plan():
+    return PlanBellRinging(Lab5Scenario())
+
+
+def _built_ins(lab5_plan):
+    scenario = Lab5Scenario()
+    return {
+        "ik": [IkSystem()],
+        "controller": [JacobianVelocityController(gain=0.0), JacobianVelocityController()],
+        "trajectory": [QuinticTrajectorySource(MakeLab3Trajectory())],
+        "bell_ringer": [BellRinger(lab5_plan, scenario.bell.center, scenario.waypoint_b,
+                                   scenario.strike_tolerance, end_time=100.0)],
+    }
+
+
+def test_every_built_in_meets_its_contract(lab5_plan):
+    built_ins = _built_ins(lab5_plan)
+    assert set(built_ins) == set(ROLES)
+    for role, systems in built_ins.items():
+        for system in systems:
+            CheckRole(system, role)
+            reference = LoadReplacement(ROLES[role].reference)
+            assert isinstance(system, reference)
+
+
+class _WrongSizeController(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("V_WE_desired", 6)
+        self.DeclareVectorInputPort("arm_state", 12)
+        self.DeclareVectorOutputPort("velocity_command", 5,
+                                     lambda context, output: output.SetZero())
+
+
+class _MissingPortIk(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("pose", 6)
+        self.DeclareVectorInputPort("position_measured", 6)
+        self.DeclareVectorOutputPort("position_command", 6,
+                                     lambda context, output: output.SetZero())
+
+
+def test_wrong_size_is_rejected_before_simulation():
+    with pytest.raises(RoleContractError, match=r"'velocity_command' has size 5.*needs 6"):
+        MakeLab2Diagram(controller=_WrongSizeController())
+
+
+def test_missing_port_is_named():
+    with pytest.raises(RoleContractError, match=r"no input port 'ee_pose'.*'pose' \(6\)"):
+        MakeLab1Diagram("pose", ik=_MissingPortIk())
+
+
+def test_not_a_system_is_rejected():
+    with pytest.raises(RoleContractError, match="must be a Drake System"):
+        BuildReplacement(lambda: 42, "controller")
+    with pytest.raises(RoleContractError, match="System or a factory"):
+        BuildReplacement(3.0, "controller")
+
+
+def test_factory_gets_only_the_arguments_it_names():
+    seen = {}
+
+    def factory(velocity_limit):
+        seen["velocity_limit"] = velocity_limit
+        return JacobianVelocityController(gain=0.0, velocity_limit=velocity_limit)
+
+    system = BuildReplacement(factory, "controller", velocity_limit=np.full(6, 2.0), gain=4.0)
+    assert isinstance(system, JacobianVelocityController)
+    np.testing.assert_array_equal(seen["velocity_limit"], np.full(6, 2.0))
+
+
+def test_built_in_as_replacement_gives_identical_results():
+    reference = MakeLab2Reference()
+    duration = 3.0  # shortened: identical logs over the start show the same system runs
+    default = SimulateVelocityLab(MakeLab2Diagram(), np.zeros(6), duration)
+    replaced = SimulateVelocityLab(
+        MakeLab2Diagram(controller=LoadReplacement(ROLES["controller"].reference)),
+        np.zeros(6), duration,
+    )
+    np.testing.assert_array_equal(default.q, replaced.q)
+    np.testing.assert_array_equal(default.X_WE, replaced.X_WE)
+    assert default.times[-1] == pytest.approx(duration)
+    assert np.ptp(default.q[:, 0]) > 0 and reference.end_time > duration  # it moved
+
+
+def test_other_labs_accept_replacements(lab5_plan):
+    trajectory_source = BuildReplacement(
+        LoadReplacement(f"{EXAMPLES / 'naive_trajectory.py'}:LinearJointTrajectory"),
+        "trajectory", q_points=np.zeros((4, 6)), via_times=[0.0, 1.0, 2.0, 3.0],
+    )
+    assert MakeLab3Diagram(source=trajectory_source).diagram.HasSubsystemNamed("trajectory")
+    lab = MakeLab5Diagram(Lab5Scenario(), lab5_plan, ringer=lambda plan, scenario, end_time:
+                          BellRinger(plan, scenario.bell.center, scenario.waypoint_b,
+                                     scenario.strike_tolerance, end_time))
+    assert isinstance(lab.ringer, BellRinger)
+
+
+def test_abstract_port_is_rejected():
+    from pydrake.common.value import AbstractValue
+
+    class _AbstractIk(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareAbstractInputPort("ee_pose", AbstractValue.Make(0))
+            self.DeclareVectorInputPort("position_measured", 6)
+            self.DeclareVectorOutputPort("position_command", 6,
+                                         lambda context, output: output.SetZero())
+
+    with pytest.raises(RoleContractError, match="abstract"):
+        CheckRole(_AbstractIk(), "ik")
+
+
+def test_load_replacement_errors(tmp_path):
+    assert LoadReplacement("anno_drake.ik_system:IkSystem") is IkSystem
+    with pytest.raises(ValueError, match="module:Name"):
+        LoadReplacement("anno_drake.ik_system")
+    with pytest.raises(ValueError, match="cannot import"):
+        LoadReplacement("no_such_module_here:Thing")
+    with pytest.raises(ValueError, match="has no 'Missing'"):
+        LoadReplacement("anno_drake.ik_system:Missing")
+    with pytest.raises(ValueError, match="no such file"):
+        LoadReplacement(f"{tmp_path / 'absent.py'}:Thing")
+    source = tmp_path / "mine.py"
+    source.write_text("from pydrake.systems.primitives import ConstantVectorSource\n"
+                      "def Make():\n    return ConstantVectorSource([0.0] * 12)\n")
+    assert callable(LoadReplacement(f"{source}:Make"))
+
+
+def test_describe_roles_lists_every_port():
+    text = DescribeRoles()
+    for role in ROLES.values():
+        assert role.name in text
+        for port in role.ports:
+            assert f"'{port.name}'" in text
