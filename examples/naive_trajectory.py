@@ -5,7 +5,8 @@ times. It is the first thing one tries, and the lab's report shows what is wrong
 velocity jumps at every waypoint (infinite acceleration: the simulated peak is hundreds of
 times the course's limit), and the arm starts and stops with a jolt.
 
-    python diagrams/lab3_trajectory.py --use trajectory=examples/naive_trajectory.py:LinearJointTrajectory
+    python diagrams/lab3_trajectory.py \\
+        --use trajectory=examples/naive_trajectory.py:LinearJointTrajectory
 """
 
 import numpy as np

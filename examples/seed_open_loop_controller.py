@@ -8,7 +8,8 @@ open-loop integration leaves.
 
 Run it in Lab 2 or Lab 4:
 
-    python diagrams/lab2_velocity.py --use controller=examples/seed_open_loop_controller.py:SeedController
+    python diagrams/lab2_velocity.py \\
+        --use controller=examples/seed_open_loop_controller.py:SeedController
 """
 
 import numpy as np
