@@ -1,11 +1,11 @@
-"""A deliberately naive Lab 3 trajectory: straight lines in joint space between the waypoints.
+r"""A deliberately naive Lab 3 trajectory: straight lines in joint space between the waypoints.
 
 Each joint moves at a constant speed from one waypoint to the next, arriving at the lab's via
 times. It is the first thing one tries, and the lab's report shows what is wrong with it: the
 velocity jumps at every waypoint (infinite acceleration: the simulated peak is hundreds of
 times the course's limit), and the arm starts and stops with a jolt.
 
-    python diagrams/lab3_trajectory.py \\
+    python diagrams/lab3_trajectory.py \
         --use trajectory=examples/naive_trajectory.py:LinearJointTrajectory
 """
 

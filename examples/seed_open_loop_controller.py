@@ -1,4 +1,4 @@
-"""The seed's Lab 2 method as a controller replacement: qdot = J(q)^-1 V, open loop.
+r"""The seed's Lab 2 method as a controller replacement: qdot = J(q)^-1 V, open loop.
 
 The seed built the Jacobian column by column from the DH frames, z_i x (p_N - p_i) for the
 linear part and z_i for the angular part, inverted it, and sent the joint velocities. This
@@ -8,7 +8,7 @@ open-loop integration leaves.
 
 Run it in Lab 2 or Lab 4:
 
-    python diagrams/lab2_velocity.py \\
+    python diagrams/lab2_velocity.py \
         --use controller=examples/seed_open_loop_controller.py:SeedController
 """
 
