@@ -1,11 +1,55 @@
-"""The command line shared by the lab scripts in `diagrams/`."""
+"""The command line shared by the lab scripts in `diagrams/`.
+
+Every lab script takes the same options, from `MakeLabArgumentParser`:
+
+- `--json FILE`: the lab's figures as JSON (keys documented in each script);
+- `--quiet`: print nothing but errors (no report, no status line);
+- `--plots DIR`: PNG plots of the run (see `lab_visuals`);
+- `--meshcat`: a live Meshcat view on localhost (URL printed); the script waits for Enter
+  before it exits, and the run's recording can be replayed in the page;
+- `--record FILE.html`: a standalone replay of the run (Meshcat's recording, `StaticHtml`).
+
+A script parses them, makes a `LabSession` from the arguments, passes the session's `meshcat`
+and `progress` to the lab's `Run*` function and hands the results to `LabSession.Finish`,
+which prints, writes and draws what the options asked for.
+"""
 
 import argparse
 import json
 import math
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from anno_drake.progress import DEFAULT_CHUNK, SimulationProgress
+
+
+def _AddOutputOptions(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("output")
+    group.add_argument("--json", metavar="FILE", type=Path,
+                       help="also write the lab's figures to FILE as JSON")
+    group.add_argument("--quiet", action="store_true",
+                       help="print nothing but errors (no report, no progress line)")
+    group.add_argument("--plots", metavar="DIR", type=Path,
+                       help="write PNG plots of the run into DIR: joints against their limits, "
+                            "the ee path in 3-D, the lab's errors over time")
+
+
+def _AddViewingOptions(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("viewing")
+    group.add_argument("--meshcat", action="store_true",
+                       help="show the run live in Meshcat (a page on localhost, URL printed); "
+                            "wait for Enter before exiting")
+    group.add_argument("--record", metavar="FILE.html", type=Path,
+                       help="write a standalone HTML replay of the run (opens offline in a "
+                            "browser)")
+
+
+# The option groups every lab script takes, in the order --help shows them. A new shared
+# option gets its own group function here.
+SHARED_OPTION_GROUPS = [_AddOutputOptions, _AddViewingOptions]
 
 
 def MakeLabArgumentParser(description: str) -> argparse.ArgumentParser:
@@ -17,10 +61,112 @@ def MakeLabArgumentParser(description: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         description=description, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--json", metavar="FILE", type=Path,
-                        help="also write the lab's figures to FILE as JSON")
-    parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    for add_group in SHARED_OPTION_GROUPS:
+        add_group(parser)
     return parser
+
+
+class LabSession:
+    """The shared options at work around one run of a lab.
+
+    Made from the parsed arguments before the run; gives the lab's `Run*` function a Meshcat
+    (when --meshcat or --record asked for one, else None) and a `SimulationProgress` (a status
+    line of simulated time on a terminal, unless --quiet).
+
+    Args:
+        args: the parsed arguments of `MakeLabArgumentParser`'s parser.
+        trace_period: for labs without loggers (Lab 1): sample the arm every this many
+            simulated seconds into `trace` when plots or a view are asked for.
+        stream: where the report and messages go (default sys.stdout).
+    """
+
+    def __init__(self, args: argparse.Namespace, trace_period: float | None = None,
+                 stream=None):
+        self.args = args
+        self._stream = stream if stream is not None else sys.stdout
+        self.live = bool(args.meshcat)
+        self.meshcat = None
+        self.trace = None
+        observers = []
+        if args.meshcat or args.record is not None:
+            from anno_drake.visualization import (
+                BeginRecording,
+                LiveTrail,
+                RecordingTimeline,
+                StartMeshcat,
+            )
+
+            self.meshcat = StartMeshcat()
+            BeginRecording(self.meshcat, live=self.live)
+            observers.append(RecordingTimeline(self.meshcat))
+            if self.live:
+                observers.append(LiveTrail(self.meshcat))
+                self._Print(f"Meshcat: open {self.meshcat.web_url()} to watch the run",
+                            always=True)
+        if trace_period is not None and (args.plots is not None or self.meshcat is not None):
+            from anno_drake.arm_trace import ArmTrace
+
+            self.trace = ArmTrace()
+            observers.append(self.trace)
+        chunk = trace_period if self.trace is not None else DEFAULT_CHUNK
+        isatty = getattr(self._stream, "isatty", None)
+        self.progress = SimulationProgress(
+            stream=self._stream, chunk=chunk, observers=observers,
+            enabled=bool(isatty and isatty()) and not args.quiet)
+
+    @property
+    def wants_visuals(self) -> bool:
+        """Whether plots or a Meshcat view were asked for."""
+        return self.args.plots is not None or self.meshcat is not None
+
+    def _Print(self, text: str, always: bool = False) -> None:
+        if always or not self.args.quiet:
+            print(text, file=self._stream, flush=True)
+
+    def Finish(self, results: dict, report: str, json_results: dict,
+               make_visuals: Callable[[], object] | None = None) -> int:
+        """Prints the report, writes the JSON, the plots and the replay, and (with --meshcat)
+        waits for Enter.
+
+        Args:
+            results: what the lab's Run* returned.
+            report: the lab's report as text.
+            json_results: what --json writes.
+            make_visuals: builds the lab's visuals (an object with `Plot(folder)` and
+                `Draw(meshcat)`, see `lab_visuals`); called only when plots or a view were
+                asked for.
+
+        Returns:
+            The script's exit status (0).
+        """
+        self.progress.Finish()
+        self._Print(report)
+        if self.args.json is not None:
+            WriteJson(self.args.json, json_results)
+        visuals = make_visuals() if make_visuals is not None and self.wants_visuals else None
+        if visuals is not None and self.args.plots is not None:
+            written = visuals.Plot(self.args.plots)
+            self._Print("plots: " + ", ".join(str(path) for path in written))
+        if self.meshcat is not None:
+            from anno_drake.visualization import LIVE_TRAIL_PATH, FinishRecording
+
+            self.meshcat.Delete(LIVE_TRAIL_PATH)
+            if visuals is not None:
+                visuals.Draw(self.meshcat)
+            html = FinishRecording(self.meshcat, self.args.record)
+            if html is not None:
+                self._Print(f"replay: {html}")
+            if self.live:
+                self._WaitForEnter()
+        return 0
+
+    def _WaitForEnter(self) -> None:
+        self._Print(f"Meshcat: {self.meshcat.web_url()} shows the run and its replay; "
+                    "press Enter to exit", always=True)
+        try:
+            input()
+        except EOFError:
+            pass
 
 
 def _to_builtin(value):

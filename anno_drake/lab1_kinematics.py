@@ -20,6 +20,7 @@ from anno_drake.kinematics import (
     transform_to_pose,
 )
 from anno_drake.limits import NUM_JOINTS
+from anno_drake.progress import Advance, SimulationProgress
 from anno_drake.roles import BuildReplacement
 
 HOME = np.zeros(NUM_JOINTS)
@@ -96,8 +97,11 @@ def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=Non
     return Lab1Diagram(diagram=diagram, station=station, command=command)
 
 
-def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAULT_SETTLE_TIME):
+def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAULT_SETTLE_TIME,
+                    progress: SimulationProgress | None = None):
     """Starts the arm at rest at home, holds one command, and returns the settled state.
+
+    `progress`, if given, advances the simulation (in chunks, with its observers).
 
     Returns:
         (ee pose measured from the plant as a (4, 4) transform, joint positions, and the IK
@@ -108,7 +112,7 @@ def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAUL
     port_name = "q_command" if lab.command == "joints" else "ee_pose_command"
     lab.diagram.GetInputPort(port_name).FixValue(context, np.asarray(command_value, float))
     simulator = Simulator(lab.diagram, context)
-    simulator.AdvanceTo(settle_time)
+    Advance(simulator, settle_time, progress)
     pose = lab.diagram.GetOutputPort("ee_pose_measured").Eval(context)
     q = lab.diagram.GetOutputPort("position_measured").Eval(context)
     q_ik = None
@@ -117,17 +121,20 @@ def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAUL
     return pose_to_transform(pose), np.array(q), q_ik
 
 
-def RunLab1(settle_time: float = DEFAULT_SETTLE_TIME, ik: System | None = None) -> dict:
+def RunLab1(settle_time: float = DEFAULT_SETTLE_TIME, ik: System | None = None, *,
+            meshcat=None, progress: SimulationProgress | None = None) -> dict:
     """Runs every FK group and IK target of SPEC.md in simulation.
+
+    `meshcat` (optional) draws the arm; `progress` (optional) advances the simulations.
 
     Returns:
         {"fk": [...], "ik": [...]} as documented for `--json` in diagrams/lab1_kinematics.py.
     """
     results = {"fk": [], "ik": []}
-    joints_lab = MakeLab1Diagram("joints")
+    joints_lab = MakeLab1Diagram("joints", meshcat=meshcat)
     for q in FK_GROUPS:
         X_computed = fk(q)
-        X_simulated, _, _ = SimulateCommand(joints_lab, q, settle_time)
+        X_simulated, _, _ = SimulateCommand(joints_lab, q, settle_time, progress)
         results["fk"].append({
             "q": q,
             "computed": transform_to_pose(X_computed),
@@ -135,10 +142,10 @@ def RunLab1(settle_time: float = DEFAULT_SETTLE_TIME, ik: System | None = None) 
             "position_error": float(np.linalg.norm(X_simulated[:3, 3] - X_computed[:3, 3])),
             "orientation_error": rotation_angle(X_simulated[:3, :3], X_computed[:3, :3]),
         })
-    pose_lab = MakeLab1Diagram("pose", ik=ik)
+    pose_lab = MakeLab1Diagram("pose", ik=ik, meshcat=meshcat)
     for target in IK_TARGETS:
         X_target = pose_to_transform(target)
-        X_simulated, _, q_ik = SimulateCommand(pose_lab, target, settle_time)
+        X_simulated, _, q_ik = SimulateCommand(pose_lab, target, settle_time, progress)
         results["ik"].append({
             "target": target,
             "q": q_ik,

@@ -15,6 +15,7 @@ from anno_drake.cartesian_reference import (
 from anno_drake.jacobian_controller import DEFAULT_GAIN
 from anno_drake.kinematics import fk
 from anno_drake.limits import NUM_JOINTS
+from anno_drake.progress import SimulationProgress
 from anno_drake.velocity_control import (
     MakeVelocityControlDiagram,
     SimulateVelocityLab,
@@ -48,9 +49,9 @@ def MakeLab2Diagram(
     )
 
 
-def _measure(lab: VelocityLabDiagram) -> dict:
+def _measure(lab: VelocityLabDiagram, progress: SimulationProgress | None = None) -> dict:
     duration = lab.reference.end_time + SETTLE_TIME
-    run = SimulateVelocityLab(lab, HOME, duration)
+    run = SimulateVelocityLab(lab, HOME, duration, progress)
     p = run.X_WE[:, :3, 3]
     start = fk(HOME)[:3, 3]
     # Deviation from the line: distance to the segment from start to the exact stop.
@@ -67,14 +68,18 @@ def _measure(lab: VelocityLabDiagram) -> dict:
     }
 
 
-def RunLab2(gain: float = DEFAULT_GAIN, controller: System | None = None) -> dict:
+def RunLab2(gain: float = DEFAULT_GAIN, controller: System | None = None, *, meshcat=None,
+            progress: SimulationProgress | None = None) -> dict:
     """Simulates Lab 2 closed loop (or with `controller`) and once open loop (K = 0).
+
+    `meshcat` (optional) draws the closed-loop run; `progress` (optional) advances both.
 
     Returns:
         The figures of `diagrams/lab2_velocity.py --json` plus "run" (the logs).
     """
-    closed = _measure(MakeLab2Diagram(gain=gain, controller=controller))
-    open_loop = _measure(MakeLab2Diagram(gain=0.0))
+    closed = _measure(MakeLab2Diagram(gain=gain, controller=controller, meshcat=meshcat),
+                      progress)
+    open_loop = _measure(MakeLab2Diagram(gain=0.0), progress)
     return {
         "theoretical_stop": THEORETICAL_STOP,
         "simulated_stop": closed["simulated_stop"],

@@ -25,6 +25,7 @@ from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer
 from anno_drake.arm import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.kinematics import ik_nearest, pose_to_transform
 from anno_drake.limits import NUM_JOINTS, MotionLimits
+from anno_drake.progress import Advance, SimulationProgress
 from anno_drake.quintic import QuinticTrajectory, time_quintic_trajectory
 from anno_drake.quintic_source import QuinticTrajectorySource
 from anno_drake.roles import BuildReplacement
@@ -123,18 +124,22 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     return Lab3Diagram(diagram, station, trajectory, state_logger)
 
 
-def RunLab3(limits: MotionLimits | None = None, source=None) -> dict:
+def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
+            progress: SimulationProgress | None = None) -> dict:
     """Simulates Lab 3 and measures the ee at each via time from the plant.
 
     Args:
         limits: the motion limits (default: the course's).
         source: a replacement for the trajectory role (see `MakeLab3Diagram`).
+        meshcat: optional Meshcat to draw the arm in.
+        progress: optional SimulationProgress that advances the simulation.
 
     Returns:
-        The figures of `diagrams/lab3_trajectory.py --json` plus "trajectory".
+        The figures of `diagrams/lab3_trajectory.py --json` plus "trajectory" and the logged
+        "times" (T,), "q" and "v" (T, 6).
     """
     velocity_limit, acceleration_limit = (limits or MotionLimits()).validated("limits")
-    lab = MakeLab3Diagram(MakeLab3Trajectory(limits), source=source)
+    lab = MakeLab3Diagram(MakeLab3Trajectory(limits), source=source, meshcat=meshcat)
     trajectory = lab.trajectory
     context = lab.diagram.CreateDefaultContext()
     station_context = lab.station.GetMyMutableContextFromRoot(context)
@@ -144,6 +149,7 @@ def RunLab3(limits: MotionLimits | None = None, source=None) -> dict:
     ee = plant.GetFrameByName(EE_FRAME_NAME)
     simulator = Simulator(lab.diagram, context)
     time_step = plant.time_step()
+    end_time = trajectory.end_time() + SETTLE_TIME
 
     def ee_now():
         X_WE = plant.CalcRelativeTransform(plant_context, plant.world_frame(), ee)
@@ -156,9 +162,9 @@ def RunLab3(limits: MotionLimits | None = None, source=None) -> dict:
         # of the via time and interpolate linearly between them. (Any time in (t_n, t_n + h]
         # holds the state of step n + 1, so half a step on is a safe place to read it.)
         before = np.floor(via_time / time_step + 1e-9) * time_step
-        simulator.AdvanceTo(before)
+        Advance(simulator, before, progress, end_time)
         p_before, v_before = ee_now()
-        simulator.AdvanceTo(before + 0.5 * time_step)
+        Advance(simulator, before + 0.5 * time_step, progress, end_time)
         p_after, v_after = ee_now()
         fraction = (via_time - before) / time_step
         p = p_before + fraction * (p_after - p_before)
@@ -170,7 +176,7 @@ def RunLab3(limits: MotionLimits | None = None, source=None) -> dict:
             "error": float(np.linalg.norm(p - target[:3])),
             "speed": float(np.linalg.norm(v)),
         })
-    simulator.AdvanceTo(trajectory.end_time() + SETTLE_TIME)
+    Advance(simulator, end_time, progress)
     log = lab.state_logger.FindLog(context)
     v = log.data()[NUM_JOINTS:].T
     acceleration = np.diff(v, axis=0) / np.diff(log.sample_times())[:, None]
@@ -185,4 +191,7 @@ def RunLab3(limits: MotionLimits | None = None, source=None) -> dict:
         ),
         "segment_durations": trajectory.segment_durations(),
         "trajectory": trajectory,
+        "times": log.sample_times(),
+        "q": log.data()[:NUM_JOINTS].T,
+        "v": v,
     }

@@ -13,6 +13,7 @@ from anno_drake.cartesian_reference import AxisRotation, CartesianReference, Con
 from anno_drake.jacobian_controller import DEFAULT_GAIN
 from anno_drake.kinematics import fk, rotation_angle
 from anno_drake.limits import NUM_JOINTS
+from anno_drake.progress import SimulationProgress
 from anno_drake.velocity_control import (
     MakeVelocityControlDiagram,
     SimulateVelocityLab,
@@ -56,8 +57,8 @@ def MakeLab4Diagram(
     )
 
 
-def _measure(lab: VelocityLabDiagram) -> dict:
-    run = SimulateVelocityLab(lab, HOME, lab.reference.end_time + SETTLE_TIME)
+def _measure(lab: VelocityLabDiagram, progress: SimulationProgress | None = None) -> dict:
+    run = SimulateVelocityLab(lab, HOME, lab.reference.end_time + SETTLE_TIME, progress)
     drift = np.linalg.norm(run.X_WE[:, :3, 3] - FIXED_POINT, axis=1)
     R_start = fk(HOME)[:3, :3]
     turned = [rotation_angle(R_start, X[:3, :3]) for X in run.X_WE]
@@ -71,14 +72,18 @@ def _measure(lab: VelocityLabDiagram) -> dict:
     }
 
 
-def RunLab4(gain: float = DEFAULT_GAIN, controller: System | None = None) -> dict:
+def RunLab4(gain: float = DEFAULT_GAIN, controller: System | None = None, *, meshcat=None,
+            progress: SimulationProgress | None = None) -> dict:
     """Simulates Lab 4 closed loop (or with `controller`) and once open loop (K = 0).
+
+    `meshcat` (optional) draws the closed-loop run; `progress` (optional) advances both.
 
     Returns:
         The figures of `diagrams/lab4_fixed_point.py --json` plus "run" (the logs).
     """
-    closed = _measure(MakeLab4Diagram(gain=gain, controller=controller))
-    open_loop = _measure(MakeLab4Diagram(gain=0.0))
+    closed = _measure(MakeLab4Diagram(gain=gain, controller=controller, meshcat=meshcat),
+                      progress)
+    open_loop = _measure(MakeLab4Diagram(gain=0.0), progress)
     return {
         "max_drift": closed["max_drift"],
         "rotation_deg": closed["rotation_deg"],

@@ -18,6 +18,7 @@ from anno_drake.bell_planner import BellPlan, PlanBellRinging
 from anno_drake.bell_ringer import BellRinger, CollisionMonitor
 from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
 from anno_drake.limits import NUM_JOINTS
+from anno_drake.progress import Advance, SimulationProgress
 from anno_drake.roles import BuildReplacement
 from anno_drake.scenario import Lab5Scenario
 
@@ -142,23 +143,28 @@ def _peak_ratios(times, state, scenario) -> tuple[float, float]:
             float(np.max(np.abs(acceleration) / acceleration_limit)))
 
 
-def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None) -> dict:
+def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, *,
+            meshcat=None, progress: SimulationProgress | None = None) -> dict:
     """Plans, simulates and measures Lab 5.
 
+    `meshcat` (optional) draws the arm and the scene; `progress` (optional) advances the
+    simulation.
+
     Returns:
-        The figures of `diagrams/lab5_bell.py --json` (see there) plus "plan".
+        The figures of `diagrams/lab5_bell.py --json` (see there) plus "plan" and the logged
+        "times" (T,), "q" and "v" (T, 6).
     """
     duration = scenario.duration if duration is None else duration
     start = time.perf_counter()
     plan = PlanBellRinging(scenario, MakeLab5Geometry(scenario))
     planning_time = time.perf_counter() - start
-    lab = MakeLab5Diagram(scenario, plan, duration=duration, ringer=ringer)
+    lab = MakeLab5Diagram(scenario, plan, meshcat=meshcat, duration=duration, ringer=ringer)
     context = lab.diagram.CreateDefaultContext()
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context),
                     plan.targets["A"])
     simulator = Simulator(lab.diagram, context)
     wall = time.perf_counter()
-    simulator.AdvanceTo(duration)
+    Advance(simulator, duration, progress)
     simulation_time = time.perf_counter() - wall
     ee_log = lab.ee_logger.FindLog(context)
     strikes = CountStrikes(ee_log.sample_times(), ee_log.data()[:3].T, scenario.bell.center,
@@ -195,4 +201,7 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None) 
         "simulation_wall_time": simulation_time,
         "duration": duration,
         "plan": plan,
+        "times": log.sample_times(),
+        "q": log.data()[:NUM_JOINTS].T,
+        "v": log.data()[NUM_JOINTS:].T,
     }

@@ -16,6 +16,7 @@ from anno_drake.cartesian_reference import CartesianReference, CartesianReferenc
 from anno_drake.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
 from anno_drake.kinematics import _transform_from_pose
 from anno_drake.limits import NUM_JOINTS
+from anno_drake.progress import Advance, SimulationProgress
 from anno_drake.roles import BuildReplacement
 
 # Loggers sample every 5 ms: the figures (stops, drifts, peaks) change slowly on that scale.
@@ -105,15 +106,17 @@ class VelocityLabRun:
     reference_pose: np.ndarray
 
 
-def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float) -> VelocityLabRun:
-    """Starts the arm at rest at q_start and simulates `duration` seconds."""
+def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
+                        progress: SimulationProgress | None = None) -> VelocityLabRun:
+    """Starts the arm at rest at q_start and simulates `duration` seconds (through `progress`,
+    in chunks with its observers, when one is given)."""
     q_start = np.asarray(q_start, dtype=float)
     if q_start.shape != (NUM_JOINTS,):
         raise ValueError(f"q_start must have {NUM_JOINTS} entries, got {q_start.shape}")
     context = lab.diagram.CreateDefaultContext()
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context), q_start)
     simulator = Simulator(lab.diagram, context)
-    simulator.AdvanceTo(duration)
+    Advance(simulator, duration, progress)
     logs = {key: logger.FindLog(context) for key, logger in lab.loggers.items()}
     poses = logs["ee_pose"].data().T
     return VelocityLabRun(

@@ -30,13 +30,15 @@ LIVE_TRAIL_PATH = OVERLAY_PATH + "/live_trail"
 # 4:3 window, so that wider ones only add room at the sides.
 CAMERA_FIELD_OF_VIEW = math.radians(75.0)
 CAMERA_ASPECT = 4.0 / 3.0
-# Direction from the target to the camera: in front of the arm, a little to its right
-# (-y) and above, so the upper arm and forearm are seen from the side.
-DEFAULT_VIEW_DIRECTION = (1.0, -1.25, 0.75)
+# Direction from the target to the camera: on the arm's right (-y), a little in front of it
+# and above, so that the upper arm and forearm, which reach along +x, are seen from the side.
+DEFAULT_VIEW_DIRECTION = (0.55, -1.0, 0.6)
 
 PLANNED_PATH_COLOR = Rgba(0.1, 0.45, 0.95, 1.0)
 TRAIL_COLOR = Rgba(0.9, 0.2, 0.1, 1.0)
 TARGET_COLOR = Rgba(0.1, 0.7, 0.3, 0.9)
+SECOND_MARKER_COLOR = Rgba(0.95, 0.55, 0.1, 0.9)
+START_MARKER_COLOR = Rgba(0.1, 0.1, 0.1, 0.9)
 
 
 def StartMeshcat(port: int | None = None) -> Meshcat:

@@ -10,11 +10,16 @@ JSON (--json FILE):
   {"fk": [{"q", "computed", "simulated", "position_error", "orientation_error"}, ...],
    "ik": [{"target", "q", "solutions", "simulated", "position_error", "orientation_error"}, ...]}
 poses as [x, y, z, roll, pitch, yaw], errors in m and rad (orientation: angle of R_a^T R_b).
+
+Viewing: --meshcat and --record FILE.html show the six motions one after another, with the
+targets marked and the ee's trail; --plots DIR writes lab1_joints.png (q, qdot, qddot against
+the limits), lab1_ee_path.png (the ee paths in 3-D with the targets) and lab1_errors.png (the
+distance to each target over time).
 """
 
 import sys
 
-from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
 from anno_drake.lab1_kinematics import (
     DEFAULT_SETTLE_TIME,
     SEED_FK_POSITION_ERRORS,
@@ -22,6 +27,9 @@ from anno_drake.lab1_kinematics import (
     SEED_MAX_ORIENTATION_ERROR,
     RunLab1,
 )
+from anno_drake.lab_visuals import Lab1Visuals
+
+TRACE_PERIOD = 0.005
 
 
 def _vector(values, digits: int = 4) -> str:
@@ -61,12 +69,12 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if not args.settle_time > 0:
         parser.error(f"--settle-time must be positive, got {args.settle_time}")
-    results = RunLab1(settle_time=args.settle_time)
-    if not args.quiet:
-        print(Report(results))
-    if args.json:
-        WriteJson(args.json, results)
-    return 0
+    # Lab 1 logs nothing itself: the session samples the arm every 5 ms for plots and views.
+    session = LabSession(args, trace_period=TRACE_PERIOD)
+    results = RunLab1(settle_time=args.settle_time, meshcat=session.meshcat,
+                      progress=session.progress)
+    return session.Finish(results, Report(results), results,
+                          lambda: Lab1Visuals(results, session.trace))
 
 
 if __name__ == "__main__":

@@ -9,11 +9,16 @@ qdot = J^-1 v) shows what the feedback buys. The stop is read from the simulated
 
 JSON (--json FILE): {"theoretical_stop", "simulated_stop", "stop_error", "max_path_deviation",
 "max_joint_speed", "open_loop_stop_error"} (m, m/s, rad/s).
+
+Viewing: --meshcat and --record FILE.html show the closed-loop run with the reference line
+and the ee's trail; --plots DIR writes lab2_joints.png (q, qdot, qddot against the limits),
+lab2_ee_path.png (the ee path in 3-D with the stop) and lab2_errors.png (distance from the
+reference and from the line, orientation error, over time).
 """
 
 import sys
 
-from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
 from anno_drake.jacobian_controller import DEFAULT_GAIN
 from anno_drake.lab2_velocity import (
     SEED_ACTUAL_ERROR,
@@ -21,6 +26,7 @@ from anno_drake.lab2_velocity import (
     SEED_SIMULATED_STOP,
     RunLab2,
 )
+from anno_drake.lab_visuals import Lab2Visuals
 
 JSON_KEYS = ("theoretical_stop", "simulated_stop", "stop_error", "max_path_deviation",
              "max_joint_speed", "open_loop_stop_error")
@@ -56,12 +62,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if not args.gain >= 0:
         parser.error(f"--gain must be >= 0, got {args.gain}")
-    results = RunLab2(gain=args.gain)
-    if not args.quiet:
-        print(Report(results))
-    if args.json:
-        WriteJson(args.json, {key: results[key] for key in JSON_KEYS})
-    return 0
+    session = LabSession(args)
+    results = RunLab2(gain=args.gain, meshcat=session.meshcat, progress=session.progress)
+    return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
+                          lambda: Lab2Visuals(results))
 
 
 if __name__ == "__main__":

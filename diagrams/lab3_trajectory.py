@@ -13,12 +13,18 @@ time are read from the simulated plant.
 JSON (--json FILE): {"waypoints": [{"target", "reached", "error", "speed"}, ...], "duration",
 "max_velocity_ratio", "max_acceleration_ratio"} (m, m/s, s; ratios are the simulated peak
 |qdot| / v_max and |qddot| / a_max over all joints).
+
+Viewing: --meshcat and --record FILE.html show the run with the planned ee path, the
+waypoints and the ee's trail; --plots DIR writes lab3_joints.png (q, qdot, qddot against the
+course's limits), lab3_ee_path.png (planned and simulated ee paths in 3-D with the waypoints)
+and lab3_errors.png (tracking errors and ee speed over time, via times marked).
 """
 
 import sys
 
-from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
 from anno_drake.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS, RunLab3
+from anno_drake.lab_visuals import Lab3Visuals
 
 JSON_KEYS = ("waypoints", "duration", "max_velocity_ratio", "max_acceleration_ratio")
 
@@ -50,12 +56,10 @@ def Report(results: dict) -> str:
 def main(argv=None) -> int:
     parser = MakeLabArgumentParser(__doc__)
     args = parser.parse_args(argv)
-    results = RunLab3()
-    if not args.quiet:
-        print(Report(results))
-    if args.json:
-        WriteJson(args.json, {key: results[key] for key in JSON_KEYS})
-    return 0
+    session = LabSession(args)
+    results = RunLab3(meshcat=session.meshcat, progress=session.progress)
+    return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
+                          lambda: Lab3Visuals(results))
 
 
 if __name__ == "__main__":

@@ -10,13 +10,20 @@ shows the drift without feedback. Positions are read from the simulated plant.
 
 JSON (--json FILE): {"max_drift", "rotation_deg", "final_orientation_error",
 "open_loop_max_drift"} (m, degrees, rad).
+
+Viewing: --meshcat and --record FILE.html show the closed-loop run with the fixed point, the
+planned path of a point 0.1 m along the tool axis and its trail; --plots DIR writes
+lab4_joints.png (q, qdot, qddot against the limits), lab4_ee_path.png (the drift of the ee
+origin in 3-D, in mm), lab4_tool_path.png (the tool point, planned and simulated) and
+lab4_errors.png (drift, orientation error and rotation over time).
 """
 
 import sys
 
-from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
 from anno_drake.jacobian_controller import DEFAULT_GAIN
 from anno_drake.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
+from anno_drake.lab_visuals import Lab4Visuals
 
 JSON_KEYS = ("max_drift", "rotation_deg", "final_orientation_error", "open_loop_max_drift")
 
@@ -44,12 +51,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if not args.gain >= 0:
         parser.error(f"--gain must be >= 0, got {args.gain}")
-    results = RunLab4(gain=args.gain)
-    if not args.quiet:
-        print(Report(results))
-    if args.json:
-        WriteJson(args.json, {key: results[key] for key in JSON_KEYS})
-    return 0
+    session = LabSession(args)
+    results = RunLab4(gain=args.gain, meshcat=session.meshcat, progress=session.progress)
+    return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
+                          lambda: Lab4Visuals(results))
 
 
 if __name__ == "__main__":

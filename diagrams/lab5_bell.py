@@ -12,19 +12,30 @@ reads SceneGraph's distances during the simulation. Under the course limits at m
 fit in 100 s (SPEC.md); the seed reached 10.
 
 JSON (--json FILE): {"strikes", "strike_times", "strike_errors", "min_clearance",
-"collisions", "cycle_time", "planning_time", "max_velocity_ratio", "max_acceleration_ratio"}
-(s, m; ratios are the simulated peak |qdot| and |qddot| over the limits, all joints).
+"collisions", "cycle_time", "planning_time", "max_velocity_ratio", "max_acceleration_ratio",
+"duration"} (s, m; ratios are the simulated peak |qdot| and |qddot| over the limits, all
+joints; duration is the simulated time).
+
+Viewing: --meshcat and --record FILE.html show the run with the obstacle, the bell, B, the
+planned ee path and the ee's trail; --plots DIR writes lab5_joints.png (q, qdot, qddot against
+the course's limits), lab5_ee_path.png (the ee path in 3-D around the obstacle),
+lab5_errors.png (distance to the bell and to B over time), lab5_clearance.png (clearance to
+the obstacle and the table over time) and lab5_strikes.png (strikes against time, with the
+seed's, the other report's and the bound). A status line shows the simulated time on a
+terminal.
 """
 
 import sys
 from pathlib import Path
 
-from anno_drake.cli import FormatTable, MakeLabArgumentParser, WriteJson
+from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
 from anno_drake.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, STRIKE_BOUND, RunLab5
+from anno_drake.lab_visuals import Lab5Visuals
 from anno_drake.scenario import DEFAULT_SCENARIO_PATH, LoadLab5Scenario, ScenarioError
 
 JSON_KEYS = ("strikes", "strike_times", "strike_errors", "min_clearance", "collisions",
-             "cycle_time", "planning_time", "max_velocity_ratio", "max_acceleration_ratio")
+             "cycle_time", "planning_time", "max_velocity_ratio", "max_acceleration_ratio",
+             "duration")
 
 
 def _at_least(distance: float, monitor_range: float) -> str:
@@ -78,12 +89,11 @@ def main(argv=None) -> int:
     except ScenarioError as error:
         print(f"error: {args.scenario}: {error}", file=sys.stderr)
         return 2
-    results = RunLab5(scenario, duration=args.duration)
-    if not args.quiet:
-        print(Report(results))
-    if args.json:
-        WriteJson(args.json, {key: results[key] for key in JSON_KEYS})
-    return 0
+    session = LabSession(args)
+    results = RunLab5(scenario, duration=args.duration, meshcat=session.meshcat,
+                      progress=session.progress)
+    return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
+                          lambda: Lab5Visuals(results, scenario))
 
 
 if __name__ == "__main__":

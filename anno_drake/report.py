@@ -1,0 +1,163 @@
+"""The report across the labs: each lab's figures, read from its JSON, beside the seed's and,
+where SPEC.md has them, the course's other report.
+
+`make run` writes every lab's JSON into results/ and then `diagrams/report.py`, which prints
+`ReportTable` and writes `results/report.md` (the same table in Markdown, with links to the
+plots and replays found beside the JSON).
+"""
+
+import json
+from pathlib import Path
+
+from anno_drake.cli import FormatTable
+from anno_drake.lab1_kinematics import (
+    SEED_FK_POSITION_ERRORS,
+    SEED_IK_POSITION_ERRORS,
+    SEED_MAX_ORIENTATION_ERROR,
+)
+from anno_drake.lab2_velocity import SEED_ACTUAL_ERROR, SEED_REPORTED_ERROR, SEED_SIMULATED_STOP
+from anno_drake.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS
+from anno_drake.lab4_fixed_point import SEED_MAX_DRIFT
+from anno_drake.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, STRIKE_BOUND
+
+# The JSON file of each lab, as `make run` names them (after the scripts).
+LAB_FILES = {
+    "Lab 1": "lab1_kinematics.json",
+    "Lab 2": "lab2_velocity.json",
+    "Lab 3": "lab3_trajectory.json",
+    "Lab 4": "lab4_fixed_point.json",
+    "Lab 5": "lab5_bell.json",
+}
+HEADER = ["lab", "metric", "this simulation", "seed", "other report"]
+# SPEC.md, Lab 5: the seed reached the bell within 3.2 mm; the course's other report had each
+# point within 2 mm and quintic segments of 2.79 s.
+SEED_STRIKE_DISTANCE = 3.2e-3
+OTHER_REPORT_POINT_ERROR = 2e-3
+OTHER_REPORT_SEGMENT = 2.79
+NONE = "-"
+
+
+def _join(values, fmt: str) -> str:
+    return " / ".join(format(value, fmt) for value in values)
+
+
+def _point(values) -> str:
+    return "(" + ", ".join(f"{value:.6f}" for value in values) + ")"
+
+
+def _lab1_rows(data: dict) -> list[list[str]]:
+    orientation = max(entry["orientation_error"] for entry in data["fk"] + data["ik"])
+    return [
+        ["FK ee position error, groups 1/2/3 (m)",
+         _join([entry["position_error"] for entry in data["fk"]], ".1e"),
+         _join(SEED_FK_POSITION_ERRORS, ".1e"), NONE],
+        ["IK reached-position error, targets 1/2/3 (m)",
+         _join([entry["position_error"] for entry in data["ik"]], ".1e"),
+         _join(SEED_IK_POSITION_ERRORS, ".1e"), NONE],
+        ["largest orientation error (rad)", f"{orientation:.1e}",
+         f"{SEED_MAX_ORIENTATION_ERROR:.1e}", NONE],
+    ]
+
+
+def _lab2_rows(data: dict) -> list[list[str]]:
+    return [
+        ["ee stop error (m)", f"{data['stop_error']:.2e}",
+         f"{SEED_ACTUAL_ERROR:.2e} (it reported {SEED_REPORTED_ERROR:.0e})", NONE],
+        ["ee stop (m)", _point(data["simulated_stop"]), _point(SEED_SIMULATED_STOP), NONE],
+        ["largest deviation from the line (m)", f"{data['max_path_deviation']:.2e}", NONE,
+         NONE],
+    ]
+
+
+def _lab3_rows(data: dict) -> list[list[str]]:
+    points = data["waypoints"]
+    return [
+        ["ee position error at points 2/3/4 (m)",
+         _join([entry["error"] for entry in points], ".2e"), _join(SEED_ERRORS, ".2e"), NONE],
+        ["ee speed through points 2/3 (m/s)",
+         _join([entry["speed"] for entry in points[:2]], ".3f"), _join(SEED_SPEEDS, ".3f"),
+         NONE],
+        ["trajectory duration (s)", f"{data['duration']:.3f}", NONE, NONE],
+    ]
+
+
+def _lab4_rows(data: dict) -> list[list[str]]:
+    return [
+        ["largest drift of the ee from the fixed point (m)", f"{data['max_drift']:.2e}",
+         f"{SEED_MAX_DRIFT:.2e}", NONE],
+        ["largest rotation from the start (deg)", f"{data['rotation_deg']:.1f}",
+         ">= 40 (the task)", NONE],
+    ]
+
+
+def _lab5_rows(data: dict) -> list[list[str]]:
+    duration = data.get("duration", 100.0)
+    errors = data["strike_errors"]
+    return [
+        [f"strikes in {duration:g} s", str(data["strikes"]), str(SEED_STRIKES),
+         f"{OTHER_REPORT_STRIKES} (bound under the limits: {STRIKE_BOUND})"],
+        ["largest strike distance from the bell centre (m)",
+         f"{max(errors):.1e}" if errors else NONE, f"{SEED_STRIKE_DISTANCE:.1e}",
+         f"<= {OTHER_REPORT_POINT_ERROR:.0e} (every point)"],
+        ["B -> bell swing (s)", f"{data['cycle_time'] / 2:.4f}", NONE,
+         f"{OTHER_REPORT_SEGMENT} (a quintic segment)"],
+        ["least clearance to the obstacle (m)", f"{data['min_clearance']:.4f}", NONE, NONE],
+        ["collisions (monitor samples in penetration)", str(data["collisions"]), NONE, NONE],
+    ]
+
+
+_ROWS = {"Lab 1": _lab1_rows, "Lab 2": _lab2_rows, "Lab 3": _lab3_rows, "Lab 4": _lab4_rows,
+         "Lab 5": _lab5_rows}
+
+
+def ReportRows(results_dir: Path) -> list[list[str]]:
+    """One row per figure: [lab, metric, this simulation, seed, other report]. A lab whose JSON
+    is missing gets one row saying so."""
+    rows = []
+    for lab, filename in LAB_FILES.items():
+        path = Path(results_dir) / filename
+        if not path.exists():
+            rows.append([lab, f"not run ({filename} missing)", NONE, NONE, NONE])
+            continue
+        data = json.loads(path.read_text())
+        rows.extend([lab] + row for row in _ROWS[lab](data))
+    return rows
+
+
+def ReportTable(results_dir: Path) -> str:
+    """The report as a plain-text table."""
+    return FormatTable(HEADER, ReportRows(results_dir))
+
+
+def _markdown_table(header, rows) -> str:
+    def line(cells):
+        return "| " + " | ".join(str(cell).replace("|", "\\|") for cell in cells) + " |"
+
+    return "\n".join([line(header), line(["---"] * len(header))] + [line(row) for row in rows])
+
+
+def WriteReport(results_dir: Path, path: Path | None = None) -> Path:
+    """Writes the report as Markdown (default results_dir/report.md) and returns its path."""
+    results_dir = Path(results_dir)
+    path = Path(path) if path is not None else results_dir / "report.md"
+    parts = [
+        "# anno-drake: the five labs against the seed's report",
+        "",
+        "Each figure is this simulation's, read from the lab's JSON, beside the seed's report "
+        "and, where SPEC.md has it, the course's other report. Units: m, rad, s.",
+        "",
+        _markdown_table(HEADER, ReportRows(results_dir)),
+    ]
+    replays = sorted(results_dir.glob("*.html"))
+    if replays:
+        parts += ["", "## Replays", "",
+                  "Standalone Meshcat replays: open one in a browser (works offline).", ""]
+        parts += [f"- [{replay.name}]({replay.name})" for replay in replays]
+    images = sorted(results_dir.rglob("*.png"))
+    if images:
+        parts += ["", "## Plots", ""]
+        parts += [f"- [{image.relative_to(results_dir)}]({image.relative_to(results_dir)})"
+                  for image in images]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(parts) + "\n")
+    return path
