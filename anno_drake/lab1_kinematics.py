@@ -4,13 +4,14 @@ Each FK group commands joint positions; each IK target commands an ee pose throu
 The arm starts at home, settles under its servos, and the ee pose is read from the plant.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 
 from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.harness import WatchRoleOutput
 from anno_drake.ik_system import IkSystem
 from anno_drake.kinematics import (
     fk,
@@ -19,7 +20,7 @@ from anno_drake.kinematics import (
     rotation_angle,
     transform_to_pose,
 )
-from anno_drake.limits import NUM_JOINTS
+from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
 from anno_drake.progress import Advance, SimulationProgress
 from anno_drake.roles import BuildReplacement
 
@@ -61,6 +62,7 @@ class Lab1Diagram:
     diagram: Diagram
     station: Diagram
     command: str
+    watches: list = field(default_factory=list)
 
 
 def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=None) -> Lab1Diagram:
@@ -78,6 +80,7 @@ def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=Non
     if command not in ("joints", "pose"):
         raise ValueError(f"command must be 'joints' or 'pose', got {command!r}")
     builder = DiagramBuilder()
+    watches = []
     station = builder.AddNamedSystem(
         "station", MakeArmStation(StationConfig(interface="position"), meshcat=meshcat)
     )
@@ -90,11 +93,13 @@ def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=Non
         builder.Connect(ik.GetOutputPort("position_command"), station.GetInputPort("arm.position"))
         builder.ExportInput(ik.GetInputPort("ee_pose"), "ee_pose_command")
         builder.ExportOutput(ik.GetOutputPort("position_command"), "ik_position_command")
+        watches.append(WatchRoleOutput(builder, ik, "ik", "position_command", POSITION_LOWER,
+                                       POSITION_UPPER, "the joint limits"))
     builder.ExportOutput(station.GetOutputPort("arm.ee_pose_measured"), "ee_pose_measured")
     builder.ExportOutput(station.GetOutputPort("arm.position_measured"), "position_measured")
     diagram = builder.Build()
     diagram.set_name("lab1_" + command)
-    return Lab1Diagram(diagram=diagram, station=station, command=command)
+    return Lab1Diagram(diagram=diagram, station=station, command=command, watches=watches)
 
 
 def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAULT_SETTLE_TIME,

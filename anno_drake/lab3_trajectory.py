@@ -23,8 +23,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer
 
 from anno_drake.arm import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.harness import WatchRoleOutput
 from anno_drake.kinematics import ik_nearest, pose_to_transform
-from anno_drake.limits import NUM_JOINTS, MotionLimits
+from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER, MotionLimits
 from anno_drake.progress import Advance, SimulationProgress
 from anno_drake.quintic import QuinticTrajectory, time_quintic_trajectory
 from anno_drake.quintic_source import QuinticTrajectorySource
@@ -74,6 +75,7 @@ class Lab3Diagram:
     station: Diagram
     trajectory: QuinticTrajectory
     state_logger: object
+    watches: list
 
 
 def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System | None = None,
@@ -119,9 +121,14 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     builder.Connect(follower.get_output_port(), station.GetInputPort("arm.velocity"))
     state_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, LOG_PERIOD)
     state_logger.set_name("log_state")
+    limit = np.asarray(StationConfig().velocity_limit, dtype=float)
+    watches = [WatchRoleOutput(builder, source, "trajectory", "state",
+                               np.concatenate([POSITION_LOWER, -limit]),
+                               np.concatenate([POSITION_UPPER, limit]),
+                               "the joint limits and the arm's velocity limit")]
     diagram = builder.Build()
     diagram.set_name("lab3")
-    return Lab3Diagram(diagram, station, trajectory, state_logger)
+    return Lab3Diagram(diagram, station, trajectory, state_logger, watches)
 
 
 def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,

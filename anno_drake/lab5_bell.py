@@ -16,6 +16,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.bell_planner import BellPlan, PlanBellRinging
 from anno_drake.bell_ringer import BellRinger, CollisionMonitor
+from anno_drake.harness import WatchRoleOutput
 from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
 from anno_drake.limits import NUM_JOINTS
 from anno_drake.progress import Advance, SimulationProgress
@@ -41,6 +42,7 @@ class Lab5Diagram:
     scenario: Lab5Scenario
     state_logger: object
     ee_logger: object
+    watches: list
 
 
 def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshcat=None,
@@ -92,10 +94,13 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     ee_logger = LogVectorOutput(station.GetOutputPort("arm.ee_pose_measured"), builder,
                                 STATE_LOG_PERIOD)
     ee_logger.set_name("log_ee_pose")
+    limit = np.asarray(StationConfig().velocity_limit, dtype=float)
+    watches = [WatchRoleOutput(builder, ringer, "bell_ringer", "velocity_command", -limit, limit,
+                               "the arm's velocity limit")]
     diagram = builder.Build()
     diagram.set_name("lab5")
     return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger,
-                       ee_logger)
+                       ee_logger, watches)
 
 
 def MonitorRange(scenario: Lab5Scenario) -> float:

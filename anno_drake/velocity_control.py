@@ -13,6 +13,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.cartesian_reference import CartesianReference, CartesianReferenceSource
+from anno_drake.harness import WatchRoleOutput
 from anno_drake.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
 from anno_drake.kinematics import _transform_from_pose
 from anno_drake.limits import NUM_JOINTS
@@ -38,6 +39,7 @@ class VelocityLabDiagram:
     station: Diagram
     reference: CartesianReference
     loggers: dict
+    watches: list
 
 
 def MakeVelocityControlDiagram(
@@ -87,11 +89,14 @@ def MakeVelocityControlDiagram(
         ),
         "reference_pose": LogVectorOutput(source.GetOutputPort("X_WE"), builder, LOG_PERIOD),
     }
+    limit = np.asarray(config.velocity_limit, dtype=float)
+    watches = [WatchRoleOutput(builder, controller, "controller", "velocity_command", -limit,
+                               limit, "the arm's velocity limit")]
     for key, logger in loggers.items():
         logger.set_name(f"log_{key}")
     diagram = builder.Build()
     diagram.set_name(name)
-    return VelocityLabDiagram(diagram, station, reference, loggers)
+    return VelocityLabDiagram(diagram, station, reference, loggers, watches)
 
 
 @dataclass
