@@ -35,22 +35,19 @@ class CommandWatch(SimulationObserver):
     upper: np.ndarray | None = None
     what: str = "its limits"
 
-    def __post_init__(self):
-        self._checked = 0
-
-    def Begin(self, simulator, time_offset: float) -> None:
-        self._checked = 0
-
     def Sample(self, context, time_offset: float) -> None:
         self.Check(context)
 
     def Check(self, context) -> None:
-        """Raises RoleFailure for the first bad sample logged since the last check."""
+        """Raises RoleFailure for the first bad sample logged since the last check.
+
+        The watch owns its logger: checked samples are cleared, so each check reads only the
+        new ones and the log does not grow over a long run.
+        """
         log = self.logger.FindLog(context)
-        data, times = log.data(), log.sample_times()
-        new = data[:, self._checked:]
-        if new.size == 0:
+        if log.num_samples() == 0:
             return
+        new, times = log.data(), log.sample_times()
         bad_value = ~np.isfinite(new)
         bad_range = np.zeros_like(bad_value)
         if self.lower is not None:
@@ -63,17 +60,16 @@ class CommandWatch(SimulationObserver):
             column = int(np.flatnonzero(bad.any(axis=0))[0])
             index = int(np.flatnonzero(bad[:, column])[0])
             value = float(new[index, column])
-            time = float(times[self._checked + column])
             if bad_value[index, column]:
                 reason = f"output {value} (not a finite number)"
             else:
                 reason = (f"asked {value:.4g}, beyond {self.what} "
                           f"[{self.lower[index]:.4g}, {self.upper[index]:.4g}]")
             raise RoleFailure(
-                f"the {self.role} stopped the run at t = {time:.3f} s: its "
+                f"the {self.role} stopped the run at t = {float(times[column]):.3f} s: its "
                 f"'{self.port_name}'[{index}] {reason}"
             )
-        self._checked = data.shape[1]
+        log.Clear()
 
 
 def WatchRoleOutput(builder, system, role: str, port_name: str, lower=None, upper=None,

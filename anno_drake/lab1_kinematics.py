@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 
 from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.harness import WatchRoleOutput
+from anno_drake.harness import AdvanceWatched, WatchRoleOutput
 from anno_drake.ik_system import IkSystem
 from anno_drake.kinematics import (
     fk,
@@ -21,7 +21,7 @@ from anno_drake.kinematics import (
     transform_to_pose,
 )
 from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
-from anno_drake.progress import Advance, SimulationProgress
+from anno_drake.progress import SimulationProgress
 from anno_drake.roles import BuildReplacement
 
 HOME = np.zeros(NUM_JOINTS)
@@ -117,7 +117,7 @@ def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAUL
     port_name = "q_command" if lab.command == "joints" else "ee_pose_command"
     lab.diagram.GetInputPort(port_name).FixValue(context, np.asarray(command_value, float))
     simulator = Simulator(lab.diagram, context)
-    Advance(simulator, settle_time, progress)
+    AdvanceWatched(simulator, settle_time, lab.watches, progress)
     pose = lab.diagram.GetOutputPort("ee_pose_measured").Eval(context)
     q = lab.diagram.GetOutputPort("position_measured").Eval(context)
     q_ik = None

@@ -23,10 +23,10 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer
 
 from anno_drake.arm import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.harness import WatchRoleOutput
+from anno_drake.harness import AdvanceWatched, WatchRoleOutput
 from anno_drake.kinematics import ik_nearest, pose_to_transform
 from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER, MotionLimits
-from anno_drake.progress import Advance, SimulationProgress
+from anno_drake.progress import SimulationProgress
 from anno_drake.quintic import QuinticTrajectory, time_quintic_trajectory
 from anno_drake.quintic_source import QuinticTrajectorySource
 from anno_drake.roles import BuildReplacement
@@ -169,9 +169,9 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
         # of the via time and interpolate linearly between them. (Any time in (t_n, t_n + h]
         # holds the state of step n + 1, so half a step on is a safe place to read it.)
         before = np.floor(via_time / time_step + 1e-9) * time_step
-        Advance(simulator, before, progress, end_time)
+        AdvanceWatched(simulator, before, lab.watches, progress, end_time)
         p_before, v_before = ee_now()
-        Advance(simulator, before + 0.5 * time_step, progress, end_time)
+        AdvanceWatched(simulator, before + 0.5 * time_step, lab.watches, progress, end_time)
         p_after, v_after = ee_now()
         fraction = (via_time - before) / time_step
         p = p_before + fraction * (p_after - p_before)
@@ -183,7 +183,7 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
             "error": float(np.linalg.norm(p - target[:3])),
             "speed": float(np.linalg.norm(v)),
         })
-    Advance(simulator, end_time, progress)
+    AdvanceWatched(simulator, end_time, lab.watches, progress)
     log = lab.state_logger.FindLog(context)
     v = log.data()[NUM_JOINTS:].T
     acceleration = np.diff(v, axis=0) / np.diff(log.sample_times())[:, None]

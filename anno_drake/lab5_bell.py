@@ -16,10 +16,10 @@ from pydrake.systems.primitives import LogVectorOutput
 from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.bell_planner import BellPlan, PlanBellRinging
 from anno_drake.bell_ringer import BellRinger, CollisionMonitor
-from anno_drake.harness import WatchRoleOutput
+from anno_drake.harness import AdvanceWatched, WatchRoleOutput
 from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
 from anno_drake.limits import NUM_JOINTS
-from anno_drake.progress import Advance, SimulationProgress
+from anno_drake.progress import SimulationProgress
 from anno_drake.roles import BuildReplacement
 from anno_drake.scenario import Lab5Scenario
 
@@ -169,7 +169,7 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
                     plan.targets["A"])
     simulator = Simulator(lab.diagram, context)
     wall = time.perf_counter()
-    Advance(simulator, duration, progress)
+    AdvanceWatched(simulator, duration, lab.watches, progress)
     simulation_time = time.perf_counter() - wall
     ee_log = lab.ee_logger.FindLog(context)
     strikes = CountStrikes(ee_log.sample_times(), ee_log.data()[:3].T, scenario.bell.center,

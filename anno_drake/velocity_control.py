@@ -13,11 +13,11 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.cartesian_reference import CartesianReference, CartesianReferenceSource
-from anno_drake.harness import WatchRoleOutput
+from anno_drake.harness import AdvanceWatched, WatchRoleOutput
 from anno_drake.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
 from anno_drake.kinematics import _transform_from_pose
 from anno_drake.limits import NUM_JOINTS
-from anno_drake.progress import Advance, SimulationProgress
+from anno_drake.progress import SimulationProgress
 from anno_drake.roles import BuildReplacement
 
 # Loggers sample every 5 ms: the figures (stops, drifts, peaks) change slowly on that scale.
@@ -121,7 +121,7 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
     context = lab.diagram.CreateDefaultContext()
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context), q_start)
     simulator = Simulator(lab.diagram, context)
-    Advance(simulator, duration, progress)
+    AdvanceWatched(simulator, duration, lab.watches, progress)
     logs = {key: logger.FindLog(context) for key, logger in lab.loggers.items()}
     poses = logs["ee_pose"].data().T
     return VelocityLabRun(
