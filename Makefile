@@ -18,15 +18,19 @@ $(STAMP): $(BIN)/python pyproject.toml
 		|| (cat $(VENV)/install.log; exit 1)
 	@touch $(STAMP)
 
-# Every lab, headless, with its figures against the seed's; JSON under results/.
+# Every lab, headless, with its figures against the seed's; then one report across the labs.
+# Under results/: each lab's JSON and standalone replay (<lab>.html), the plots (plots/) and
+# the report (report.md).
 run: $(STAMP)
-	@mkdir -p results
+	@mkdir -p results/plots
 	@set -e; for lab in $(LABS); do \
 		name=$$(basename $$lab .py); \
 		echo "== $$name"; \
-		$(BIN)/python $$lab --json results/$$name.json; \
+		$(BIN)/python $$lab --json results/$$name.json --plots results/plots \
+			--record results/$$name.html; \
 		echo; \
 	done
+	@$(BIN)/python diagrams/report.py results
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -259,17 +259,19 @@ class Lab4Visuals(_VelocityLabVisuals):
         folder = Path(folder)
         written = [self._joint_plot(folder, "Lab 4 - joints while the tool turns about the "
                                             "fixed point")]
+        drift = np.linalg.norm(self.X[:, :3, 3] - FIXED_POINT, axis=1)
+        units = "um" if drift.max() < 1e-4 else "mm"
         written.append(plots.PlotEePath(
             folder / "lab4_ee_path.png", self.X[:, :3, 3],
-            "Lab 4 - drift of the ee origin about the fixed point (mm)",
-            markers=[plots.Marker("fixed point", FIXED_POINT)], units="mm",
+            f"Lab 4 - drift of the ee origin, relative to the fixed point "
+            f"({plots.UNIT_LABELS[units]})",
+            markers=[plots.Marker("fixed point", FIXED_POINT)], units=units,
             origin=FIXED_POINT))
         written.append(plots.PlotEePath(
             folder / "lab4_tool_path.png", self._tool_points(self.X),
             f"Lab 4 - the point {TOOL_POINT_DISTANCE} m along the tool axis",
             planned=self._tool_points(self.X_reference),
-            markers=[plots.Marker("fixed point", FIXED_POINT)]))
-        drift = np.linalg.norm(self.X[:, :3, 3] - FIXED_POINT, axis=1)
+            markers=[plots.Marker("fixed point", FIXED_POINT)], label="simulated tool point"))
         _, orientation = self._tracking_errors()
         R_start = self.X[0, :3, :3]
         turned = np.degrees(_rotation_angles(np.broadcast_to(R_start, self.X[:, :3, :3].shape),

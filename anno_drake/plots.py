@@ -147,8 +147,13 @@ class Ball:
     color: str = "gold"
 
 
+UNIT_SCALES = {"m": 1.0, "mm": 1e3, "um": 1e6}
+UNIT_LABELS = {"m": "m", "mm": "mm", "um": "\u00b5m"}
+
+
 def PlotEePath(path: Path, points, title: str, planned=None, markers=(), solids=(),
-               units: str = "m", origin=None, break_indices=()) -> Path:
+               units: str = "m", origin=None, break_indices=(),
+               label: str = "simulated ee") -> Path:
     """The ee path in 3-D with its targets, the plan and scene objects, at equal axis scales.
 
     Args:
@@ -156,12 +161,12 @@ def PlotEePath(path: Path, points, title: str, planned=None, markers=(), solids=
         planned: optional (M, 3) planned ee positions.
         markers: Marker instances (targets, waypoints).
         solids: Cylinder and Ball instances.
-        units: "m" or "mm"; with "mm" and an origin, positions are drawn relative to it in mm
-            (for motions too small to see in metres).
-        origin: (3,) subtracted before scaling when units is "mm".
+        units: "m", "mm" or "um" (for motions too small to see in metres).
+        origin: (3,) subtracted before scaling (positions are drawn relative to it).
         break_indices: indices where the simulated path is cut (a new simulation starts).
+        label: the legend of the simulated path.
     """
-    scale = 1000.0 if units == "mm" else 1.0
+    scale = UNIT_SCALES[units]
     shift = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
 
     def scaled(values):
@@ -178,7 +183,7 @@ def PlotEePath(path: Path, points, title: str, planned=None, markers=(), solids=
     bounds = sorted({0, len(simulated), *(int(i) for i in break_indices)})
     for index, (begin, end) in enumerate(zip(bounds, bounds[1:])):
         ax.plot(*simulated[begin:end].T, color="tab:red", linewidth=1.0,
-                label="simulated ee" if index == 0 else None)
+                label=label if index == 0 else None)
     ax.scatter(*simulated[0], color="black", s=25, label="start")
     for marker in markers:
         marked = scaled(marker.points)
@@ -211,7 +216,7 @@ def PlotEePath(path: Path, points, title: str, planned=None, markers=(), solids=
     ax.set_ylim(middle[1] - half, middle[1] + half)
     ax.set_zlim(middle[2] - half, middle[2] + half)
     ax.set_box_aspect((1, 1, 1))
-    unit_label = "mm from the fixed point" if units == "mm" else "m"
+    unit_label = UNIT_LABELS[units]
     ax.set_xlabel(f"x ({unit_label})")
     ax.set_ylabel(f"y ({unit_label})")
     ax.set_zlabel(f"z ({unit_label})")

@@ -94,8 +94,8 @@ def _lab5_rows(data: dict) -> list[list[str]]:
     duration = data.get("duration", 100.0)
     errors = data["strike_errors"]
     return [
-        [f"strikes in {duration:g} s", str(data["strikes"]), str(SEED_STRIKES),
-         f"{OTHER_REPORT_STRIKES} (bound under the limits: {STRIKE_BOUND})"],
+        [f"strikes in {duration:g} s (at most {STRIKE_BOUND} under the course limits)",
+         str(data["strikes"]), str(SEED_STRIKES), str(OTHER_REPORT_STRIKES)],
         ["largest strike distance from the bell centre (m)",
          f"{max(errors):.1e}" if errors else NONE, f"{SEED_STRIKE_DISTANCE:.1e}",
          f"<= {OTHER_REPORT_POINT_ERROR:.0e} (every point)"],
