@@ -6,8 +6,9 @@ simulator to its end time in chunks of simulated time (0.1 s by default) and, be
 redraws the line and calls its observers. Advancing in chunks leaves the simulated results
 unchanged: the diagrams are discrete, and the simulator takes the same steps either way.
 
-The line is drawn only when the stream is a terminal; without a terminal and without observers
-`AdvanceTo` is the plain `simulator.AdvanceTo`.
+The line is drawn only when the stream is a terminal, and only once a simulation has taken
+more than a second of wall time (short ones pass without it); without a terminal and without
+observers `AdvanceTo` is the plain `simulator.AdvanceTo`.
 
 Several simulations advanced through one `SimulationProgress` (Lab 1's six commands, the
 closed- and open-loop runs of Labs 2 and 4) are laid end to end on one timeline: each observer
@@ -20,6 +21,8 @@ import time
 DEFAULT_CHUNK = 0.1
 # Redraw the status line at most this often (wall seconds).
 REDRAW_INTERVAL = 0.2
+# Show it only for simulations that have run longer than this (wall seconds).
+SHOW_AFTER = 1.0
 
 
 class SimulationObserver:
@@ -114,6 +117,8 @@ class SimulationProgress:
     def _Redraw(self, label: str, now: float, total: float, simulated: float, wall: float,
                 final: bool) -> None:
         wall_now = time.perf_counter()
+        if not self._line_width and wall < SHOW_AFTER:
+            return
         if not final and wall_now - self._last_redraw < REDRAW_INTERVAL:
             return
         self._last_redraw = wall_now

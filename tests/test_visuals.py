@@ -19,6 +19,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from anno_drake import lab2_velocity, lab4_fixed_point
+from anno_drake import progress as progress_module
 from anno_drake.arm import SetArmPositions
 from anno_drake.cli import LabSession
 from anno_drake.lab1_kinematics import RunLab1
@@ -90,7 +91,9 @@ def test_chunked_advance_changes_nothing():
     np.testing.assert_allclose(counter.samples, np.arange(16) * 0.1, atol=1e-12)
 
 
-def test_status_line_only_on_a_terminal():
+def test_status_line_only_on_a_terminal(monkeypatch):
+    # Shown from the first chunk here (normally only after a second of wall time).
+    monkeypatch.setattr(progress_module, "SHOW_AFTER", 0.0)
     for stream, shown in ((io.StringIO(), False), (_Terminal(), True)):
         _, _, simulator = _lab2_simulator()
         progress = SimulationProgress(stream=stream, chunk=0.25)
