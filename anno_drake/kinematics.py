@@ -7,12 +7,15 @@ is rotated from it by Rx(-pi/2).
 
 Joints 4, 5 and 6 intersect at the wrist centre and there is no shoulder offset, so inverse
 kinematics has a closed form with up to eight branches (shoulder front/back, elbow up/down,
-wrist flip). Everything here works on stacks of poses, so that the single-pose functions and the
-batch functions share one implementation.
+wrist flip). The forward kinematics and the IK algebra are written once, as arithmetic that
+runs on Python floats for one pose (`fk`, `jacobian`, `ik_all`, `ik_nearest`: tens of
+microseconds) or on numpy arrays with one entry per pose (`fk_batch`, `ik_batch`: about a
+microsecond a pose), so the single-pose and batch functions share one implementation.
 
 Poses as 6-vectors are `[x, y, z, roll, pitch, yaw]` with R = Rz(yaw) Ry(pitch) Rx(roll).
 """
 
+import heapq
 import math
 
 import numpy as np
@@ -69,6 +72,17 @@ def _as_array(value, shape: tuple, name: str) -> np.ndarray:
     return array
 
 
+def _as_vector(value, name: str) -> list:
+    """Checks six finite numbers; returns them as floats."""
+    array = _as_float_array(value, name)
+    if array.shape != (NUM_JOINTS,):
+        raise ValueError(f"{name} must have shape ({NUM_JOINTS},), got {array.shape}")
+    values = array.tolist()
+    if not all(map(math.isfinite, values)):
+        raise ValueError(f"{name} must be finite, got {values}")
+    return values
+
+
 def _as_joint_batch(q, name: str) -> np.ndarray:
     array = _as_float_array(q, name)
     if array.ndim != 2 or array.shape[1] != NUM_JOINTS:
@@ -79,30 +93,73 @@ def _as_joint_batch(q, name: str) -> np.ndarray:
 
 
 def _as_transform_batch(X, name: str) -> np.ndarray:
+    """Checks the shape and finiteness of a stack of transforms; `_check_transforms` checks the
+    rotations and last rows (chunk by chunk, in `ik_batch`)."""
     array = _as_float_array(X, name)
     if array.ndim != 3 or array.shape[1:] != (4, 4):
         raise ValueError(f"{name} must have shape (N, 4, 4), got {array.shape}")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must be finite")
-    R = array[:, :3, :3]
-    orthogonality = np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)).max(axis=(1, 2))
-    determinant = np.linalg.det(R)
-    bad = np.flatnonzero((orthogonality > 1e-6) | (determinant < 0))
-    if bad.size:
-        raise ValueError(
-            f"{name}[{bad[0]}] does not hold a rotation matrix "
-            f"(|R^T R - I| = {orthogonality[bad[0]]:.2e}, det = {determinant[bad[0]]:.3f})"
-        )
-    if np.abs(array[:, 3, :] - np.array([0.0, 0.0, 0.0, 1.0])).max() > 1e-12:
-        raise ValueError(f"{name} must have [0, 0, 0, 1] as its last row")
     return array
 
 
-def _as_transform(X, name: str = "X") -> np.ndarray:
+def _rotation_defects(R):
+    """(the six entries of |R^T R - I| that can differ, det R) for rotation rows R (floats or
+    arrays alike)."""
+    (a, b, c), (d, e, f), (g, h, i) = R
+    defects = [
+        abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
+        abs(c * c + f * f + i * i - 1.0), abs(a * b + d * e + g * h),
+        abs(a * c + d * f + g * i), abs(b * c + e * f + h * i),
+    ]
+    determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return defects, determinant
+
+
+def _check_transforms(entries, name: str, first_index: int = 0) -> None:
+    """Raises ValueError unless the transforms hold rotations and a [0, 0, 0, 1] last row.
+
+    Args:
+        entries: the 16 entries of each transform, row by row (floats, or arrays with one
+            entry per transform).
+        name: the argument's name for the message; `first_index` numbers array entries.
+    """
+    R = [entries[0:3], entries[4:7], entries[8:11]]
+    defects, determinant = _rotation_defects(R)
+    if isinstance(determinant, float):
+        orthogonality = max(defects)
+        if orthogonality > 1e-6 or determinant < 0:
+            raise ValueError(
+                f"{name} does not hold a rotation matrix "
+                f"(|R^T R - I| = {orthogonality:.2e}, det = {determinant:.3f})"
+            )
+        last_row = max(abs(entries[12]), abs(entries[13]), abs(entries[14]),
+                       abs(entries[15] - 1.0))
+    else:
+        orthogonality = np.maximum.reduce(defects)
+        bad = np.flatnonzero((orthogonality > 1e-6) | (determinant < 0))
+        if bad.size:
+            index = bad[0]
+            raise ValueError(
+                f"{name}[{first_index + index}] does not hold a rotation matrix "
+                f"(|R^T R - I| = {orthogonality[index]:.2e}, det = {determinant[index]:.3f})"
+            )
+        last_row = max(np.abs(entries[12]).max(), np.abs(entries[13]).max(),
+                       np.abs(entries[14]).max(), np.abs(entries[15] - 1.0).max())
+    if last_row > 1e-12:
+        raise ValueError(f"{name} must have [0, 0, 0, 1] as its last row")
+
+
+def _as_transform(X, name: str = "X") -> tuple[np.ndarray, list]:
+    """Checks one transform; returns it as an array and as 16 floats, row by row."""
     array = _as_float_array(X, name)
     if array.shape != (4, 4):
         raise ValueError(f"{name} must have shape (4, 4), got {array.shape}")
-    return _as_transform_batch(array[None], name)[0]
+    entries = array.ravel().tolist()
+    if not all(map(math.isfinite, entries)):
+        raise ValueError(f"{name} must be finite, got {array.tolist()}")
+    _check_transforms(entries, name)
+    return array, entries
 
 
 # ---------------------------------------------------------------------------------------------
@@ -179,7 +236,7 @@ def transform_to_pose(X) -> np.ndarray:
     unique; this returns yaw = 0 there. Compare orientations with `rotation_angle`, not by
     subtracting these angles.
     """
-    return _pose_from_transform(_as_transform(X, "X"))
+    return _pose_from_transform(_as_transform(X, "X")[0])
 
 
 def rotation_angle(R_a, R_b) -> float:
@@ -191,48 +248,212 @@ def rotation_angle(R_a, R_b) -> float:
     return float(np.arctan2(sine, cosine))
 
 
-def _rotation_angle_batch(R_a: np.ndarray, R_b: np.ndarray) -> np.ndarray:
-    R = np.einsum("...ki,...kj->...ij", R_a, R_b)
-    skew = np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
-        axis=-1,
-    )
-    sine = 0.5 * np.linalg.norm(skew, axis=-1)
-    cosine = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
-    return np.arctan2(sine, cosine)
+# ---------------------------------------------------------------------------------------------
+# Floats or arrays: the two namespaces below supply the few operations of the kinematics that
+# are not arithmetic. (numpy on one pose would cost a microsecond per operation.)
+
+TWO_PI = 2.0 * math.pi
+INV_TWO_PI = 1.0 / TWO_PI
+# Joint limits with the tolerance applied, and their middles (for out-of-limit angles).
+_LOWER = (POSITION_LOWER - LIMIT_TOLERANCE).tolist()
+_UPPER = (POSITION_UPPER + LIMIT_TOLERANCE).tolist()
+_MIDDLE = (0.5 * (POSITION_LOWER + POSITION_UPPER)).tolist()
+# A reference angle is clamped to these before the representative nearest to it is chosen:
+# beyond them the nearest representative within the limits is the same.
+_NEAR_LOWER = [lower - math.pi for lower in _LOWER]
+_NEAR_UPPER = [upper + math.pi for upper in _UPPER]
+# The MDH constants as floats, so that the one-pose paths stay in Python arithmetic.
+_H1 = float(SHOULDER_HEIGHT)
+_A2 = float(UPPER_ARM_LENGTH)
+_D4 = float(FOREARM_LENGTH)
+_D6 = float(TOOL_LENGTH)
+_Q2_OFFSET = float(JOINT_OFFSETS[1])
+_Q5_OFFSET = float(JOINT_OFFSETS[4])
+
+
+class _ScalarMath:
+    """The operations that are not arithmetic, on Python floats."""
+
+    atan2 = staticmethod(math.atan2)
+    sqrt = staticmethod(math.sqrt)
+    cos = staticmethod(math.cos)
+    sin = staticmethod(math.sin)
+
+    @staticmethod
+    def cos_sin(angle: float) -> tuple[float, float]:
+        return math.cos(angle), math.sin(angle)
+
+    @staticmethod
+    def where(condition, if_true, if_false):
+        return if_true if condition else if_false
+
+    @staticmethod
+    def clip(value, lower, upper):
+        return min(max(value, lower), upper)
+
+    @staticmethod
+    def maximum(a, b):
+        return max(a, b)
+
+    @staticmethod
+    def abs_angle(angle: float) -> float:
+        """|angle| modulo 2 pi, in [0, pi]."""
+        return abs(math.remainder(angle, TWO_PI))
+
+    @staticmethod
+    def wrap(q: float, near: float, joint: int) -> tuple[float, bool]:
+        """See `_ArrayMath.wrap`: the same arithmetic, with a shortcut for the common case."""
+        lower, upper = _LOWER[joint], _UPPER[joint]
+        if lower <= q <= upper and -3.0 < near - q < 3.0:
+            return q, True  # shift 0: q itself is the representative nearest to near
+        shift = round((near - q) * INV_TWO_PI)
+        wrapped = q + TWO_PI * shift
+        if wrapped < lower or wrapped > upper:
+            shift += 1 if wrapped < lower else -1
+            wrapped = q + TWO_PI * shift
+        if lower <= wrapped <= upper and abs(shift) <= 2:
+            return wrapped, True
+        middle = _MIDDLE[joint]
+        return middle + math.remainder(q - middle, TWO_PI), False
+
+
+class _ArrayMath:
+    """The same operations on numpy arrays."""
+
+    atan2 = staticmethod(np.arctan2)
+    sqrt = staticmethod(np.sqrt)
+    cos = staticmethod(np.cos)
+    sin = staticmethod(np.sin)
+    maximum = staticmethod(np.maximum)
+
+    @staticmethod
+    def where(condition, if_true, if_false):
+        # Most conditions here (singularities, zero lengths) hold nowhere or everywhere.
+        if condition.any() and not condition.all():
+            return np.where(condition, if_true, if_false)
+        chosen = if_true if condition.any() else if_false
+        if np.shape(chosen) != condition.shape:
+            chosen = np.full(condition.shape, chosen)
+        return chosen
+
+    @staticmethod
+    def cos_sin(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """cos and sin from the half-angle tangent, within a few ulp: numpy's float64 tan is
+        vectorised (SIMD) where its cos and sin are not, which makes this 3 to 4 times
+        faster than calling both."""
+        t = np.tan(0.5 * angle)
+        t_squared = t * t
+        scale = 1.0 / (1.0 + t_squared)
+        return (1.0 - t_squared) * scale, 2.0 * t * scale
+
+    @staticmethod
+    def clip(value, lower, upper):
+        return np.minimum(np.maximum(value, lower), upper)
+
+    @staticmethod
+    def abs_angle(angle: np.ndarray) -> np.ndarray:
+        """|angle| modulo 2 pi, in [0, pi]."""
+        return np.abs(angle - TWO_PI * np.rint(angle * INV_TWO_PI))
+
+    @staticmethod
+    def wrap(q: np.ndarray, near, joint: int):
+        """Moves joint angles by multiples of 2 pi into the joint's limits, nearest to `near`.
+
+        Of the representatives q + 2 pi k, k = -2 ... 2, within the limits (with
+        LIMIT_TOLERANCE) the one nearest to `near` (clamped to within pi of the limits);
+        where there is none, the one nearest the limits' middle, flagged false.
+
+        Returns:
+            (wrapped angles, within limits: an array, or True when all are).
+        """
+        lower, upper = _LOWER[joint], _UPPER[joint]
+        shift = np.rint((near - q) * INV_TWO_PI)
+        # (The tests below skip the work that most calls do not need.)
+        wrapped = q + TWO_PI * shift if shift.any() else q
+        below, above = wrapped < lower, wrapped > upper
+        inside = True
+        if below.any() or above.any():
+            # The nearest representative may lie just outside while the next one is inside.
+            shift += below
+            shift -= above
+            wrapped = q + TWO_PI * shift
+            inside = (wrapped >= lower) & (wrapped <= upper)
+        if shift.max(initial=0.0) > 2.0 or shift.min(initial=0.0) < -2.0:
+            inside = inside & (np.abs(shift) <= 2.0)
+        if inside is not True and not inside.all():
+            middle = _MIDDLE[joint]
+            offset = q - middle
+            wrapped = np.where(inside, wrapped,
+                               middle + offset - TWO_PI * np.rint(offset * INV_TWO_PI))
+        return wrapped, inside
+
+
+def _all_true(flags):
+    result = flags[0]
+    for flag in flags[1:]:
+        result = result & flag
+    return result
 
 
 # ---------------------------------------------------------------------------------------------
 # Forward kinematics and the Jacobian.
 
 
-def _dh_frames(q: np.ndarray) -> np.ndarray:
-    """Returns the base-frame transforms of DH frames 1..6, shape (N, 6, 4, 4)."""
-    theta = q + JOINT_OFFSETS
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(MDH_ALPHA), np.sin(MDH_ALPHA)
-    # Round cos/sin of the constant alphas so that cos(pi/2) is exactly zero.
-    ca = np.round(ca, 15)
-    sa = np.round(sa, 15)
-    n = q.shape[0]
-    links = np.zeros((n, NUM_JOINTS, 4, 4))
-    links[..., 0, 0] = ct
-    links[..., 0, 1] = -st
-    links[..., 0, 3] = MDH_A
-    links[..., 1, 0] = st * ca
-    links[..., 1, 1] = ct * ca
-    links[..., 1, 2] = -sa
-    links[..., 1, 3] = -sa * MDH_D
-    links[..., 2, 0] = st * sa
-    links[..., 2, 1] = ct * sa
-    links[..., 2, 2] = ca
-    links[..., 2, 3] = ca * MDH_D
-    links[..., 3, 3] = 1.0
-    frames = np.empty_like(links)
-    frames[:, 0] = links[:, 0]
-    for i in range(1, NUM_JOINTS):
-        frames[:, i] = frames[:, i - 1] @ links[:, i]
-    return frames
+def _arm_terms(cos_sin_1, cos_sin_2, cos_sin_3):
+    """cos and sin of theta1 and theta23, theta2's, and the wrist centre, from (cos, sin) of
+    q1, q2, q3: R_03 = Rz(theta1) Rx(pi/2) Rz(theta23) with theta2 = q2 + pi/2."""
+    c1, s1 = cos_sin_1
+    c2q, s2q = cos_sin_2
+    c3, s3 = cos_sin_3
+    c2, s2 = -s2q, c2q  # theta2 = q2 + pi/2, applied exactly
+    c23 = c2 * c3 - s2 * s3
+    s23 = s2 * c3 + c2 * s3
+    reach = _A2 * c2 + _D4 * s23  # the wrist centre's distance from the base axis
+    wrist = (c1 * reach, s1 * reach, _H1 + _A2 * s2 - _D4 * c23)
+    return c1, s1, c23, s23, c2, s2, wrist
+
+
+def _wrist_columns(cos_sin_4, cos_sin_5, cos_sin_6):
+    """The columns of R_36 = Rx(pi/2) Rz(theta4) Rx(-pi/2) Rz(theta5) Rx(pi/2) Rz(theta6),
+    from (cos, sin) of q4, q5, q6 (theta5 = q5 - pi/2)."""
+    c4, s4 = cos_sin_4
+    c5q, s5q = cos_sin_5
+    c6, s6 = cos_sin_6
+    c5, s5 = s5q, -c5q  # theta5 = q5 - pi/2, applied exactly
+    c4c5 = c4 * c5
+    s4c5 = s4 * c5
+    return (
+        (c4c5 * c6 - s4 * s6, s5 * c6, s4c5 * c6 + c4 * s6),
+        (-c4c5 * s6 - s4 * c6, -s5 * s6, c4 * c6 - s4c5 * s6),
+        (c4 * s5, -c5, s4 * s5),
+    )
+
+
+def _fk_terms(q, math_):
+    """Forward kinematics of six joint angles (floats or arrays alike).
+
+    Returns:
+        (R, p): the rows of R_BE (3 x 3 entries) and p_BE (3 entries).
+    """
+    cos_sin = [math_.cos_sin(angle) for angle in q]
+    c1, s1, c23, s23, _, _, wrist = _arm_terms(*cos_sin[:3])
+    # R_06 = R_03 R_36, a column at a time; the flange is TOOL_LENGTH beyond the wrist on z6.
+    x6, y6, z6 = (
+        (c1 * (c23 * a - s23 * b) + s1 * c, s1 * (c23 * a - s23 * b) - c1 * c, s23 * a + c23 * b)
+        for a, b, c in _wrist_columns(*cos_sin[3:])
+    )
+    p = tuple(wrist[i] + _D6 * z6[i] for i in range(3))
+    # The ee frame is DH frame 6 turned by Rx(-pi/2): its axes are x6, -z6, y6.
+    R = tuple((x6[i], -z6[i], y6[i]) for i in range(3))
+    return R, p
+
+
+class _PreciseArrayMath(_ArrayMath):
+    """numpy's own cos and sin, for fk_batch (whose results the tests compare with fk's)."""
+
+    @staticmethod
+    def cos_sin(angle):
+        return np.cos(angle), np.sin(angle)
 
 
 def fk_batch(q) -> np.ndarray:
@@ -245,8 +466,13 @@ def fk_batch(q) -> np.ndarray:
         X_BE, the transforms of the ee frame in the base frame, shape (N, 4, 4).
     """
     q = _as_joint_batch(q, "q")
-    X = _dh_frames(q)[:, -1]
-    X[:, :3, :3] = X[:, :3, :3] @ R_6EE
+    R, p = _fk_terms(q.T, _PreciseArrayMath)
+    X = np.empty((q.shape[0], 4, 4))
+    for i in range(3):
+        for j in range(3):
+            X[:, i, j] = R[i][j]
+        X[:, i, 3] = p[i]
+    X[:, 3] = [0.0, 0.0, 0.0, 1.0]
     return X
 
 
@@ -256,7 +482,8 @@ def fk(q) -> np.ndarray:
     Args:
         q: six joint positions (rad) in SPEC.md's convention.
     """
-    return fk_batch(_as_array(q, (NUM_JOINTS,), "q")[None])[0]
+    R, p = _fk_terms(_as_vector(q, "q"), _ScalarMath)
+    return np.array([[*R[0], p[0]], [*R[1], p[1]], [*R[2], p[2]], [0.0, 0.0, 0.0, 1.0]])
 
 
 def jacobian(q) -> np.ndarray:
@@ -270,158 +497,245 @@ def jacobian(q) -> np.ndarray:
         in the base frame: angular velocity, then the linear velocity of the ee origin (Drake's
         order).
     """
-    q = _as_array(q, (NUM_JOINTS,), "q")
-    frames = _dh_frames(q[None])[0]
-    z = frames[:, :3, 2]
-    p = frames[:, :3, 3]
-    p_ee = p[-1]
+    q = _as_vector(q, "q")
+    R, p = _fk_terms(q, _ScalarMath)
+    c1, s1, c23, s23, c2, s2, wrist = _arm_terms(*(_ScalarMath.cos_sin(v) for v in q[:3]))
+    c4, s4 = _ScalarMath.cos_sin(q[3])
+    shoulder = (0.0, 0.0, _H1)
+    elbow = (_A2 * c1 * c2, _A2 * s1 * c2, _H1 + _A2 * s2)
+    joints = (  # (axis, a point on it) of joints 1 ... 6
+        ((0.0, 0.0, 1.0), shoulder),
+        ((s1, -c1, 0.0), shoulder),
+        ((s1, -c1, 0.0), elbow),
+        ((c1 * s23, s1 * s23, -c23), wrist),
+        ((c4 * s1 - s4 * c1 * c23, -c4 * c1 - s4 * s1 * c23, -s4 * s23), wrist),
+        ((-R[0][1], -R[1][1], -R[2][1]), p),  # DH z6 is the ee's -y
+    )
     J = np.empty((6, NUM_JOINTS))
-    J[:3] = z.T
-    J[3:] = np.cross(z, p_ee - p).T
+    for i, (z, point) in enumerate(joints):
+        r = (p[0] - point[0], p[1] - point[1], p[2] - point[2])
+        J[:, i] = (z[0], z[1], z[2],
+                   z[1] * r[2] - z[2] * r[1], z[2] * r[0] - z[0] * r[2], z[0] * r[1] - z[1] * r[0])
     return J
 
 
 # ---------------------------------------------------------------------------------------------
 # Inverse kinematics.
 
-
-def _wrap_into_limits(q: np.ndarray, q_near: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Moves each angle by multiples of 2 pi into the limits, nearest to q_near.
-
-    Args:
-        q: angles, shape (N, B, 6).
-        q_near: reference, shape (N, 6).
-
-    Returns:
-        (wrapped angles, in-limit mask per joint), both (N, B, 6).
-    """
-    shifts = 2.0 * np.pi * np.arange(-2, 3)
-    candidates = q[..., None] + shifts  # (N, B, 6, 5)
-    inside = (candidates >= POSITION_LOWER[:, None] - LIMIT_TOLERANCE) & (
-        candidates <= POSITION_UPPER[:, None] + LIMIT_TOLERANCE
-    )
-    distance = np.abs(candidates - q_near[:, None, :, None])
-    distance = np.where(inside, distance, np.inf)
-    best = np.argmin(distance, axis=-1)
-    wrapped = np.take_along_axis(candidates, best[..., None], axis=-1)[..., 0]
-    ok = np.any(inside, axis=-1)
-    # Where no representative is inside, report the one nearest the limits' middle.
-    middle = 0.5 * (POSITION_LOWER + POSITION_UPPER)
-    fallback = middle + np.remainder(q - middle + np.pi, 2 * np.pi) - np.pi
-    return np.where(ok, wrapped, fallback), ok
+_ARM_SQUARES = (_A2**2, _D4**2)
+_ARM_PRODUCT = 2 * _A2 * _D4
 
 
-def _ik_branches(X: np.ndarray, q_near: np.ndarray) -> dict:
-    """Solves all eight branches for a stack of ee transforms.
+def _solve_arms(R, p, q_near, math_):
+    """The closed-form IK of the shoulder and elbow: four arm branches (floats or arrays).
 
     Args:
-        X: ee transforms in the base frame, (N, 4, 4), already validated.
-        q_near: reference joint vectors, (N, 6).
+        R: rows of R_BE (3 x 3 entries); p: p_BE (3 entries).
+        q_near: six reference angles (floats): each angle's representative modulo 2 pi is
+            the one nearest to it, and at the shoulder and wrist singularities joints 1 and 4
+            are taken from it.
+        math_: `_ScalarMath` or `_ArrayMath`.
 
     Returns:
-        A dict with "q" (N, 8, 6) wrapped solutions, "reachable" (N,), "reach_excess" (N,)
-        metres beyond the workspace (<= 0 inside), "in_limits" (N, 8, 6), "fk_ok" (N, 8) and
-        "valid" (N, 8).
+        (reachable, reach_excess, arms, reference): reachable within REACH_TOLERANCE; metres
+        beyond the workspace (<= 0 inside); for arm branch k = 2 shoulder + elbow, arms[k] =
+        (three (wrapped angle, within limits) pairs, cos and sin of theta23, a, b) (see M
+        below); what the wrist needs of q_near.
     """
-    n = X.shape[0]
-    R_6 = X[:, :3, :3] @ R_6EE.T
-    p_wrist = X[:, :3, 3] - TOOL_LENGTH * R_6[:, :, 2]
-    xw, yw, zw = p_wrist[:, 0], p_wrist[:, 1], p_wrist[:, 2] - SHOULDER_HEIGHT
+    sqrt, atan2, where, wrap = math_.sqrt, math_.atan2, math_.where, math_.wrap
+    # Wrist centre: back from the ee origin along the tool axis (DH z6 is the ee's -y).
+    xw = p[0] + _D6 * R[0][1]
+    yw = p[1] + _D6 * R[1][1]
+    zw = p[2] + _D6 * R[2][1] - _H1
 
-    # Shoulder: theta1 points the arm plane at the wrist, or away from it (2 branches).
-    radius = np.hypot(xw, yw)
-    theta1_front = np.where(
-        radius > SHOULDER_SINGULAR_RADIUS, np.arctan2(yw, xw), q_near[:, 0] + JOINT_OFFSETS[0]
-    )
-    theta1 = np.stack([theta1_front, theta1_front + np.pi], axis=1)  # (N, 2)
-    # Signed distance of the wrist along the arm plane's horizontal axis (exact for any theta1).
-    u = np.cos(theta1) * xw[:, None] + np.sin(theta1) * yw[:, None]
+    # Shoulder: theta1 points the arm plane at the wrist, or away from it (+ pi). On the base
+    # axis it is free: q_near's is kept.
+    radius = sqrt(xw * xw + yw * yw)
+    off_axis = radius > SHOULDER_SINGULAR_RADIUS
+    safe_radius = where(off_axis, radius, 1.0)
+    theta1 = where(off_axis, atan2(yw, xw), q_near[0])
+    c1 = where(off_axis, xw / safe_radius, math_.cos(q_near[0]))
+    s1 = where(off_axis, yw / safe_radius, math_.sin(q_near[0]))
+    # The wrist in the arm plane: u along its horizontal axis (+-radius), zw up; the line
+    # from the shoulder to it has length rho and elevation phi = atan2(zw, u). (Zero lengths
+    # fall back to the cosine and sine of atan2(0, 0) = 0, here and below: such poses are out
+    # of reach.)
+    u = c1 * xw + s1 * yw
+    rho = sqrt(u * u + zw * zw)
+    nonzero_rho = rho > 0.0
+    safe_rho = where(nonzero_rho, rho, 1.0)
 
-    # Elbow: |p| = distance from the shoulder to the wrist decides sin(theta3).
-    a2, d4 = UPPER_ARM_LENGTH, FOREARM_LENGTH
-    distance = np.hypot(radius, zw)
-    sine3 = (distance**2 - a2**2 - d4**2) / (2 * a2 * d4)
-    reach_excess = np.maximum(distance - (a2 + d4), abs(a2 - d4) - distance)
-    reachable = np.abs(sine3) <= 1.0 + REACH_TOLERANCE
-    sine3 = np.clip(sine3, -1.0, 1.0)
-    cosine3 = np.sqrt(1.0 - sine3**2)
-    theta3 = np.stack(
-        [np.arctan2(sine3, cosine3), np.arctan2(sine3, -cosine3)], axis=1
-    )  # (N, 2)
+    # Elbow: the shoulder-wrist distance decides sin(theta3).
+    distance = sqrt(radius * radius + zw * zw)
+    sine3 = (distance * distance - _ARM_SQUARES[0] - _ARM_SQUARES[1]) / _ARM_PRODUCT
+    reach_excess = math_.maximum(distance - (_A2 + _D4), abs(_A2 - _D4) - distance)
+    reachable = abs(sine3) <= 1.0 + REACH_TOLERANCE
+    sine3 = math_.clip(sine3, -1.0, 1.0)
+    cosine3 = sqrt(1.0 - sine3 * sine3)
 
-    # Combine shoulder x elbow into (N, 4): index 2 * shoulder + elbow.
-    theta1_4 = np.repeat(theta1, 2, axis=1)
-    u_4 = np.repeat(u, 2, axis=1)
-    theta3_4 = np.tile(theta3, (1, 2))
-    px = a2 + d4 * np.sin(theta3_4)
-    py = -d4 * np.cos(theta3_4)
-    theta2_4 = np.arctan2(zw[:, None], u_4) - np.arctan2(py, px)
+    near = [min(max(value, lower), upper)
+            for value, lower, upper in zip(q_near, _NEAR_LOWER, _NEAR_UPPER)]
+    elbows = []
+    for cos3 in (cosine3, -cosine3):
+        # The wrist seen from the shoulder in the upper arm's frame: (px, py); the forearm's
+        # angle from the shoulder-wrist line is delta = theta3 - atan2(py, px).
+        px = _A2 + _D4 * sine3
+        py = -_D4 * cos3
+        length = sqrt(px * px + py * py)
+        safe_length = where(length > 0.0, length, 1.0)
+        elbows.append((
+            wrap(atan2(sine3, cos3), near[2], 2),
+            atan2(py, px),
+            where(length > 0.0, _A2 * cos3 / safe_length, 1.0),
+            (_A2 * sine3 + _D4) / safe_length,
+        ))
 
-    # Wrist: M = R_03^T R_6 Rx(-pi/2) = Ry(-theta4) Rz(theta5) Ry(-theta6).
-    c1, s1 = np.cos(theta1_4), np.sin(theta1_4)
-    c23, s23 = np.cos(theta2_4 + theta3_4), np.sin(theta2_4 + theta3_4)
-    # R_03 = Rz(theta1) Rx(pi/2) Rz(theta2 + theta3), written out.
-    R_03 = np.empty((n, 4, 3, 3))
-    R_03[..., 0, 0] = c1 * c23
-    R_03[..., 0, 1] = -c1 * s23
-    R_03[..., 0, 2] = s1
-    R_03[..., 1, 0] = s1 * c23
-    R_03[..., 1, 1] = -s1 * s23
-    R_03[..., 1, 2] = -c1
-    R_03[..., 2, 0] = s23
-    R_03[..., 2, 1] = c23
-    R_03[..., 2, 2] = 0.0
-    R_x_minus = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-    M = np.einsum("nbki,nkj->nbij", R_03, R_6 @ R_x_minus)  # (N, 4, 3, 3)
+    # The wrist's rotation in DH frame 3 is M = R_03^T R_BE. With R_03 = Rz(theta1) Rx(pi/2)
+    # Rz(theta23), rows 0 and 1 of M turn a_j = c1 R_0j + s1 R_1j and R_2j by theta23; row 2
+    # is b_j = s1 R_0j - c1 R_1j.
+    a_front = [c1 * R[0][j] + s1 * R[1][j] for j in range(3)]
+    b_front = [s1 * R[0][j] - c1 * R[1][j] for j in range(3)]
+    arms = []
+    for front in (True, False):
+        # The back shoulder: theta1 + pi, so c1, s1 and u change sign.
+        q1 = wrap(theta1 if front else theta1 + math.pi, near[0], 0)
+        a = a_front if front else [-value for value in a_front]
+        b = b_front if front else [-value for value in b_front]
+        phi = atan2(zw, u if front else -u)
+        cos_phi = where(nonzero_rho, (u if front else -u) / safe_rho, 1.0)
+        sin_phi = zw / safe_rho
+        for q3, psi, cos_delta, sin_delta in elbows:
+            q2 = wrap(phi - psi - _Q2_OFFSET, near[1], 1)
+            # theta23 = theta2 + theta3 = phi + delta.
+            c23 = cos_phi * cos_delta - sin_phi * sin_delta
+            s23 = sin_phi * cos_delta + cos_phi * sin_delta
+            arms.append(((q1, q2, q3), c23, s23, a, b))
+    return reachable, reach_excess, arms, _WristReference(q_near[3], near, math_)
 
-    cosine5 = np.clip(M[..., 1, 1], -1.0, 1.0)
+
+def _solve_branches(R, p, q_near, math_):
+    """All eight branches: `_solve_arms`, then `_solve_wrist` for each arm branch.
+
+    Returns:
+        (reachable, reach_excess, branches): for branch b = 4 shoulder + 2 elbow + wrist,
+        branches[b] = (six wrapped angles, six within-limits flags). Branches 2k and 2k + 1
+        share their first three angles (the same objects).
+    """
+    reachable, reach_excess, arms, reference = _solve_arms(R, p, q_near, math_)
+    branches = []
+    for arm in arms:
+        branches.extend(_solve_wrist(arm, R, reference, math_))
+    return reachable, reach_excess, branches
+
+
+class _WristReference:
+    """What the wrist needs of q_near: joint 4's angle, as a = -theta4, with its cosine and
+    sine, and the clamped references of joints 4 to 6."""
+
+    def __init__(self, q4_near, near, math_):
+        self.a = -q4_near
+        self.cos_a, self.sin_a = math_.cos(self.a), math_.sin(self.a)
+        self.near = near
+
+
+def _solve_wrist(arm, R, reference: _WristReference, math_):
+    """The two wrist branches of one arm branch (an entry of `_solve_arms`'s arms), from
+    M = R_03^T R_BE = Ry(a) Rz(b) Ry(c) with theta4 = -a, theta5 = b, theta6 = -c.
+
+    Returns:
+        Two (six wrapped angles, six within-limits flags).
+    """
+    sqrt, atan2, where, wrap = math_.sqrt, math_.atan2, math_.where, math_.wrap
+    angles, c23, s23, a, M2 = arm
+    M0 = [c23 * a[j] + s23 * R[2][j] for j in range(3)]
+    M1 = [c23 * R[2][j] - s23 * a[j] for j in range(3)]
+    cosine5 = math_.clip(M1[1], -1.0, 1.0)
     # |sin theta5| from the off-diagonal entries: sqrt(1 - cos^2) loses half the digits near 0.
-    sine5_abs = np.hypot(M[..., 1, 0], M[..., 1, 2])
-    theta5 = np.stack(
-        [np.arctan2(sine5_abs, cosine5), np.arctan2(-sine5_abs, cosine5)], axis=2
-    )  # (N, 4, 2)
-    sign = np.array([1.0, -1.0])
-    # Ry(a) Rz(b) Ry(c) has M[2,1] = sa sb and M[0,1] = -ca sb.
-    regular_a = np.arctan2(sign * M[..., 2, 1, None], -sign * M[..., 0, 1, None])
-    # Near the wrist singularity (joints 4 and 6 aligned) only a + c or a - c is defined: keep
-    # joint 4 at q_near when that changes the pose by less than WRIST_SPLIT_TOLERANCE (the
-    # error of doing so is |sin b| |a_near - a|).
-    near_a = -(q_near[:, 3] + JOINT_OFFSETS[3])[:, None, None] * np.ones((1, 4, 2))
-    split_error = sine5_abs[..., None] * np.abs(
-        np.remainder(near_a - regular_a + np.pi, 2 * np.pi) - np.pi
+    sine5 = sqrt(M1[0] * M1[0] + M1[2] * M1[2])
+    norm5 = sqrt(cosine5 * cosine5 + sine5 * sine5)
+    safe_norm5 = where(norm5 > 0.0, norm5, 1.0)
+    cos5 = where(norm5 > 0.0, cosine5 / safe_norm5, 1.0)
+    # Ry(a) Rz(b) Ry(c) has M[2,1] = sin a sin b and M[0,1] = -cos a sin b.
+    norm_a = sqrt(M2[1] * M2[1] + M0[1] * M0[1])
+    safe_norm_a = where(norm_a > 0.0, norm_a, 1.0)
+    (q1, inside1), (q2, inside2), (q3, inside3) = angles
+    branches = []
+    for y5, y_a, x_a in ((sine5, M2[1], -M0[1]), (-sine5, -M2[1], M0[1])):
+        # The two wrist branches: b and -b, with a (and c) turned by pi.
+        theta5 = atan2(y5, cosine5)
+        sin5 = y5 / safe_norm5
+        regular_a = atan2(y_a, x_a)
+        # Near the wrist singularity (joints 4 and 6 aligned) only a + c or a - c is defined:
+        # keep joint 4 at q_near where that changes the pose by less than
+        # WRIST_SPLIT_TOLERANCE (the error of doing so is |sin b| |a_near - a|).
+        use_near = sine5 * math_.abs_angle(reference.a - regular_a) < WRIST_SPLIT_TOLERANCE
+        angle_a = where(use_near, reference.a, regular_a)
+        cos_a = where(use_near, reference.cos_a, x_a / safe_norm_a)
+        sin_a = where(use_near, reference.sin_a, y_a / safe_norm_a)
+        # Given a, c follows exactly from Ry(c) = Rz(-b) Ry(-a) M (its row 0).
+        n00 = cos5 * (cos_a * M0[0] - sin_a * M2[0]) + sin5 * M1[0]
+        n02 = cos5 * (cos_a * M0[2] - sin_a * M2[2]) + sin5 * M1[2]
+        angle_c = atan2(n02, n00)
+        q4, inside4 = wrap(-angle_a, reference.near[3], 3)
+        q5, inside5 = wrap(theta5 - _Q5_OFFSET, reference.near[4], 4)
+        q6, inside6 = wrap(-angle_c, reference.near[5], 5)
+        branches.append(((q1, q2, q3, q4, q5, q6),
+                         (inside1, inside2, inside3, inside4, inside5, inside6)))
+    return branches
+
+
+# The check of a solution is its forward kinematics, evaluated in DH frame 3 so that a wrist
+# pair shares the arm's part: R_q^T R_BE = A^T T with A = R_36 Rx(-pi/2) and T = R_03^T R_BE,
+# and p_q - p_BE = R_03 (w + TOOL_LENGTH z6) with w = R_03^T (p_wrist - p_BE).
+
+
+def _arm_check_terms(q1, q2, q3, R, p, math_):
+    """The columns of T = R_03^T R_BE and w = R_03^T (p_wrist - p_BE), for the arm angles q1,
+    q2, q3."""
+    c1, s1, c23, s23, _, _, wrist = _arm_terms(
+        math_.cos_sin(q1), math_.cos_sin(q2), math_.cos_sin(q3)
     )
-    angle_a = np.where(split_error < WRIST_SPLIT_TOLERANCE, near_a, regular_a)
-    # Given a, c follows exactly from Ry(c) = Rz(-b) Ry(-a) M (row 0: N[0, 0], N[0, 2]).
-    cb, sb = np.cos(theta5), np.sin(theta5)
-    ca, sa = np.cos(angle_a), np.sin(angle_a)
-    Ry_row0 = ca[..., None] * M[:, :, None, 0, :] - sa[..., None] * M[:, :, None, 2, :]
-    N_row0 = cb[..., None] * Ry_row0 + sb[..., None] * M[:, :, None, 1, :]
-    angle_c = np.arctan2(N_row0[..., 2], N_row0[..., 0])
+    T_columns = []
+    for j in range(3):
+        a = c1 * R[0][j] + s1 * R[1][j]
+        T_columns.append((c23 * a + s23 * R[2][j], c23 * R[2][j] - s23 * a,
+                          s1 * R[0][j] - c1 * R[1][j]))
+    gx, gy, gz = wrist[0] - p[0], wrist[1] - p[1], wrist[2] - p[2]
+    horizontal = c1 * gx + s1 * gy
+    w = (c23 * horizontal + s23 * gz, c23 * gz - s23 * horizontal, s1 * gx - c1 * gy)
+    return T_columns, w
 
-    theta = np.empty((n, 4, 2, NUM_JOINTS))
-    theta[..., 0] = theta1_4[..., None]
-    theta[..., 1] = theta2_4[..., None]
-    theta[..., 2] = theta3_4[..., None]
-    theta[..., 3] = -angle_a
-    theta[..., 4] = theta5
-    theta[..., 5] = -angle_c
-    q = theta.reshape(n, NUM_BRANCHES, NUM_JOINTS) - JOINT_OFFSETS
-    q, in_limits = _wrap_into_limits(q, q_near)
 
-    X_check = fk_batch(q.reshape(-1, NUM_JOINTS)).reshape(n, NUM_BRANCHES, 4, 4)
-    position_error = np.linalg.norm(X_check[..., :3, 3] - X[:, None, :3, 3], axis=-1)
-    angle_error = _rotation_angle_batch(X_check[..., :3, :3], X[:, None, :3, :3])
-    fk_ok = (position_error <= FK_CHECK_TOLERANCE) & (angle_error <= FK_CHECK_TOLERANCE)
-    fk_ok &= reachable[:, None]
-    valid = fk_ok & np.all(in_limits, axis=-1)
-    return {
-        "q": q,
-        "reachable": reachable,
-        "reach_excess": reach_excess,
-        "in_limits": in_limits,
-        "fk_ok": fk_ok,
-        "valid": valid,
-    }
+def _wrist_check(q4, q5, q6, T_columns, w, math_):
+    """Whether the wrist angles complete the arm's part (T, w) to the pose, within
+    FK_CHECK_TOLERANCE (m and rad)."""
+    (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = _wrist_columns(
+        math_.cos_sin(q4), math_.cos_sin(q5), math_.cos_sin(q6)
+    )
+    ex, ey, ez = w[0] + _D6 * z0, w[1] + _D6 * z1, w[2] + _D6 * z2
+    position_error = math_.sqrt(ex * ex + ey * ey + ez * ez)
+    # P = A^T T, A's columns being x, -z, y (P_ij = A_i . T_j): the angle of P from its skew
+    # part (accurate near 0) and its trace (near pi).
+    (t00, t10, t20), (t01, t11, t21), (t02, t12, t22) = T_columns
+    skew0 = y0 * t01 + y1 * t11 + y2 * t21 + z0 * t02 + z1 * t12 + z2 * t22
+    skew1 = x0 * t02 + x1 * t12 + x2 * t22 - y0 * t00 - y1 * t10 - y2 * t20
+    skew2 = z0 * t00 + z1 * t10 + z2 * t20 + x0 * t01 + x1 * t11 + x2 * t21
+    trace = (x0 * t00 + x1 * t10 + x2 * t20 - z0 * t01 - z1 * t11 - z2 * t21
+             + y0 * t02 + y1 * t12 + y2 * t22)
+    sine = 0.5 * math_.sqrt(skew0 * skew0 + skew1 * skew1 + skew2 * skew2)
+    angle_error = math_.atan2(sine, 0.5 * (trace - 1.0))
+    return (position_error <= FK_CHECK_TOLERANCE) & (angle_error <= FK_CHECK_TOLERANCE)
+
+
+def _reproduces(q, R, p) -> bool:
+    """Whether fk(q) reproduces the pose (R, p) to FK_CHECK_TOLERANCE (floats)."""
+    T, w = _arm_check_terms(q[0], q[1], q[2], R, p, _ScalarMath)
+    return _wrist_check(q[3], q[4], q[5], T, w, _ScalarMath)
+
+
+# ik_batch works through the poses in chunks of this many, so that its temporaries stay in the
+# processor's cache.
+_BATCH_CHUNK = 8192
 
 
 def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
@@ -433,21 +747,59 @@ def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
     Returns:
         (solutions, valid): solutions (N, 8, 6), each angle wrapped into the joint limits
         (nearest to q = 0 where several representatives fit), and valid (N, 8), true where the
-        branch exists, lies within the joint limits and reproduces X through `fk`. Branches
-        that coincide (elbow or wrist singularities) are both reported.
+        branch exists, lies within the joint limits and reproduces X through the forward
+        kinematics. Branches that coincide (elbow or wrist singularities) are both reported.
     """
     X = _as_transform_batch(X, "X")
-    result = _ik_branches(X, np.zeros((X.shape[0], NUM_JOINTS)))
-    return result["q"], result["valid"]
+    count = X.shape[0]
+    solutions = np.empty((count, NUM_BRANCHES * NUM_JOINTS))
+    valid = np.empty((count, NUM_BRANCHES), dtype=bool)
+    q_near = [0.0] * NUM_JOINTS
+    for start in range(0, count, _BATCH_CHUNK):
+        stop = min(start + _BATCH_CHUNK, count)
+        # One contiguous array per matrix entry: every operation below runs along the poses.
+        entries = np.ascontiguousarray(X[start:stop].reshape(-1, 16).T)
+        _check_transforms(entries, "X", start)
+        R = (entries[0:3], entries[4:7], entries[8:11])
+        p = (entries[3], entries[7], entries[11])
+        reachable, _, branches = _solve_branches(R, p, q_near, _ArrayMath)
+        columns = np.empty((NUM_BRANCHES * NUM_JOINTS, stop - start))
+        for index, (q, inside) in enumerate(branches):
+            columns[NUM_JOINTS * index:NUM_JOINTS * (index + 1)] = q
+            if index % 2 == 0:
+                T, w = _arm_check_terms(q[0], q[1], q[2], R, p, _ArrayMath)
+            valid[start:stop, index] = (
+                reachable & _all_true(inside) & _wrist_check(q[3], q[4], q[5], T, w, _ArrayMath)
+            )
+        solutions[start:stop] = columns.T
+    return solutions.reshape(count, NUM_BRANCHES, NUM_JOINTS), valid
 
 
-def _unique_sorted(q: np.ndarray, q_near: np.ndarray) -> np.ndarray:
-    order = np.argsort(np.linalg.norm(q - q_near, axis=1), kind="stable")
-    kept = []
-    for candidate in q[order]:
-        if all(np.max(np.abs(candidate - other)) > 1e-9 for other in kept):
-            kept.append(candidate)
-    return np.array(kept).reshape(-1, NUM_JOINTS)
+def _check_one(X, q_near):
+    """Checks the arguments of the one-pose functions.
+
+    Returns:
+        (rows of R_BE, p_BE, q_near as floats; q = 0 for None).
+    """
+    entries = _as_transform(X, "X")[1]
+    q_near = [0.0] * NUM_JOINTS if q_near is None else _as_vector(q_near, "q_near")
+    R = (entries[0:3], entries[4:7], entries[8:11])
+    return R, (entries[3], entries[7], entries[11]), q_near
+
+
+def _by_distance(branches, q_near) -> list:
+    """Indices of the branches within the limits, nearest to q_near first (Euclidean; ties in
+    branch order)."""
+    n1, n2, n3, n4, n5, n6 = q_near
+    distances = []
+    for index, ((q1, q2, q3, q4, q5, q6), inside) in enumerate(branches):
+        if all(inside):
+            distances.append((math.sqrt(
+                (q1 - n1) ** 2 + (q2 - n2) ** 2 + (q3 - n3) ** 2
+                + (q4 - n4) ** 2 + (q5 - n5) ** 2 + (q6 - n6) ** 2
+            ), index))
+    distances.sort()
+    return [index for _, index in distances]
 
 
 def ik_all(X, q_near=None) -> np.ndarray:
@@ -462,12 +814,18 @@ def ik_all(X, q_near=None) -> np.ndarray:
         Array (n, 6), n <= 8, sorted by Euclidean distance to q_near, each solution checked by
         `fk`. Empty (shape (0, 6)) when the pose is out of reach or every branch violates a limit.
     """
-    X = _as_transform(X, "X")
-    q_near = (
-        np.zeros(NUM_JOINTS) if q_near is None else _as_array(q_near, (NUM_JOINTS,), "q_near")
-    )
-    result = _ik_branches(X[None], q_near[None])
-    return _unique_sorted(result["q"][0][result["valid"][0]], q_near)
+    R, p, q_near = _check_one(X, q_near)
+    reachable, _, branches = _solve_branches(R, p, q_near, _ScalarMath)
+    kept = []
+    if reachable:
+        for index in _by_distance(branches, q_near):
+            q = branches[index][0]
+            # Coinciding branches (at singularities) are reported once.
+            if _reproduces(q, R, p) and all(
+                max(abs(a - b) for a, b in zip(q, other)) > 1e-9 for other in kept
+            ):
+                kept.append(q)
+    return np.array(kept, dtype=float).reshape(-1, NUM_JOINTS)
 
 
 def ik_nearest(X, q_near) -> np.ndarray:
@@ -484,35 +842,72 @@ def ik_nearest(X, q_near) -> np.ndarray:
         UnreachablePoseError: when no branch exists within the limits; the message says how far
             the pose is out of reach, or which joint limits every branch violates.
     """
-    X = _as_transform(X, "X")
-    q_near = _as_array(q_near, (NUM_JOINTS,), "q_near")
-    result = _ik_branches(X[None], q_near[None])
-    valid = result["valid"][0]
-    if np.any(valid):
-        return _unique_sorted(result["q"][0][valid], q_near)[0]
-    raise UnreachablePoseError(_explain_failure(X, result))
+    if q_near is None:
+        raise ValueError("q_near must be six joint positions, got None")
+    R, p, q_near = _check_one(X, q_near)
+    reachable, reach_excess, arms, reference = _solve_arms(R, p, q_near, _ScalarMath)
+    if reachable:
+        q = _nearest_confirmed(arms, R, p, q_near, reference)
+        if q is not None:
+            return np.array(q)
+    branches = [branch for arm in arms for branch in _solve_wrist(arm, R, reference, _ScalarMath)]
+    raise UnreachablePoseError(_explain_failure(R, p, reachable, reach_excess, branches))
 
 
-def _explain_failure(X: np.ndarray, result: dict) -> str:
-    position = np.array2string(X[:3, 3], precision=4)
-    if not result["reachable"][0]:
-        excess = result["reach_excess"][0]
+def _nearest_confirmed(arms, R, p, q_near, reference):
+    """The branch within the limits nearest to q_near (ties: the lower branch index) that the
+    forward kinematics confirms, or None.
+
+    A wrist pair is solved only while its arm angles alone are no farther from q_near than the
+    best branch found so far, and a branch is checked only when it is the nearest left.
+    """
+    n1, n2, n3, n4, n5, n6 = q_near
+    arm_order = []
+    for k, ((q1, inside1), (q2, inside2), (q3, inside3)) in enumerate(arm[0] for arm in arms):
+        if inside1 and inside2 and inside3:
+            arm_order.append((math.sqrt((q1 - n1) ** 2 + (q2 - n2) ** 2 + (q3 - n3) ** 2), k))
+    arm_order.sort()
+    candidates = []  # heap of (distance, branch index, angles)
+
+    def nearest_confirmed_below(bound):
+        while candidates and candidates[0][0] < bound:
+            _, _, q = heapq.heappop(candidates)
+            if _reproduces(q, R, p):
+                return q
+        return None
+
+    for arm_distance, k in arm_order:
+        # Every branch of this arm and the ones after is at least arm_distance away.
+        q = nearest_confirmed_below(arm_distance)
+        if q is not None:
+            return q
+        for flip, (q, inside) in enumerate(_solve_wrist(arms[k], R, reference, _ScalarMath)):
+            if inside[3] and inside[4] and inside[5]:
+                q1, q2, q3, q4, q5, q6 = q
+                distance = math.sqrt((q1 - n1) ** 2 + (q2 - n2) ** 2 + (q3 - n3) ** 2
+                                     + (q4 - n4) ** 2 + (q5 - n5) ** 2 + (q6 - n6) ** 2)
+                heapq.heappush(candidates, (distance, 2 * k + flip, q))
+    return nearest_confirmed_below(math.inf)
+
+
+def _explain_failure(R, p, reachable, reach_excess, branches) -> str:
+    position = np.array2string(np.array(p), precision=4)
+    if not reachable:
         return (
-            f"pose at {position} is out of reach: its wrist centre lies {excess:.4f} m outside "
-            f"the arm's workspace (shoulder-to-wrist distance must be within "
-            f"[{abs(UPPER_ARM_LENGTH - FOREARM_LENGTH):.4f}, "
-            f"{UPPER_ARM_LENGTH + FOREARM_LENGTH:.4f}] m)"
+            f"pose at {position} is out of reach: its wrist centre lies {reach_excess:.4f} m "
+            f"outside the arm's workspace (shoulder-to-wrist distance must be within "
+            f"[{abs(_A2 - _D4):.4f}, {_A2 + _D4:.4f}] m)"
         )
     violations = []
-    for branch in range(NUM_BRANCHES):
-        if not result["fk_ok"][0, branch]:
+    for index, (q, inside) in enumerate(branches):
+        if not _reproduces(q, R, p):
             continue
-        for joint in np.flatnonzero(~result["in_limits"][0, branch]):
-            value = result["q"][0, branch, joint]
-            violations.append(
-                f"branch {branch}: q{joint + 1} = {value:.4f} outside "
-                f"[{POSITION_LOWER[joint]:.4f}, {POSITION_UPPER[joint]:.4f}]"
-            )
+        for joint in range(NUM_JOINTS):
+            if not inside[joint]:
+                violations.append(
+                    f"branch {index}: q{joint + 1} = {q[joint]:.4f} outside "
+                    f"[{POSITION_LOWER[joint]:.4f}, {POSITION_UPPER[joint]:.4f}]"
+                )
     if not violations:
         return f"pose at {position}: no branch reproduces the pose to {FK_CHECK_TOLERANCE} m"
     return f"pose at {position}: every solution violates a joint limit: " + "; ".join(

@@ -1,0 +1,116 @@
+"""The two evaluation paths of `anno_drake.kinematics` against each other and against a
+candidate search: one pose on Python floats (`ik_all`, `ik_nearest`), many on numpy arrays
+(`ik_batch`), processed in chunks; `ik_nearest` solves only the branches that can be nearest.
+"""
+
+import numpy as np
+import pytest
+
+from anno_drake import kinematics
+from anno_drake.kinematics import fk_batch, ik_all, ik_batch, ik_nearest
+from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
+
+PI = np.pi
+LIMIT_TOLERANCE = 1e-12
+
+
+def _candidate_wrap(q: float, q_near: float, joint: int) -> tuple[float, bool]:
+    """The representative q + 2 pi k, k = -2 ... 2, within the joint's limits nearest to
+    q_near, by trying every k; (nan, False) if there is none."""
+    lower = POSITION_LOWER[joint] - LIMIT_TOLERANCE
+    upper = POSITION_UPPER[joint] + LIMIT_TOLERANCE
+    inside = [q + 2 * PI * k for k in range(-2, 3) if lower <= q + 2 * PI * k <= upper]
+    if not inside:
+        return float("nan"), False
+    return min(inside, key=lambda candidate: abs(candidate - q_near)), True
+
+
+def _clamped(q_near: float, joint: int) -> float:
+    return kinematics._ScalarMath.clip(q_near, kinematics._NEAR_LOWER[joint],
+                                       kinematics._NEAR_UPPER[joint])
+
+
+@pytest.mark.parametrize("joint", range(6))
+def test_wrap_matches_a_candidate_search(joint):
+    rng = np.random.default_rng(joint)
+    q = rng.uniform(-8.0, 8.0, size=2000)
+    q_near = np.concatenate([rng.uniform(POSITION_LOWER[joint], POSITION_UPPER[joint], 1000),
+                             rng.uniform(-30.0, 30.0, 1000)])
+    near = np.array([_clamped(value, joint) for value in q_near])
+    array_wrapped, array_inside = kinematics._ArrayMath.wrap(q, near, joint)
+    array_inside = np.broadcast_to(array_inside, q.shape)
+    for i in range(q.size):
+        expected, expected_inside = _candidate_wrap(q[i], q_near[i], joint)
+        wrapped, inside = kinematics._ScalarMath.wrap(float(q[i]), float(near[i]), joint)
+        assert inside == expected_inside == array_inside[i]
+        if inside:
+            assert wrapped == pytest.approx(expected, abs=1e-14)
+            assert array_wrapped[i] == pytest.approx(expected, abs=1e-14)
+        else:  # the representative nearest the limits' middle
+            middle = 0.5 * (POSITION_LOWER[joint] + POSITION_UPPER[joint])
+            assert abs(wrapped - middle) <= PI + 1e-12
+            assert array_wrapped[i] == pytest.approx(wrapped, abs=1e-12)
+
+
+def _hard_joint_vectors(rng: np.random.Generator, count: int) -> np.ndarray:
+    """Random joint vectors, a quarter each at or near the wrist and elbow singularities and
+    at the joint-limit boundaries of joints 1, 4 and 6 (where two representatives fit)."""
+    q = rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(count, 6))
+    quarter = count // 4
+    q[:quarter, 4] = PI / 2 + rng.choice([0.0, 1e-12, -1e-9, 1e-8, 1e-6], quarter)
+    q[quarter:2 * quarter, 2] = PI / 2 + rng.choice([0.0, 1e-10, -1e-8], quarter)
+    q[2 * quarter:3 * quarter, [0, 3, 5]] = rng.choice([-PI, PI, 3.1416], (quarter, 3))
+    return q
+
+
+def test_ik_all_agrees_with_ik_batch_on_hard_poses():
+    rng = np.random.default_rng(11)
+    q_all = _hard_joint_vectors(rng, 400)
+    X_all = fk_batch(q_all)
+    batch_solutions, batch_valid = ik_batch(X_all)
+    for X, rows, valid in zip(X_all, batch_solutions, batch_valid, strict=True):
+        solutions = ik_all(X)
+        batch = rows[valid]
+        assert len(solutions) >= 1 and len(batch) >= 1
+        # Every solution is a valid batch row and every valid batch row is one of the
+        # solutions (up to the duplicates ik_all drops), modulo 2 pi at the limits of joints
+        # 1, 4 and 6; near the singularities q4 and q6 are ill-conditioned, hence 1e-6.
+        difference = np.abs(solutions[:, None] - batch[None])
+        difference = np.minimum(difference, np.abs(difference - 2 * PI)).max(axis=-1)
+        assert difference.min(axis=1).max() <= 1e-6
+        assert difference.min(axis=0).max() <= 1e-6
+
+
+def test_ik_nearest_is_the_first_of_ik_all_for_any_reference():
+    # ik_nearest solves a wrist pair only while its arm angles alone are no farther from
+    # q_near than the best branch so far; ik_all solves and sorts every branch.
+    rng = np.random.default_rng(12)
+    q_all = _hard_joint_vectors(rng, 400)
+    q_near_all = np.concatenate([
+        q_all[:100] + rng.normal(scale=0.01, size=(100, 6)),
+        rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(200, 6)),
+        rng.uniform(-20.0, 20.0, size=(100, 6)),
+    ])
+    for q, q_near in zip(q_all, q_near_all, strict=True):
+        X = kinematics.fk(q)
+        np.testing.assert_array_equal(ik_nearest(X, q_near), ik_all(X, q_near=q_near)[0])
+
+
+def test_ik_batch_is_independent_of_its_chunks():
+    rng = np.random.default_rng(13)
+    chunk = kinematics._BATCH_CHUNK
+    q_all = _hard_joint_vectors(rng, 2 * chunk + 17)
+    X_all = fk_batch(q_all)
+    solutions, valid = ik_batch(X_all)
+    edges = [0, 1, chunk - 1, chunk, chunk + 1, 2 * chunk + 16]
+    for index in [*edges, *rng.integers(0, 2 * chunk, 30)]:
+        single_solutions, single_valid = ik_batch(X_all[index:index + 1])
+        np.testing.assert_array_equal(single_solutions[0], solutions[index])
+        np.testing.assert_array_equal(single_valid[0], valid[index])
+
+
+def test_ik_batch_names_a_bad_entry_in_a_later_chunk():
+    X = fk_batch(np.zeros((kinematics._BATCH_CHUNK + 10, 6)))
+    X[kinematics._BATCH_CHUNK + 3, :3, :3] *= 2.0
+    with pytest.raises(ValueError, match=rf"X\[{kinematics._BATCH_CHUNK + 3}\]"):
+        ik_batch(X)
