@@ -7,7 +7,9 @@ Every lab script takes the same options, from `MakeLabArgumentParser`:
 - `--plots DIR`: PNG plots of the run (see `lab_visuals`);
 - `--meshcat`: a live Meshcat view on localhost (URL printed); the script waits for Enter
   before it exits, and the run's recording can be replayed in the page;
-- `--record FILE.html`: a standalone replay of the run (Meshcat's recording, `StaticHtml`).
+- `--record FILE.html`: a standalone replay of the run (Meshcat's recording, `StaticHtml`);
+- `--use ROLE=module:Name` or `--use ROLE=path/to/file.py:Name`: run the lab with your own
+  system for one of its roles (see `anno_drake.roles`), measured and reported as usual.
 
 A script parses them, makes a `LabSession` from the arguments, passes the session's `meshcat`
 and `progress` to the lab's `Run*` function and hands the results to `LabSession.Finish`,
@@ -51,18 +53,45 @@ def _AddViewingOptions(parser: argparse.ArgumentParser) -> None:
 # option gets its own group function here.
 SHARED_OPTION_GROUPS = [_AddOutputOptions, _AddViewingOptions]
 
+# Exit statuses of the lab scripts besides 0: bad input (a malformed scenario or replacement,
+# found before any simulation), and a run stopped by a replacement's output.
+EXIT_BAD_INPUT = 2
+EXIT_ROLE_FAILURE = 3
 
-def MakeLabArgumentParser(description: str) -> argparse.ArgumentParser:
+
+def _AddReplacementOptions(parser: argparse.ArgumentParser, roles: tuple[str, ...]) -> None:
+    from anno_drake.roles import ROLES
+
+    lines = []
+    for name in roles:
+        role = ROLES[name]
+        ports = ", ".join(f"{port.direction} '{port.name}' [{port.size}"
+                          f"{', optional' if port.optional else ''}]" for port in role.ports)
+        lines.append(f"{name}: {ports}; built-in {role.reference}")
+    group = parser.add_argument_group(
+        "replacing a role", "Run the lab with your own Drake system for one of its roles: "
+        + "; ".join(lines) + ". Name a class or a function returning the system; see "
+        "anno_drake/roles.py for what a factory may take.")
+    group.add_argument("--use", metavar="ROLE=SPEC", action="append", default=[],
+                       help=f"ROLE is {' or '.join(roles)}; SPEC is module:Name or "
+                            "path/to/file.py:Name")
+
+
+def MakeLabArgumentParser(description: str, roles: tuple[str, ...] = ()) -> argparse.ArgumentParser:
     """An argument parser with the options every lab script takes.
 
     Args:
         description: what the lab does, shown by --help.
+        roles: the lab's replaceable roles (anno_drake.roles), offered through --use.
     """
     parser = argparse.ArgumentParser(
         description=description, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     for add_group in SHARED_OPTION_GROUPS:
         add_group(parser)
+    if roles:
+        _AddReplacementOptions(parser, tuple(roles))
+    parser.set_defaults(lab_roles=tuple(roles))
     return parser
 
 
@@ -113,6 +142,58 @@ class LabSession:
         self.progress = SimulationProgress(
             stream=self._stream, chunk=chunk, observers=observers,
             enabled=bool(isatty and isatty()) and not args.quiet)
+
+    def Replacements(self) -> dict:
+        """The objects named by --use, by role.
+
+        Raises:
+            ValueError: for an unknown role, a repeated one, or a spec that cannot be loaded
+                (the message says which).
+        """
+        from anno_drake.roles import LoadReplacement
+
+        replacements = {}
+        for item in getattr(self.args, "use", []):
+            role, separator, spec = item.partition("=")
+            if not separator or not spec:
+                raise ValueError(f"--use {item!r}: expected ROLE=module:Name")
+            if role not in self.args.lab_roles:
+                raise ValueError(f"--use {item!r}: this lab's roles are "
+                                 f"{', '.join(self.args.lab_roles) or 'none'}, not {role!r}")
+            if role in replacements:
+                raise ValueError(f"--use {item!r}: {role} is replaced twice")
+            replacements[role] = LoadReplacement(spec)
+        return replacements
+
+    def Run(self, run, *args, **kwargs):
+        """Calls a lab's Run* function with this session's meshcat and progress, and the
+        --use replacements as keyword arguments named by their role (`role_arguments` maps a
+        role to the Run* function's parameter when the names differ).
+
+        Returns:
+            The results, or None when the run could not be made or was stopped; `status` then
+            holds the script's exit status and the reason has been printed.
+        """
+        from anno_drake.harness import RoleFailure
+        from anno_drake.roles import RoleContractError
+
+        role_arguments = kwargs.pop("role_arguments", {})
+        self.status = 0
+        try:
+            for role, replacement in self.Replacements().items():
+                kwargs[role_arguments.get(role, role)] = replacement
+                self._Print(f"{role}: {dict(item.split('=', 1) for item in self.args.use)[role]}"
+                            " replaces the built-in")
+            return run(*args, meshcat=self.meshcat, progress=self.progress, **kwargs)
+        except (RoleContractError, ValueError) as error:
+            self.progress.Finish()
+            print(f"error: {error}", file=sys.stderr)
+            self.status = EXIT_BAD_INPUT
+        except RoleFailure as error:
+            self.progress.Finish()
+            print(f"stopped: {error}. No figures: the run did not finish.", file=sys.stderr)
+            self.status = EXIT_ROLE_FAILURE
+        return None
 
     @property
     def wants_visuals(self) -> bool:

@@ -102,6 +102,7 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
         source = BuildReplacement(
             source, "trajectory", q_points=Lab3JointWaypoints(), velocity_limit=velocity_limit,
             acceleration_limit=acceleration_limit, via_times=trajectory.via_times(),
+            trajectory=trajectory,
         )
     source = builder.AddNamedSystem("trajectory", source)
     time_step = station.GetSubsystemByName("plant").time_step()

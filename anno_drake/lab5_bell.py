@@ -78,8 +78,12 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
                             scenario.strike_tolerance, end_time=duration,
                             command_hold=station.GetSubsystemByName("plant").time_step())
     else:
-        ringer = BuildReplacement(ringer, "bell_ringer", plan=plan, scenario=scenario,
-                                  end_time=duration)
+        ringer = BuildReplacement(
+            ringer, "bell_ringer", plan=plan, scenario=scenario,
+            bell_center=scenario.bell.center, waypoint_b=scenario.waypoint_b,
+            tolerance=scenario.strike_tolerance, end_time=duration,
+            command_hold=station.GetSubsystemByName("plant").time_step(),
+        )
     ringer = builder.AddNamedSystem("bell_ringer", ringer)
     builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), ringer.GetInputPort("ee_pose"))
     builder.Connect(station.GetOutputPort("arm.state"), ringer.GetInputPort("arm_state"))

@@ -114,6 +114,7 @@ ROLES = {
             "velocity_limit": "per-joint speed limits (rad/s)",
             "acceleration_limit": "per-joint acceleration limits (rad/s^2)",
             "via_times": "the built-in trajectory's via times (s), which the lab measures at",
+            "trajectory": "the built-in QuinticTrajectory through the waypoints",
         },
     ),
     "bell_ringer": Role(
@@ -131,7 +132,11 @@ ROLES = {
         factory_arguments={
             "plan": "the planner's BellPlan (approach, swing, targets)",
             "scenario": "the Lab5Scenario",
+            "bell_center": "the bell's centre (m)",
+            "waypoint_b": "B (m)",
+            "tolerance": "the strike tolerance (m)",
             "end_time": "the simulated duration (s)",
+            "command_hold": "the plant step over which each command is held (s)",
         },
     ),
 }

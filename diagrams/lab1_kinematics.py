@@ -63,7 +63,7 @@ def Report(results: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__)
+    parser = MakeLabArgumentParser(__doc__, roles=("ik",))
     parser.add_argument("--settle-time", type=float, default=DEFAULT_SETTLE_TIME, metavar="S",
                         help="simulated seconds each command is held (default %(default)s)")
     args = parser.parse_args(argv)
@@ -71,8 +71,9 @@ def main(argv=None) -> int:
         parser.error(f"--settle-time must be positive, got {args.settle_time}")
     # Lab 1 logs nothing itself: the session samples the arm every 5 ms for plots and views.
     session = LabSession(args, trace_period=TRACE_PERIOD)
-    results = RunLab1(settle_time=args.settle_time, meshcat=session.meshcat,
-                      progress=session.progress)
+    results = session.Run(RunLab1, settle_time=args.settle_time)
+    if results is None:
+        return session.status
     return session.Finish(results, Report(results), results,
                           lambda: Lab1Visuals(results, session.trace))
 

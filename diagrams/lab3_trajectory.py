@@ -54,10 +54,12 @@ def Report(results: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__)
+    parser = MakeLabArgumentParser(__doc__, roles=("trajectory",))
     args = parser.parse_args(argv)
     session = LabSession(args)
-    results = RunLab3(meshcat=session.meshcat, progress=session.progress)
+    results = session.Run(RunLab3, role_arguments={"trajectory": "source"})
+    if results is None:
+        return session.status
     return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
                           lambda: Lab3Visuals(results))
 

@@ -45,14 +45,16 @@ def Report(results: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__)
+    parser = MakeLabArgumentParser(__doc__, roles=("controller",))
     parser.add_argument("--gain", type=float, default=DEFAULT_GAIN, metavar="K",
                         help="feedback gain on the pose error, 1/s (default %(default)s)")
     args = parser.parse_args(argv)
     if not args.gain >= 0:
         parser.error(f"--gain must be >= 0, got {args.gain}")
     session = LabSession(args)
-    results = RunLab4(gain=args.gain, meshcat=session.meshcat, progress=session.progress)
+    results = session.Run(RunLab4, gain=args.gain)
+    if results is None:
+        return session.status
     return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
                           lambda: Lab4Visuals(results))
 

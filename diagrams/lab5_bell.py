@@ -76,7 +76,7 @@ def Report(results: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__)
+    parser = MakeLabArgumentParser(__doc__, roles=("bell_ringer",))
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO_PATH, metavar="FILE",
                         help="scenario YAML (default: SPEC.md's scene, %(default)s)")
     parser.add_argument("--duration", type=float, metavar="S",
@@ -90,8 +90,10 @@ def main(argv=None) -> int:
         print(f"error: {args.scenario}: {error}", file=sys.stderr)
         return 2
     session = LabSession(args)
-    results = RunLab5(scenario, duration=args.duration, meshcat=session.meshcat,
-                      progress=session.progress)
+    results = session.Run(RunLab5, scenario, duration=args.duration,
+                          role_arguments={"bell_ringer": "ringer"})
+    if results is None:
+        return session.status
     return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
                           lambda: Lab5Visuals(results, scenario))
 

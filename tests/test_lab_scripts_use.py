@@ -1,0 +1,104 @@
+"""The lab scripts with --use: built-ins give the default figures, bad replacements are
+stopped with a clear message and a non-zero status, before or during the run."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _script(name):
+    spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "diagrams" / name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run_json(script, tmp_path, *arguments):
+    out = tmp_path / f"out{len(list(tmp_path.iterdir()))}.json"
+    assert _script(script).main(["--quiet", "--json", str(out), *arguments]) == 0
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("script, role, spec, extra", [
+    ("lab3_trajectory.py", "trajectory", "anno_drake.quintic_source:QuinticTrajectorySource",
+     []),
+    # Shortened to 10 s (one strike): identical figures show the same system ran.
+    ("lab5_bell.py", "bell_ringer", "anno_drake.bell_ringer:BellRinger", ["--duration", "10"]),
+    # Lab 1 with its settling cut to 1.5 s: the figures, not the accuracy, are compared.
+    ("lab1_kinematics.py", "ik", "anno_drake.ik_system:IkSystem", ["--settle-time", "1.5"]),
+])
+def test_built_in_through_use_gives_identical_figures(tmp_path, script, role, spec, extra):
+    default = _run_json(script, tmp_path, *extra)
+    replaced = _run_json(script, tmp_path, "--use", f"{role}={spec}", *extra)
+    default.pop("planning_time", None)
+    replaced.pop("planning_time", None)
+    assert replaced == default
+
+
+WRONG_SIZE = '''
+from pydrake.systems.framework import LeafSystem
+
+class Wrong(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("V_WE_desired", 6)
+        self.DeclareVectorInputPort("arm_state", 12)
+        self.DeclareVectorOutputPort("velocity_command", 7, lambda c, o: o.SetZero())
+'''
+
+NAN_AFTER_HALF_SECOND = '''
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+class Broken(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("V_WE_desired", 6)
+        self.DeclareVectorInputPort("arm_state", 12)
+        self.DeclareVectorOutputPort("velocity_command", 6, self._Calc)
+
+    def _Calc(self, context, output):
+        value = np.nan if context.get_time() >= 0.5 else 0.0
+        output.SetFromVector(np.full(6, value))
+'''
+
+SATURATING = NAN_AFTER_HALF_SECOND.replace("np.nan", "50.0")
+
+
+def test_wrong_port_size_rejected_before_simulation(tmp_path, capsys):
+    path = tmp_path / "wrong.py"
+    path.write_text(WRONG_SIZE)
+    status = _script("lab2_velocity.py").main(["--quiet", "--use", f"controller={path}:Wrong"])
+    assert status == 2
+    error = capsys.readouterr().err
+    assert "'velocity_command' has size 7" in error and "needs 6" in error
+
+
+@pytest.mark.parametrize("source, words", [
+    (NAN_AFTER_HALF_SECOND, r"t = 0.500 s: its 'velocity_command'[0] output nan"),
+    (SATURATING, "asked 50, beyond the arm's velocity limit"),
+])
+def test_misbehaving_controller_stops_the_run_with_a_report(tmp_path, capsys, source, words):
+    path = tmp_path / "broken.py"
+    path.write_text(source)
+    out = tmp_path / "lab4.json"
+    status = _script("lab4_fixed_point.py").main(
+        ["--quiet", "--json", str(out), "--use", f"controller={path}:Broken"])
+    assert status == 3
+    error = capsys.readouterr().err
+    assert "stopped: the controller stopped the run" in error and words in error
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("use, words", [
+    ("ik=anno_drake.ik_system:IkSystem", "this lab's roles are controller"),
+    ("controller", "expected ROLE=module:Name"),
+    ("controller=no_such_module:Thing", "cannot import"),
+])
+def test_bad_use_option(capsys, use, words):
+    assert _script("lab2_velocity.py").main(["--quiet", "--use", use]) == 2
+    assert words in capsys.readouterr().err
