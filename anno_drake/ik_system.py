@@ -34,7 +34,7 @@ class IkSystem(LeafSystem):
         state = self.DeclareDiscreteState(NUM_JOINTS)
         self.DeclareInitializationDiscreteUpdateEvent(self._Solve)
         self.DeclarePeriodicDiscreteUpdateEvent(
-            period_sec=period, offset_sec=period, update=self._Solve
+            period_sec=period, offset_sec=0.0, update=self._Solve
         )
         self.DeclareVectorOutputPort(
             "position_command", NUM_JOINTS, self._CopyCommand,

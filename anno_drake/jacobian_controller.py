@@ -109,7 +109,7 @@ class JacobianVelocityController(LeafSystem):
         self._command_index = self.DeclareDiscreteState(NUM_JOINTS)
         self.DeclareInitializationDiscreteUpdateEvent(self._Update)
         self.DeclarePeriodicDiscreteUpdateEvent(
-            period_sec=period, offset_sec=period, update=self._Update
+            period_sec=period, offset_sec=0.0, update=self._Update
         )
         self.DeclareVectorOutputPort(
             "velocity_command", NUM_JOINTS, self._CopyCommand,
