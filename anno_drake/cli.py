@@ -250,6 +250,34 @@ class LabSession:
             pass
 
 
+def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv=None) -> int:
+    """The whole `main` of a velocity lab script (Labs 2 and 4): its options plus --gain, the
+    run with an optional --use controller, and the report.
+
+    Args:
+        description: the script's docstring, for --help.
+        run: the lab's Run* function (takes gain=, controller=, meshcat=, progress=).
+        report: results -> the report text.
+        json_keys: the results written by --json.
+        make_visuals: results -> the lab's visuals (see `lab_visuals`).
+        argv: the arguments (default sys.argv).
+    """
+    from anno_drake.jacobian_controller import DEFAULT_GAIN
+
+    parser = MakeLabArgumentParser(description, roles=("controller",))
+    parser.add_argument("--gain", type=float, default=DEFAULT_GAIN, metavar="K",
+                        help="feedback gain on the pose error, 1/s (default %(default)s)")
+    args = parser.parse_args(argv)
+    if not args.gain >= 0:
+        parser.error(f"--gain must be >= 0, got {args.gain}")
+    session = LabSession(args)
+    results = session.Run(run, gain=args.gain)
+    if results is None:
+        return session.status
+    return session.Finish(results, report(results), {key: results[key] for key in json_keys},
+                          lambda: make_visuals(results))
+
+
 def _to_builtin(value):
     if isinstance(value, dict):
         return {key: _to_builtin(item) for key, item in value.items()}

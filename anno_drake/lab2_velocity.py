@@ -18,6 +18,7 @@ from anno_drake.limits import NUM_JOINTS
 from anno_drake.progress import SimulationProgress
 from anno_drake.velocity_control import (
     MakeVelocityControlDiagram,
+    MeasureClosedAndOpenLoop,
     SimulateVelocityLab,
     VelocityLabDiagram,
 )
@@ -77,9 +78,8 @@ def RunLab2(gain: float = DEFAULT_GAIN, controller: System | None = None, *, mes
     Returns:
         The figures of `diagrams/lab2_velocity.py --json` plus "run" (the logs).
     """
-    closed = _measure(MakeLab2Diagram(gain=gain, controller=controller, meshcat=meshcat),
-                      progress)
-    open_loop = _measure(MakeLab2Diagram(gain=0.0), progress)
+    closed, open_loop = MeasureClosedAndOpenLoop(MakeLab2Diagram, _measure, gain, controller,
+                                                 meshcat=meshcat, progress=progress)
     return {
         "theoretical_stop": THEORETICAL_STOP,
         "simulated_stop": closed["simulated_stop"],

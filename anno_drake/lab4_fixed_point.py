@@ -16,6 +16,7 @@ from anno_drake.limits import NUM_JOINTS
 from anno_drake.progress import SimulationProgress
 from anno_drake.velocity_control import (
     MakeVelocityControlDiagram,
+    MeasureClosedAndOpenLoop,
     SimulateVelocityLab,
     VelocityLabDiagram,
 )
@@ -81,9 +82,8 @@ def RunLab4(gain: float = DEFAULT_GAIN, controller: System | None = None, *, mes
     Returns:
         The figures of `diagrams/lab4_fixed_point.py --json` plus "run" (the logs).
     """
-    closed = _measure(MakeLab4Diagram(gain=gain, controller=controller, meshcat=meshcat),
-                      progress)
-    open_loop = _measure(MakeLab4Diagram(gain=0.0), progress)
+    closed, open_loop = MeasureClosedAndOpenLoop(MakeLab4Diagram, _measure, gain, controller,
+                                                 meshcat=meshcat, progress=progress)
     return {
         "max_drift": closed["max_drift"],
         "rotation_deg": closed["rotation_deg"],

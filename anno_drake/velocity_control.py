@@ -132,3 +132,21 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
         velocity_commanded=logs["velocity_commanded"].data().T,
         reference_pose=logs["reference_pose"].data().T,
     )
+
+
+def MeasureClosedAndOpenLoop(make_diagram, measure, gain: float, controller=None, *,
+                             meshcat=None, progress: SimulationProgress | None = None):
+    """Runs a velocity lab twice: with the controller (built-in with `gain`, or a replacement)
+    and open loop (the built-in with K = 0, the course's method), for comparison.
+
+    Args:
+        make_diagram: the lab's Make*Diagram(gain=, controller=, meshcat=).
+        measure: the lab's figures from a built diagram and the progress.
+        meshcat: draws the first run only.
+
+    Returns:
+        (figures of the first run, figures of the open-loop run).
+    """
+    closed = measure(make_diagram(gain=gain, controller=controller, meshcat=meshcat), progress)
+    open_loop = measure(make_diagram(gain=0.0), progress)
+    return closed, open_loop

@@ -18,8 +18,7 @@ reference and from the line, orientation error, over time).
 
 import sys
 
-from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
-from anno_drake.jacobian_controller import DEFAULT_GAIN
+from anno_drake.cli import FormatTable, VelocityLabMain
 from anno_drake.lab2_velocity import (
     SEED_ACTUAL_ERROR,
     SEED_REPORTED_ERROR,
@@ -56,18 +55,7 @@ def Report(results: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__, roles=("controller",))
-    parser.add_argument("--gain", type=float, default=DEFAULT_GAIN, metavar="K",
-                        help="feedback gain on the pose error, 1/s (default %(default)s)")
-    args = parser.parse_args(argv)
-    if not args.gain >= 0:
-        parser.error(f"--gain must be >= 0, got {args.gain}")
-    session = LabSession(args)
-    results = session.Run(RunLab2, gain=args.gain)
-    if results is None:
-        return session.status
-    return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
-                          lambda: Lab2Visuals(results))
+    return VelocityLabMain(__doc__, RunLab2, Report, JSON_KEYS, Lab2Visuals, argv)
 
 
 if __name__ == "__main__":
