@@ -87,6 +87,20 @@ class Segment:
             return np.zeros(NUM_JOINTS)
         return self._acceleration.value(self._time(t)).ravel()
 
+    def pieces(self) -> tuple[list[float], int]:
+        """Where the segment's polynomial pieces meet and their degree.
+
+        Returns:
+            (the times in [0, duration] between pieces, ends included; the pieces' degree):
+            a piecewise polynomial of that degree with these breaks reproduces the segment.
+        """
+        start = self._spline.start_time()
+        times = sorted({knot - start for knot in self._spline.basis().knots()})
+        times = [min(max(t, 0.0), self.duration) for t in times]
+        if self._reverse:
+            times = [self.duration - t for t in reversed(times)]
+        return times, self._spline.basis().order() - 1
+
     def control_point_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Peak |qdot| and |qddot| per joint bounded by the derivative control points."""
         velocity = np.abs(np.hstack(self._velocity.control_points())).max(axis=1)

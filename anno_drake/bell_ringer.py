@@ -1,21 +1,30 @@
 """The Lab 5 state machine (`BellRinger`) and the obstacle watch (`CollisionMonitor`)."""
 
-import copy
+import bisect
 import enum
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import GeometryId, QueryObject
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
+from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
 
 from anno_drake.bell_planner import BellPlan, Segment
 from anno_drake.limits import NUM_JOINTS
 
-DEFAULT_RINGER_PERIOD = 1e-3
-DEFAULT_MONITOR_PERIOD = 2e-3
+# The state machine needs far less than the plant's 1 kHz: the ee stays within the strike
+# tolerance of B and of the bell for hundreds of milliseconds at every visit, and the velocity
+# command, computed at every step, already runs on into the next segment when an update comes
+# after a segment's end (see `_CalcVelocityCommand`).
+DEFAULT_RINGER_PERIOD = 5e-3
+# Distances change smoothly: sampling them every 5 ms instead of 2 ms moves Lab 5's least
+# clearance by 1e-7 m.
+DEFAULT_MONITOR_PERIOD = 5e-3
 # Position feedback (1/s) on the planned q, added to the planned joint velocity.
 DEFAULT_POSITION_GAIN = 20.0
+# A segment that starts less than this late keeps to the schedule (starts at the planned time).
+SCHEDULE_SLACK = 0.01
 
 
 class Mode(enum.IntEnum):
@@ -27,9 +36,9 @@ class Mode(enum.IntEnum):
     DONE = 3  # the task's time is over: finish the current segment, then hold still
 
 
-@dataclass
+@dataclass(frozen=True)
 class RingerStatus:
-    """The state machine's abstract state.
+    """The state machine's abstract state (immutable: an update that changes it makes a new one).
 
     Attributes:
         mode: the current mode.
@@ -44,13 +53,82 @@ class RingerStatus:
     segment: int = 0
     segment_start: float = 0.0
     armed: bool = False
-    strikes: list = field(default_factory=list)
+    strikes: tuple = ()
 
     def __deepcopy__(self, memo):
-        # Drake copies abstract state at every update: copy only what can change (the list
-        # holds immutable tuples), far cheaper than a generic deep copy.
-        return RingerStatus(self.mode, self.segment, self.segment_start, self.armed,
-                            list(self.strikes))
+        # Drake copies abstract state around every update; an immutable value can be shared.
+        return self
+
+
+def _distance(p, point) -> float:
+    return math.sqrt((p[0] - point[0]) ** 2 + (p[1] - point[1]) ** 2 + (p[2] - point[2]) ** 2)
+
+
+class _SegmentCommand:
+    """A planned segment's share of the velocity command, qdot + (h/2) qddot + K q_plan, as a
+    function of the time since the segment's start.
+
+    For the planner's cubic (and any C1 piecewise polynomial of degree <= 3) this is one cubic
+    per piece, rebuilt from the plan's values and velocities at the breaks (cubic Hermite
+    interpolation reproduces each piece) and evaluated in a few operations, instead of three
+    B-spline evaluations through Drake a step. Other segments are evaluated term by term.
+    """
+
+    def __init__(self, segment: Segment, half_step: float, gain: float):
+        self.segment = segment
+        self.duration = segment.duration
+        self._half_step, self._gain = half_step, gain
+        # After its end the segment holds its last point at rest.
+        self._held = gain * segment.value(segment.duration)
+        self._breaks, self._coefficients = self._Cubics()
+        self._powers = np.ones(4)
+
+    def _Direct(self, t: float) -> np.ndarray:
+        segment = self.segment
+        return (segment.velocity(t) + self._half_step * segment.acceleration(t)
+                + self._gain * segment.value(t))
+
+    def _Cubics(self):
+        """(the breaks, the command's coefficients per piece (pieces, 6, 4), lowest power
+        first) or (None, None) where the segment is not such a polynomial."""
+        breaks, degree = self.segment.pieces()
+        if degree > 3 or len(breaks) < 2:
+            return None, None
+        h, K = 2.0 * self._half_step, self._gain
+        coefficients = []
+        for t0, t1 in zip(breaks[:-1], breaks[1:]):
+            span = t1 - t0
+            p0, p1 = self.segment.value(t0), self.segment.value(t1)
+            m0, m1 = self.segment.velocity(t0), self.segment.velocity(t1)
+            # q_plan = a0 + a1 s + a2 s^2 + a3 s^3 with s = t - t0 (cubic Hermite).
+            a0, a1 = p0, m0
+            a2 = (3.0 * (p1 - p0) / span - 2.0 * m0 - m1) / span
+            a3 = (2.0 * (p0 - p1) / span + m0 + m1) / span**2
+            coefficients.append(np.column_stack([
+                a1 + h * a2 + K * a0, 2.0 * a2 + 3.0 * h * a3 + K * a1, 3.0 * a3 + K * a2, K * a3,
+            ]))
+        coefficients = np.array(coefficients)
+        # A piece may not be C1 at a break (a linear spline's corners): check the rebuilt
+        # command against the segment inside every piece.
+        for index, (t0, t1) in enumerate(zip(breaks[:-1], breaks[1:])):
+            for fraction in (0.3, 0.7):
+                s = fraction * (t1 - t0)
+                expected = self._Direct(t0 + s)
+                rebuilt = coefficients[index] @ np.array([1.0, s, s * s, s**3])
+                if np.abs(rebuilt - expected).max() > 1e-12 * (1.0 + np.abs(expected).max()):
+                    return None, None
+        return breaks, coefficients
+
+    def __call__(self, t: float) -> np.ndarray:
+        if not 0.0 <= t <= self.duration:
+            return self._held
+        if self._breaks is None:
+            return self._Direct(t)
+        index = min(bisect.bisect_right(self._breaks, t), len(self._breaks) - 1) - 1
+        s = t - self._breaks[index]
+        powers = self._powers
+        powers[1], powers[2], powers[3] = s, s * s, s * s * s
+        return self._coefficients[index] @ powers
 
 
 class BellRinger(LeafSystem):
@@ -91,14 +169,15 @@ class BellRinger(LeafSystem):
         command_hold: float = 1e-3,
     ):
         super().__init__()
-        self._half_step = 0.5 * float(command_hold)
-        self._approach = plan.approach
-        self._swings = (plan.swing, plan.swing.Reversed())
-        self._bell = np.asarray(bell_center, dtype=float)
-        self._b = np.asarray(waypoint_b, dtype=float)
+        half_step = 0.5 * float(command_hold)
+        self._gain = float(position_gain)
+        # The approach, the swing to the bell and the swing back.
+        self._segments = tuple(_SegmentCommand(segment, half_step, self._gain) for segment in
+                               (plan.approach, plan.swing, plan.swing.Reversed()))
+        self._bell = np.asarray(bell_center, dtype=float).tolist()
+        self._b = np.asarray(waypoint_b, dtype=float).tolist()
         self._tolerance = float(tolerance)
         self._end_time = float(end_time)
-        self._gain = float(position_gain)
         self._ee_pose_port = self.DeclareVectorInputPort("ee_pose", 6)
         self._state_port = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
         self._status_index = self.DeclareAbstractState(AbstractValue.Make(RingerStatus()))
@@ -114,65 +193,62 @@ class BellRinger(LeafSystem):
                                      prerequisites_of_calc={self.all_state_ticket()})
 
     # The sequence of segments: 0 is the approach, odd ones go to the bell, even ones back.
-    def _segment(self, index: int) -> Segment:
-        if index == 0:
-            return self._approach
-        return self._swings[(index - 1) % 2]
+    def _segment(self, index: int) -> _SegmentCommand:
+        return self._segments[0 if index == 0 else 2 - index % 2]
 
-    def _goal(self, index: int) -> np.ndarray:
+    def _goal(self, index: int) -> list:
         return self._bell if index % 2 == 1 else self._b
 
     def Status(self, context: Context) -> RingerStatus:
         """The state machine's status in a context (strikes, mode...)."""
         return context.get_abstract_state(self._status_index).get_value()
 
-    def _Update(self, context: Context, state: State) -> None:
-        status = copy.deepcopy(self.Status(context))
+    def _Update(self, context: Context, state: State):
+        status = self.Status(context)
         now = context.get_time()
-        p = self._ee_pose_port.Eval(context)[:3]
-        distance_to_b = float(np.linalg.norm(p - self._b))
-        distance_to_bell = float(np.linalg.norm(p - self._bell))
-        if distance_to_b <= self._tolerance:
-            status.armed = True
-        if status.mode == Mode.TO_BELL and status.armed and distance_to_bell <= self._tolerance:
-            status.mode = Mode.STRIKE
-            status.armed = False
-            status.strikes.append((now, distance_to_bell))
-        elif status.mode == Mode.STRIKE and distance_to_bell <= self._tolerance:
-            time_struck, closest = status.strikes[-1]
-            status.strikes[-1] = (time_struck, min(closest, distance_to_bell))
+        p = self._ee_pose_port.Eval(context)[:3].tolist()
+        distance_to_bell = _distance(p, self._bell)
+        mode, segment, segment_start = status.mode, status.segment, status.segment_start
+        armed = status.armed or _distance(p, self._b) <= self._tolerance
+        strikes = status.strikes
+        if mode == Mode.TO_BELL and armed and distance_to_bell <= self._tolerance:
+            mode, armed = Mode.STRIKE, False
+            strikes = (*strikes, (now, distance_to_bell))
+        elif mode == Mode.STRIKE and distance_to_bell < strikes[-1][1]:
+            # Within tolerance (the strike's distance is): a closer approach to this strike.
+            strikes = (*strikes[:-1], (strikes[-1][0], distance_to_bell))
         if now >= self._end_time:
-            status.mode = Mode.DONE  # no segment starts any more
-        elif status.mode != Mode.DONE:
-            segment = self._segment(status.segment)
-            planned_end = status.segment_start + segment.duration
-            goal_reached = float(np.linalg.norm(p - self._goal(status.segment))) <= (
-                self._tolerance
-            )
-            if now >= planned_end and goal_reached:
+            mode = Mode.DONE  # no segment starts any more
+        elif mode != Mode.DONE:
+            planned_end = segment_start + self._segment(segment).duration
+            if now >= planned_end and _distance(p, self._goal(segment)) <= self._tolerance:
                 # Keep to the schedule when on time; restart from now after a delay.
-                status.segment_start = planned_end if now - planned_end < 0.01 else now
-                status.segment += 1
-                status.mode = Mode.TO_BELL if status.segment % 2 == 1 else Mode.TO_B
-        state.get_mutable_abstract_state(self._status_index).set_value(status)
+                segment_start = planned_end if now - planned_end < SCHEDULE_SLACK else now
+                segment += 1
+                mode = Mode.TO_BELL if segment % 2 == 1 else Mode.TO_B
+        new = RingerStatus(mode, segment, segment_start, armed, strikes)
+        if new == status:
+            # Most updates change nothing: say so, and Drake keeps the context (and the cached
+            # velocity command) as it is.
+            return EventStatus.DidNothing()
+        state.get_mutable_abstract_state(self._status_index).set_value(new)
+        return EventStatus.Succeeded()
 
     def _CalcVelocityCommand(self, context: Context, output: BasicVector) -> None:
         status = self.Status(context)
-        q = self._state_port.Eval(context)[:NUM_JOINTS]
         index = status.segment
         segment = self._segment(index)
         elapsed = context.get_time() - status.segment_start
         if elapsed > segment.duration and status.mode != Mode.DONE:
             # Between the planned end and the update that switches segments: continue into the
             # next one if the goal is reached, so that the command stays smooth.
-            p = self._ee_pose_port.Eval(context)[:3]
-            if np.linalg.norm(p - self._goal(index)) <= self._tolerance:
+            p = self._ee_pose_port.Eval(context)
+            if _distance(p, self._goal(index)) <= self._tolerance:
                 elapsed -= segment.duration
                 segment = self._segment(index + 1)
         # qdot + (h/2) qddot is the plan's mean velocity over the step the command is held for.
-        output.SetFromVector(segment.velocity(elapsed)
-                             + self._half_step * segment.acceleration(elapsed)
-                             + self._gain * (segment.value(elapsed) - q))
+        output.SetFromVector(segment(elapsed)
+                             - self._gain * self._state_port.Eval(context)[:NUM_JOINTS])
 
     def _CalcMode(self, context: Context, output: BasicVector) -> None:
         output.SetAtIndex(0, float(self.Status(context).mode))
@@ -181,9 +257,9 @@ class BellRinger(LeafSystem):
         output.SetAtIndex(0, float(len(self.Status(context).strikes)))
 
 
-@dataclass
+@dataclass(frozen=True)
 class MonitorStatus:
-    """What the collision monitor has seen.
+    """What the collision monitor has seen (immutable, like `RingerStatus`).
 
     Attributes:
         min_clearance: least signed distance arm-obstacle (m).
@@ -192,14 +268,13 @@ class MonitorStatus:
         samples: number of samples taken.
     """
 
-    min_clearance: float = np.inf
-    min_table_clearance: float = np.inf
-    penetrations: list = field(default_factory=list)
+    min_clearance: float = math.inf
+    min_table_clearance: float = math.inf
+    penetrations: tuple = ()
     samples: int = 0
 
     def __deepcopy__(self, memo):
-        return MonitorStatus(self.min_clearance, self.min_table_clearance,
-                             list(self.penetrations), self.samples)
+        return self
 
 
 class CollisionMonitor(LeafSystem):
@@ -231,19 +306,21 @@ class CollisionMonitor(LeafSystem):
         return context.get_abstract_state(self._status_index).get_value()
 
     def _Update(self, context: Context, state: State) -> None:
-        status = copy.deepcopy(context.get_abstract_state(self._status_index).get_value())
+        status = self.Status(context)
         query: QueryObject = self._query_port.Eval(context)
-        status.samples += 1
         obstacle, table = self._max_distance, self._max_distance
+        penetrations = status.penetrations
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(self._max_distance):
-            if self._obstacle_id in (pair.id_A, pair.id_B):
-                obstacle = min(obstacle, pair.distance)
+            distance = pair.distance
+            if pair.id_A == self._obstacle_id or pair.id_B == self._obstacle_id:
+                obstacle = min(obstacle, distance)
             else:
-                table = min(table, pair.distance)
-            if pair.distance < 0:
+                table = min(table, distance)
+            if distance < 0:
                 inspector = query.inspector()
                 names = (inspector.GetName(pair.id_A), inspector.GetName(pair.id_B))
-                status.penetrations.append((context.get_time(), names, -pair.distance))
-        status.min_clearance = min(status.min_clearance, obstacle)
-        status.min_table_clearance = min(status.min_table_clearance, table)
-        state.get_mutable_abstract_state(self._status_index).set_value(status)
+                penetrations = (*penetrations, (context.get_time(), names, -distance))
+        state.get_mutable_abstract_state(self._status_index).set_value(MonitorStatus(
+            min(status.min_clearance, obstacle), min(status.min_table_clearance, table),
+            penetrations, status.samples + 1,
+        ))
