@@ -273,7 +273,7 @@ def MakeArmStation(
     sensor = builder.AddNamedSystem(
         "ee_pose_sensor", EePoseSensor(plant, plant.GetFrameByName(EE_FRAME_NAME, arm))
     )
-    builder.Connect(plant.get_body_poses_output_port(), sensor.get_input_port())
+    builder.Connect(scene_graph.get_query_output_port(), sensor.get_input_port())
     builder.ExportOutput(sensor.get_output_port(), "arm.ee_pose_measured")
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")

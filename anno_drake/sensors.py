@@ -1,7 +1,8 @@
 """Sensors that read the simulated arm."""
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import QueryObject
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -10,25 +11,27 @@ from anno_drake.kinematics import _pose_from_transform
 
 
 class EePoseSensor(LeafSystem):
-    """Reads the pose of a frame from the plant's body poses.
+    """Reads the pose of a frame of the plant from SceneGraph.
 
-    Input `body_poses` (the plant's output of the same name); output `ee_pose`, the frame's pose
-    in the world as `[x, y, z, roll, pitch, yaw]` (R = Rz(yaw) Ry(pitch) Rx(roll)).
+    Input `query_object` (SceneGraph's query port, which the plant keeps posed); output
+    `ee_pose`, the frame's pose in the world as `[x, y, z, roll, pitch, yaw]`
+    (R = Rz(yaw) Ry(pitch) Rx(roll)). (The plant's `body_poses` port would give the same pose,
+    but only as a Python list of every body's, which costs more than the rest of the sensor.)
     """
 
     def __init__(self, plant: MultibodyPlant, frame: Frame):
         super().__init__()
-        self._body_index = int(frame.body().index())
+        self._frame_id = plant.GetBodyFrameIdOrThrow(frame.body().index())
         self._X_BF = frame.GetFixedPoseInBodyFrame()
-        self._body_poses_port = self.DeclareAbstractInputPort(
-            "body_poses", plant.get_body_poses_output_port().Allocate()
+        self._query_port = self.DeclareAbstractInputPort(
+            "query_object", AbstractValue.Make(QueryObject())
         )
-        self.DeclareVectorOutputPort("ee_pose", 6, self._CalcEePose)
+        self.DeclareVectorOutputPort("ee_pose", 6, self._CalcEePose,
+                                     prerequisites_of_calc={self._query_port.ticket()})
 
     def _CalcEePose(self, context, output: BasicVector) -> None:
-        X_WB: RigidTransform = self._body_poses_port.Eval(context)[self._body_index]
-        X_WF = X_WB @ self._X_BF
-        output.SetFromVector(_pose_from_transform(X_WF.GetAsMatrix4()))
+        X_WB = self._query_port.Eval(context).GetPoseInWorld(self._frame_id)
+        output.SetFromVector(_pose_from_transform((X_WB @ self._X_BF).GetAsMatrix4()))
 
 
 def ee_transform(plant: MultibodyPlant, plant_context, frame: Frame) -> np.ndarray:

@@ -1,0 +1,135 @@
+"""The speed-ups of the per-step systems against the straightforward computations they replace:
+the ee pose sensor (read from SceneGraph) against the plant, the bell ringer's command (one
+cubic per piece) against the plan's B-spline, its 5 ms state machine against the schedule, and
+updates that change nothing leaving the state as it is."""
+
+import numpy as np
+import pytest
+from pydrake.math import BsplineBasis
+from pydrake.systems.analysis import Simulator
+from pydrake.trajectories import BsplineTrajectory
+
+from anno_drake.arm import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.bell_planner import BellPlan, Segment
+from anno_drake.bell_ringer import DEFAULT_RINGER_PERIOD, BellRinger, Mode, _SegmentCommand
+from anno_drake.kinematics import pose_to_transform, rotation_angle
+from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
+
+BELL = np.array([0.28, -0.24, 0.08])
+B = np.array([0.26, 0.15, 0.08])
+AWAY = np.array([0.2289, 0.0, 0.454])
+TOLERANCE = 0.005
+
+
+def test_ee_pose_sensor_matches_the_plant():
+    station = MakeArmStation(StationConfig(interface="velocity"))
+    context = station.CreateDefaultContext()
+    plant = station.GetSubsystemByName("plant")
+    plant_context = plant.GetMyContextFromRoot(context)
+    ee = plant.GetFrameByName(EE_FRAME_NAME)
+    rng = np.random.default_rng(21)
+    for q in rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(20, 6)):
+        SetArmPositions(station, station.GetMyMutableContextFromRoot(context), q)
+        X_plant = plant.CalcRelativeTransform(plant_context, plant.world_frame(), ee)
+        X = pose_to_transform(station.GetOutputPort("arm.ee_pose_measured").Eval(context))
+        np.testing.assert_allclose(X[:3, 3], X_plant.translation(), rtol=0, atol=1e-15)
+        assert rotation_angle(X[:3, :3], X_plant.rotation().matrix()) <= 1e-12
+
+
+def _cubic(q_from, q_to, duration, count=9, seed=0) -> Segment:
+    """A clamped cubic B-spline (like the planner's) from q_from to q_to with random interior
+    control points."""
+    rng = np.random.default_rng(seed)
+    points = np.linspace(q_from, q_to, count) + np.concatenate(
+        [np.zeros((2, 6)), rng.normal(scale=0.05, size=(count - 4, 6)), np.zeros((2, 6))])
+    basis = BsplineBasis(4, count, initial_parameter_value=0.0, final_parameter_value=duration)
+    return Segment(BsplineTrajectory(basis, [point.reshape(6, 1) for point in points]))
+
+
+def _polyline(points, duration) -> Segment:
+    """A linear B-spline through several points: C0 only, so not one cubic per piece."""
+    basis = BsplineBasis(2, len(points), initial_parameter_value=0.0,
+                         final_parameter_value=duration)
+    return Segment(BsplineTrajectory(basis, [np.reshape(p, (6, 1)) for p in points]))
+
+
+def _direct(segment: Segment, t: float, half_step: float, gain: float) -> np.ndarray:
+    return (segment.velocity(t) + half_step * segment.acceleration(t)
+            + gain * segment.value(t))
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_segment_command_rebuilds_the_cubic_plan(reverse):
+    segment = _cubic(np.zeros(6), np.full(6, 0.4), 3.7)
+    segment = segment.Reversed() if reverse else segment
+    command = _SegmentCommand(segment, 0.5e-3, 20.0)
+    assert command._coefficients is not None  # the one-cubic-per-piece path
+    breaks, _ = segment.pieces()
+    for t in [*breaks, *np.linspace(0.0, segment.duration, 301)]:
+        expected = _direct(segment, t, 0.5e-3, 20.0)
+        np.testing.assert_allclose(command(t), expected, rtol=0, atol=1e-12)
+    # Past its end the segment holds its last point at rest.
+    np.testing.assert_allclose(command(segment.duration + 0.1),
+                               20.0 * segment.value(segment.duration), rtol=0, atol=0)
+
+
+def test_segment_command_falls_back_where_the_plan_has_corners():
+    points = [np.zeros(6), np.full(6, 0.3), np.full(6, 0.1), np.full(6, 0.5)]
+    segment = _polyline(points, 3.0)
+    command = _SegmentCommand(segment, 0.5e-3, 20.0)
+    assert command._coefficients is None  # checked, and evaluated term by term instead
+    for t in np.linspace(0.0, 3.0, 97):
+        np.testing.assert_allclose(command(t), _direct(segment, t, 0.5e-3, 20.0), atol=1e-15)
+
+
+def _plan(approach_duration: float, swing_duration: float) -> BellPlan:
+    q_a, q_b, q_bell = np.zeros(6), np.full(6, 0.1), np.full(6, -0.1)
+    return BellPlan(
+        targets={"A": q_a, "B": q_b, "bell": q_bell},
+        approach=_cubic(q_a, q_b, approach_duration, seed=1),
+        swing=_cubic(q_b, q_bell, swing_duration, seed=2), planning_time=0.0,
+        min_clearance=1.0, min_table_clearance=1.0, velocity_ratio=0.5, acceleration_ratio=0.5,
+        swing_lower_bound=swing_duration, approach_lower_bound=approach_duration, route="test",
+    )
+
+
+def test_segments_start_on_schedule_between_state_machine_updates():
+    # Segment ends that fall between the 5 ms updates: the next segment still starts at the
+    # planned time, and until the update switches to it the command already follows it.
+    approach, swing = 1.0013, 2.0027
+    plan = _plan(approach, swing)
+    ringer = BellRinger(plan, BELL, B, TOLERANCE, end_time=100.0)
+    context = ringer.CreateDefaultContext()
+    q = np.full(6, 0.05)
+    ringer.GetInputPort("arm_state").FixValue(context, np.concatenate([q, np.zeros(6)]))
+    ringer.GetInputPort("ee_pose").FixValue(context, [*B, 0.0, 0.0, 0.0])
+    simulator = Simulator(ringer, context)
+    simulator.AdvanceTo(1.002)  # past the approach's end, before the next update at 1.005
+    status = ringer.Status(context)
+    assert (status.segment, status.mode) == (0, Mode.TO_B)
+    expected = _direct(plan.swing, 1.002 - approach, 0.5e-3, 20.0) - 20.0 * q
+    np.testing.assert_allclose(ringer.GetOutputPort("velocity_command").Eval(context), expected,
+                               atol=1e-12)
+    simulator.AdvanceTo(1.006)
+    status = ringer.Status(context)
+    assert (status.segment, status.mode) == (1, Mode.TO_BELL)
+    assert status.segment_start == approach  # on schedule, not the update's time
+    np.testing.assert_allclose(ringer.GetOutputPort("velocity_command").Eval(context),
+                               _direct(plan.swing, 1.006 - approach, 0.5e-3, 20.0) - 20.0 * q,
+                               atol=1e-12)
+    assert DEFAULT_RINGER_PERIOD == pytest.approx(5e-3)
+
+
+def test_an_update_that_changes_nothing_keeps_the_state():
+    ringer = BellRinger(_plan(1.0, 2.0), BELL, B, TOLERANCE, end_time=100.0)
+    context = ringer.CreateDefaultContext()
+    ringer.GetInputPort("arm_state").FixValue(context, np.zeros(12))
+    ringer.GetInputPort("ee_pose").FixValue(context, [*AWAY, 0.0, 0.0, 0.0])
+    simulator = Simulator(ringer, context)
+    simulator.AdvanceTo(0.01)
+    status = ringer.Status(context)
+    simulator.AdvanceTo(0.9)  # 178 updates, nothing to do: the same status object
+    assert ringer.Status(context) is status
+    ringer.GetInputPort("ee_pose").FixValue(context, [*B, 0.0, 0.0, 0.0])
+    simulator.AdvanceTo(0.95)  # at B: armed, a new status
+    assert ringer.Status(context) is not status and ringer.Status(context).armed
