@@ -181,18 +181,23 @@ def rotation_rpy(roll, pitch, yaw) -> np.ndarray:
     )
 
 
-def _transform_from_pose(pose) -> np.ndarray:
-    """pose_to_transform without input checks, for the per-step paths."""
-    x, y, z, roll, pitch, yaw = (float(value) for value in pose)
+def _rotation_rows(roll: float, pitch: float, yaw: float) -> list:
+    """Rz(yaw) Ry(pitch) Rx(roll) as rows of floats, for the per-step paths."""
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr, x],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr, y],
-        [-sp, cp * sr, cp * cr, z],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+    return [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+
+
+def _transform_from_pose(pose) -> np.ndarray:
+    """pose_to_transform without input checks, for the per-step paths."""
+    x, y, z, roll, pitch, yaw = (float(value) for value in pose)
+    R = _rotation_rows(roll, pitch, yaw)
+    return np.array([[*R[0], x], [*R[1], y], [*R[2], z], [0.0, 0.0, 0.0, 1.0]])
 
 
 def _pose_from_transform(X) -> np.ndarray:
@@ -435,16 +440,27 @@ def _fk_terms(q, math_):
     Returns:
         (R, p): the rows of R_BE (3 x 3 entries) and p_BE (3 entries).
     """
-    cos_sin = [math_.cos_sin(angle) for angle in q]
-    c1, s1, c23, s23, _, _, wrist = _arm_terms(*cos_sin[:3])
-    # R_06 = R_03 R_36, a column at a time; the flange is TOOL_LENGTH beyond the wrist on z6.
-    x6, y6, z6 = (
-        (c1 * (c23 * a - s23 * b) + s1 * c, s1 * (c23 * a - s23 * b) - c1 * c, s23 * a + c23 * b)
-        for a, b, c in _wrist_columns(*cos_sin[3:])
+    cos_sin = math_.cos_sin
+    return _fk_from_cos_sin((cos_sin(q[0]), cos_sin(q[1]), cos_sin(q[2]), cos_sin(q[3]),
+                             cos_sin(q[4]), cos_sin(q[5])))
+
+
+def _fk_from_cos_sin(cos_sin):
+    """`_fk_terms` from the (cos, sin) pairs of the six joint angles."""
+    c1, s1, c23, s23, _, _, wrist = _arm_terms(cos_sin[0], cos_sin[1], cos_sin[2])
+    (a0, b0, e0), (a1, b1, e1), (a2, b2, e2) = _wrist_columns(
+        cos_sin[3], cos_sin[4], cos_sin[5]
     )
-    p = tuple(wrist[i] + _D6 * z6[i] for i in range(3))
-    # The ee frame is DH frame 6 turned by Rx(-pi/2): its axes are x6, -z6, y6.
-    R = tuple((x6[i], -z6[i], y6[i]) for i in range(3))
+    # R_06 = R_03 R_36, a column (x6, y6, z6) at a time: R_03 turns (a, b) by theta23 in the
+    # arm plane, then the plane by theta1.
+    plane0, plane1, plane2 = c23 * a0 - s23 * b0, c23 * a1 - s23 * b1, c23 * a2 - s23 * b2
+    x6 = (c1 * plane0 + s1 * e0, s1 * plane0 - c1 * e0, s23 * a0 + c23 * b0)
+    y6 = (c1 * plane1 + s1 * e1, s1 * plane1 - c1 * e1, s23 * a1 + c23 * b1)
+    z6 = (c1 * plane2 + s1 * e2, s1 * plane2 - c1 * e2, s23 * a2 + c23 * b2)
+    # The flange is TOOL_LENGTH beyond the wrist centre on z6; the ee frame is DH frame 6 turned
+    # by Rx(-pi/2): its axes are x6, -z6, y6.
+    p = (wrist[0] + _D6 * z6[0], wrist[1] + _D6 * z6[1], wrist[2] + _D6 * z6[2])
+    R = ((x6[0], -z6[0], y6[0]), (x6[1], -z6[1], y6[1]), (x6[2], -z6[2], y6[2]))
     return R, p
 
 
@@ -497,10 +513,10 @@ def jacobian(q) -> np.ndarray:
         in the base frame: angular velocity, then the linear velocity of the ee origin (Drake's
         order).
     """
-    q = _as_vector(q, "q")
-    R, p = _fk_terms(q, _ScalarMath)
-    c1, s1, c23, s23, c2, s2, wrist = _arm_terms(*(_ScalarMath.cos_sin(v) for v in q[:3]))
-    c4, s4 = _ScalarMath.cos_sin(q[3])
+    cos_sin = [(math.cos(v), math.sin(v)) for v in _as_vector(q, "q")]
+    R, p = _fk_from_cos_sin(cos_sin)
+    c1, s1, c23, s23, c2, s2, wrist = _arm_terms(cos_sin[0], cos_sin[1], cos_sin[2])
+    c4, s4 = cos_sin[3]
     shoulder = (0.0, 0.0, _H1)
     elbow = (_A2 * c1 * c2, _A2 * s1 * c2, _H1 + _A2 * s2)
     joints = (  # (axis, a point on it) of joints 1 ... 6
@@ -512,10 +528,9 @@ def jacobian(q) -> np.ndarray:
         ((-R[0][1], -R[1][1], -R[2][1]), p),  # DH z6 is the ee's -y
     )
     J = np.empty((6, NUM_JOINTS))
-    for i, (z, point) in enumerate(joints):
-        r = (p[0] - point[0], p[1] - point[1], p[2] - point[2])
-        J[:, i] = (z[0], z[1], z[2],
-                   z[1] * r[2] - z[2] * r[1], z[2] * r[0] - z[0] * r[2], z[0] * r[1] - z[1] * r[0])
+    for i, ((zx, zy, zz), (px, py, pz)) in enumerate(joints):
+        rx, ry, rz = p[0] - px, p[1] - py, p[2] - pz
+        J[:, i] = (zx, zy, zz, zy * rz - zz * ry, zz * rx - zx * rz, zx * ry - zy * rx)
     return J
 
 
@@ -646,21 +661,25 @@ def _solve_wrist(arm, R, reference: _WristReference, math_):
         Two (six wrapped angles, six within-limits flags).
     """
     sqrt, atan2, where, wrap = math_.sqrt, math_.atan2, math_.where, math_.wrap
-    angles, c23, s23, a, M2 = arm
-    M0 = [c23 * a[j] + s23 * R[2][j] for j in range(3)]
-    M1 = [c23 * R[2][j] - s23 * a[j] for j in range(3)]
-    cosine5 = math_.clip(M1[1], -1.0, 1.0)
+    angles, c23, s23, (a0, a1, a2), (m20, m21, m22) = arm
+    r20, r21, r22 = R[2]
+    m00, m01, m02 = c23 * a0 + s23 * r20, c23 * a1 + s23 * r21, c23 * a2 + s23 * r22
+    m10, m11, m12 = c23 * r20 - s23 * a0, c23 * r21 - s23 * a1, c23 * r22 - s23 * a2
+    cosine5 = math_.clip(m11, -1.0, 1.0)
     # |sin theta5| from the off-diagonal entries: sqrt(1 - cos^2) loses half the digits near 0.
-    sine5 = sqrt(M1[0] * M1[0] + M1[2] * M1[2])
+    sine5 = sqrt(m10 * m10 + m12 * m12)
     norm5 = sqrt(cosine5 * cosine5 + sine5 * sine5)
-    safe_norm5 = where(norm5 > 0.0, norm5, 1.0)
-    cos5 = where(norm5 > 0.0, cosine5 / safe_norm5, 1.0)
+    positive5 = norm5 > 0.0
+    safe_norm5 = where(positive5, norm5, 1.0)
+    cos5 = where(positive5, cosine5 / safe_norm5, 1.0)
     # Ry(a) Rz(b) Ry(c) has M[2,1] = sin a sin b and M[0,1] = -cos a sin b.
-    norm_a = sqrt(M2[1] * M2[1] + M0[1] * M0[1])
+    norm_a = sqrt(m21 * m21 + m01 * m01)
     safe_norm_a = where(norm_a > 0.0, norm_a, 1.0)
     (q1, inside1), (q2, inside2), (q3, inside3) = angles
+    near_a, cos_near_a, sin_near_a = reference.a, reference.cos_a, reference.sin_a
+    near4, near5, near6 = reference.near[3:]
     branches = []
-    for y5, y_a, x_a in ((sine5, M2[1], -M0[1]), (-sine5, -M2[1], M0[1])):
+    for y5, y_a, x_a in ((sine5, m21, -m01), (-sine5, -m21, m01)):
         # The two wrist branches: b and -b, with a (and c) turned by pi.
         theta5 = atan2(y5, cosine5)
         sin5 = y5 / safe_norm5
@@ -668,17 +687,17 @@ def _solve_wrist(arm, R, reference: _WristReference, math_):
         # Near the wrist singularity (joints 4 and 6 aligned) only a + c or a - c is defined:
         # keep joint 4 at q_near where that changes the pose by less than
         # WRIST_SPLIT_TOLERANCE (the error of doing so is |sin b| |a_near - a|).
-        use_near = sine5 * math_.abs_angle(reference.a - regular_a) < WRIST_SPLIT_TOLERANCE
-        angle_a = where(use_near, reference.a, regular_a)
-        cos_a = where(use_near, reference.cos_a, x_a / safe_norm_a)
-        sin_a = where(use_near, reference.sin_a, y_a / safe_norm_a)
+        use_near = sine5 * math_.abs_angle(near_a - regular_a) < WRIST_SPLIT_TOLERANCE
+        angle_a = where(use_near, near_a, regular_a)
+        cos_a = where(use_near, cos_near_a, x_a / safe_norm_a)
+        sin_a = where(use_near, sin_near_a, y_a / safe_norm_a)
         # Given a, c follows exactly from Ry(c) = Rz(-b) Ry(-a) M (its row 0).
-        n00 = cos5 * (cos_a * M0[0] - sin_a * M2[0]) + sin5 * M1[0]
-        n02 = cos5 * (cos_a * M0[2] - sin_a * M2[2]) + sin5 * M1[2]
+        n00 = cos5 * (cos_a * m00 - sin_a * m20) + sin5 * m10
+        n02 = cos5 * (cos_a * m02 - sin_a * m22) + sin5 * m12
         angle_c = atan2(n02, n00)
-        q4, inside4 = wrap(-angle_a, reference.near[3], 3)
-        q5, inside5 = wrap(theta5 - _Q5_OFFSET, reference.near[4], 4)
-        q6, inside6 = wrap(-angle_c, reference.near[5], 5)
+        q4, inside4 = wrap(-angle_a, near4, 3)
+        q5, inside5 = wrap(theta5 - _Q5_OFFSET, near5, 4)
+        q6, inside6 = wrap(-angle_c, near6, 5)
         branches.append(((q1, q2, q3, q4, q5, q6),
                          (inside1, inside2, inside3, inside4, inside5, inside6)))
     return branches
@@ -787,17 +806,18 @@ def _check_one(X, q_near):
     return R, (entries[3], entries[7], entries[11]), q_near
 
 
+def _distance(q, q_near) -> float:
+    """Euclidean distance of six angles (the one both ik_all and ik_nearest sort by)."""
+    d1, d2, d3 = q[0] - q_near[0], q[1] - q_near[1], q[2] - q_near[2]
+    d4, d5, d6 = q[3] - q_near[3], q[4] - q_near[4], q[5] - q_near[5]
+    return math.sqrt(d1 * d1 + d2 * d2 + d3 * d3 + d4 * d4 + d5 * d5 + d6 * d6)
+
+
 def _by_distance(branches, q_near) -> list:
     """Indices of the branches within the limits, nearest to q_near first (Euclidean; ties in
     branch order)."""
-    n1, n2, n3, n4, n5, n6 = q_near
-    distances = []
-    for index, ((q1, q2, q3, q4, q5, q6), inside) in enumerate(branches):
-        if all(inside):
-            distances.append((math.sqrt(
-                (q1 - n1) ** 2 + (q2 - n2) ** 2 + (q3 - n3) ** 2
-                + (q4 - n4) ** 2 + (q5 - n5) ** 2 + (q6 - n6) ** 2
-            ), index))
+    distances = [(_distance(q, q_near), index)
+                 for index, (q, inside) in enumerate(branches) if all(inside)]
     distances.sort()
     return [index for _, index in distances]
 
@@ -865,7 +885,8 @@ def _nearest_confirmed(arms, R, p, q_near, reference):
     arm_order = []
     for k, ((q1, inside1), (q2, inside2), (q3, inside3)) in enumerate(arm[0] for arm in arms):
         if inside1 and inside2 and inside3:
-            arm_order.append((math.sqrt((q1 - n1) ** 2 + (q2 - n2) ** 2 + (q3 - n3) ** 2), k))
+            d1, d2, d3 = q1 - n1, q2 - n2, q3 - n3
+            arm_order.append((math.sqrt(d1 * d1 + d2 * d2 + d3 * d3), k))
     arm_order.sort()
     candidates = []  # heap of (distance, branch index, angles)
 
@@ -883,10 +904,7 @@ def _nearest_confirmed(arms, R, p, q_near, reference):
             return q
         for flip, (q, inside) in enumerate(_solve_wrist(arms[k], R, reference, _ScalarMath)):
             if inside[3] and inside[4] and inside[5]:
-                q1, q2, q3, q4, q5, q6 = q
-                distance = math.sqrt((q1 - n1) ** 2 + (q2 - n2) ** 2 + (q3 - n3) ** 2
-                                     + (q4 - n4) ** 2 + (q5 - n5) ** 2 + (q6 - n6) ** 2)
-                heapq.heappush(candidates, (distance, 2 * k + flip, q))
+                heapq.heappush(candidates, (_distance(q, q_near), 2 * k + flip, q))
     return nearest_confirmed_below(math.inf)
 
 
