@@ -12,6 +12,8 @@ Each gives the pose and the spatial velocity `V_WE = [w; v]` in closed form, so 
 exactly the derivative of the pose.
 """
 
+import bisect
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -20,12 +22,43 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from anno_drake.kinematics import _pose_from_transform
 
+# The segments below are evaluated at every control step: their small rotations are worked out
+# in floats (numpy costs about a microsecond a call on 3 x 3 matrices).
 
-def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues' formula for a unit axis."""
+
+def _unit(vector) -> tuple[float, float, float]:
+    x, y, z = (float(value) for value in vector)
+    norm = math.sqrt(x * x + y * y + z * z)
+    return x / norm, y / norm, z / norm
+
+
+def _axis_rotation(axis, angle: float) -> tuple:
+    """Rodrigues' formula for a unit axis, as rows of floats: cos I + sin [axis]x + (1 - cos)
+    axis axis^T."""
     x, y, z = axis
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+    c, s = math.cos(angle), math.sin(angle)
+    C = 1.0 - c
+    return ((c + x * x * C, x * y * C - z * s, x * z * C + y * s),
+            (y * x * C + z * s, c + y * y * C, y * z * C - x * s),
+            (z * x * C - y * s, z * y * C + x * s, c + z * z * C))
+
+
+def _product(A, B) -> tuple:
+    """A B for rows of floats."""
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = B
+    return tuple((a0 * b00 + a1 * b10 + a2 * b20, a0 * b01 + a1 * b11 + a2 * b21,
+                  a0 * b02 + a1 * b12 + a2 * b22) for a0, a1, a2 in A)
+
+
+def _transposed(A) -> tuple:
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    return (a00, a10, a20), (a01, a11, a21), (a02, a12, a22)
+
+
+def _with_rotation(X_start: np.ndarray, R) -> np.ndarray:
+    X = X_start.copy()
+    X[:3, :3] = R
+    return X
 
 
 def _smooth_step(tau: float) -> tuple[float, float]:
@@ -52,24 +85,26 @@ class PiecewiseLinearSpeed:
         if self.times[0] != 0.0 or np.any(np.diff(self.times) <= 0):
             raise ValueError(f"times must start at 0 and increase, got {self.times}")
         segment = np.diff(self.times) * 0.5 * (self.speeds[1:] + self.speeds[:-1])
-        self._distance_at_knots = np.concatenate([[0.0], np.cumsum(segment)])
+        self._distance_at_knots = np.concatenate([[0.0], np.cumsum(segment)]).tolist()
+        self._times, self._speeds = self.times.tolist(), self.speeds.tolist()
 
     @property
     def duration(self) -> float:
-        return float(self.times[-1])
+        return self._times[-1]
 
     @property
     def distance(self) -> float:
-        return float(self._distance_at_knots[-1])
+        return self._distance_at_knots[-1]
 
     def evaluate(self, t: float) -> tuple[float, float]:
         """Returns (distance travelled, speed) at time t (held outside the knots)."""
-        t = min(max(t, 0.0), self.duration)
-        i = min(int(np.searchsorted(self.times, t, side="right")) - 1, self.times.size - 2)
-        dt = t - self.times[i]
-        slope = (self.speeds[i + 1] - self.speeds[i]) / (self.times[i + 1] - self.times[i])
-        speed = self.speeds[i] + slope * dt
-        return self._distance_at_knots[i] + self.speeds[i] * dt + 0.5 * slope * dt**2, speed
+        times, speeds = self._times, self._speeds
+        t = min(max(float(t), 0.0), times[-1])
+        i = min(bisect.bisect_right(times, t) - 1, len(times) - 2)
+        dt = t - times[i]
+        slope = (speeds[i + 1] - speeds[i]) / (times[i + 1] - times[i])
+        speed = speeds[i] + slope * dt
+        return self._distance_at_knots[i] + speeds[i] * dt + 0.5 * slope * dt**2, speed
 
 
 @dataclass
@@ -84,12 +119,12 @@ class LinearMove:
         return self.profile.duration
 
     def evaluate(self, tau: float, X_start: np.ndarray):
-        direction = np.asarray(self.direction, dtype=float)
-        direction = direction / np.linalg.norm(direction)
+        direction = _unit(self.direction)
         distance, speed = self.profile.evaluate(tau)
         X = X_start.copy()
-        X[:3, 3] += distance * direction
-        return X, np.concatenate([np.zeros(3), speed * direction])
+        X[:3, 3] += (distance * direction[0], distance * direction[1], distance * direction[2])
+        return X, np.array([0.0, 0.0, 0.0, speed * direction[0], speed * direction[1],
+                            speed * direction[2]])
 
 
 @dataclass
@@ -101,12 +136,12 @@ class AxisRotation:
     duration: float
 
     def evaluate(self, tau: float, X_start: np.ndarray):
-        axis = np.asarray(self.axis, dtype=float)
-        axis = axis / np.linalg.norm(axis)
+        axis = _unit(self.axis)
         s, ds = _smooth_step(tau / self.duration)
-        X = X_start.copy()
-        X[:3, :3] = _axis_rotation(axis, self.angle * s) @ X_start[:3, :3]
-        return X, np.concatenate([axis * self.angle * ds / self.duration, np.zeros(3)])
+        R = _product(_axis_rotation(axis, self.angle * s), X_start[:3, :3].tolist())
+        rate = self.angle * ds / self.duration
+        return _with_rotation(X_start, R), np.array(
+            [axis[0] * rate, axis[1] * rate, axis[2] * rate, 0.0, 0.0, 0.0])
 
 
 @dataclass
@@ -122,18 +157,19 @@ class ConeSweep:
     turns: float = 1.0
 
     def evaluate(self, tau: float, X_start: np.ndarray):
-        tilt_rotation = _axis_rotation(np.array([1.0, 0.0, 0.0]), self.tilt)
-        R_base = tilt_rotation.T @ X_start[:3, :3]
+        tilt_rotation = _axis_rotation((1.0, 0.0, 0.0), self.tilt)
+        R_base = _product(_transposed(tilt_rotation), X_start[:3, :3].tolist())
         s, ds = _smooth_step(tau / self.duration)
-        phi = 2.0 * np.pi * self.turns * s
-        phi_rate = 2.0 * np.pi * self.turns * ds / self.duration
-        z = np.array([0.0, 0.0, 1.0])
-        Rz = _axis_rotation(z, phi)
-        X = X_start.copy()
-        X[:3, :3] = Rz @ tilt_rotation @ Rz.T @ R_base
+        phi = 2.0 * math.pi * self.turns * s
+        phi_rate = 2.0 * math.pi * self.turns * ds / self.duration
+        Rz = _axis_rotation((0.0, 0.0, 1.0), phi)
+        turned_tilt = _product(Rz, tilt_rotation)
+        R = _product(_product(turned_tilt, _transposed(Rz)), R_base)
         # d/dt [Rz B Rz^T] (...)^T = phi' ([z]x - [Rz B z]x): w = phi' (z - Rz B z).
-        w = phi_rate * (z - Rz @ tilt_rotation @ z)
-        return X, np.concatenate([w, np.zeros(3)])
+        tilted_z = (turned_tilt[0][2], turned_tilt[1][2], turned_tilt[2][2])
+        return _with_rotation(X_start, R), np.array(
+            [-phi_rate * tilted_z[0], -phi_rate * tilted_z[1], phi_rate * (1.0 - tilted_z[2]),
+             0.0, 0.0, 0.0])
 
 
 class CartesianReference:
@@ -172,7 +208,7 @@ class CartesianReference:
             return self._segment_starts[0].copy(), np.zeros(6)
         if t >= self.end_time:
             return self.X_end, np.zeros(6)
-        index = int(np.searchsorted(self._segment_times, t, side="right")) - 1
+        index = bisect.bisect_right(self._segment_times, t) - 1
         return self.segments[index].evaluate(
             t - self._segment_times[index], self._segment_starts[index]
         )

@@ -5,13 +5,15 @@ inverse whose damping rises as the smallest singular value falls, and the whole 
 down together when a joint would exceed its velocity limit.
 """
 
+import math
+
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from anno_drake.arm import EE_FRAME_NAME, MakeArmControlPlant
-from anno_drake.kinematics import _transform_from_pose
+from anno_drake.kinematics import _rotation_rows
 from anno_drake.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
 
 DEFAULT_CONTROL_PERIOD = 1e-3
@@ -25,19 +27,31 @@ MAX_DAMPING = 0.02
 
 def rotation_error_vector(R_actual: np.ndarray, R_desired: np.ndarray) -> np.ndarray:
     """The rotation vector (axis * angle, world frame) that turns R_actual into R_desired."""
-    R = R_desired @ R_actual.T
-    skew = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    sine = np.linalg.norm(skew)
-    cosine = 0.5 * (np.trace(R) - 1.0)
-    angle = np.arctan2(sine, cosine)
+    return np.array(_rotation_error(np.asarray(R_actual, dtype=float).tolist(),
+                                    np.asarray(R_desired, dtype=float).tolist()))
+
+
+def _rotation_error(a: list, d: list) -> list:
+    """`rotation_error_vector` on rows of floats (numpy costs a microsecond a call on 3 x 3
+    matrices, and this runs at every control step)."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
+    (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = d
+    # R = R_desired R_actual^T, R_ij = d_i . a_j.
+    skew = (0.5 * ((d20 * a10 + d21 * a11 + d22 * a12) - (d10 * a20 + d11 * a21 + d12 * a22)),
+            0.5 * ((d00 * a20 + d01 * a21 + d02 * a22) - (d20 * a00 + d21 * a01 + d22 * a02)),
+            0.5 * ((d10 * a00 + d11 * a01 + d12 * a02) - (d00 * a10 + d01 * a11 + d02 * a12)))
+    sine = math.sqrt(skew[0] ** 2 + skew[1] ** 2 + skew[2] ** 2)
+    cosine = 0.5 * ((d00 * a00 + d01 * a01 + d02 * a02) + (d10 * a10 + d11 * a11 + d12 * a12)
+                    + (d20 * a20 + d21 * a21 + d22 * a22) - 1.0)
     if sine < 1e-12:
         if cosine > 0:
-            return skew  # small angle: the skew part is the rotation vector itself
+            return list(skew)  # small angle: the skew part is the rotation vector itself
         # Half a turn: the axis is the column of (R + I) with the largest norm.
-        columns = R + np.eye(3)
+        columns = np.array(d) @ np.array(a).T + np.eye(3)
         axis = columns[:, np.argmax(np.linalg.norm(columns, axis=0))]
-        return np.pi * axis / np.linalg.norm(axis)
-    return angle * skew / sine
+        return (np.pi * axis / np.linalg.norm(axis)).tolist()
+    scale = math.atan2(sine, cosine) / sine
+    return [scale * skew[0], scale * skew[1], scale * skew[2]]
 
 
 def damped_pseudoinverse_solve(J: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, float]:
@@ -57,7 +71,7 @@ def damped_pseudoinverse_solve(J: np.ndarray, V: np.ndarray) -> tuple[np.ndarray
 
 def scale_to_limits(qdot: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """Scales the whole vector down so that no joint exceeds its limit (direction kept)."""
-    ratio = np.max(np.abs(qdot) / limit)
+    ratio = max(abs(value) / bound for value, bound in zip(qdot.tolist(), limit.tolist()))
     return qdot / ratio if ratio > 1.0 else qdot
 
 
@@ -111,27 +125,29 @@ class JacobianVelocityController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=0.0, update=self._Update
         )
-        self.DeclareVectorOutputPort(
-            "velocity_command", NUM_JOINTS, self._CopyCommand,
-            prerequisites_of_calc={self.xd_ticket()},
-        )
+        # The held command is the state itself: no Python call to read it.
+        self.DeclareStateOutputPort("velocity_command", self._command_index)
+        self._zero = np.zeros(3)
 
     def CalcVelocityCommand(self, q: np.ndarray, V_desired: np.ndarray, pose_desired=None):
         """The command for joint positions q (what a sample computes), for tests and tools."""
         self._plant.SetPositions(self._plant_context, q)
         J = self._plant.CalcJacobianSpatialVelocity(
-            self._plant_context, JacobianWrtVariable.kV, self._ee_frame, np.zeros(3),
+            self._plant_context, JacobianWrtVariable.kV, self._ee_frame, self._zero,
             self._world_frame, self._world_frame,
         )
         V = np.array(V_desired, dtype=float)
         if self._gain > 0 and pose_desired is not None:
             X_WE = self._plant.CalcRelativeTransform(
                 self._plant_context, self._world_frame, self._ee_frame
-            )
-            X_desired = _transform_from_pose(pose_desired)
-            V[:3] += self._gain * rotation_error_vector(X_WE.rotation().matrix(),
-                                                        X_desired[:3, :3])
-            V[3:] += self._gain * (X_desired[:3, 3] - X_WE.translation())
+            ).GetAsMatrix34().tolist()
+            x, y, z, roll, pitch, yaw = np.asarray(pose_desired, dtype=float).tolist()
+            K = self._gain
+            w = _rotation_error([row[:3] for row in X_WE], _rotation_rows(roll, pitch, yaw))
+            V += (K * w[0], K * w[1], K * w[2],
+                  K * (x - X_WE[0][3]), K * (y - X_WE[1][3]), K * (z - X_WE[2][3]))
+        # (An inverse instead of the SVD where J is well conditioned would save a third of this
+        # call, but moves Lab 2's stop error within its rounding floor, 1.3e-10 -> 1.2e-9 m.)
         qdot, _ = damped_pseudoinverse_solve(J, V)
         return scale_to_limits(qdot, self._velocity_limit)
 
@@ -140,6 +156,3 @@ class JacobianVelocityController(LeafSystem):
         pose = self._X_desired_port.Eval(context) if self._X_desired_port else None
         command = self.CalcVelocityCommand(q, self._V_desired_port.Eval(context), pose)
         discrete_state.set_value(self._command_index, command)
-
-    def _CopyCommand(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._command_index).value())
