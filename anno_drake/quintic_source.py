@@ -18,6 +18,10 @@ class QuinticTrajectorySource(LeafSystem):
     def __init__(self, trajectory: QuinticTrajectory):
         super().__init__()
         self._trajectory = trajectory
+        # Both outputs come from one evaluation; the trajectory is a pure function of time, so
+        # remembering the last time's result is safe across contexts.
+        self._last_time = None
+        self._last_value = None
         n = trajectory.num_joints()
         self.DeclareVectorOutputPort("state", 2 * n, self._CalcState,
                                      prerequisites_of_calc={self.time_ticket()})
@@ -28,12 +32,18 @@ class QuinticTrajectorySource(LeafSystem):
     def trajectory(self) -> QuinticTrajectory:
         return self._trajectory
 
+    def _Evaluate(self, time: float):
+        if time != self._last_time:
+            self._last_value = self._trajectory.value(time)
+            self._last_time = time
+        return self._last_value
+
     def _CalcState(self, context: Context, output: BasicVector) -> None:
-        q, qd, _ = self._trajectory.value(context.get_time())
+        q, qd, _ = self._Evaluate(context.get_time())
         n = self._trajectory.num_joints()
         output.get_mutable_value()[:n] = q
         output.get_mutable_value()[n:] = qd
 
     def _CalcAcceleration(self, context: Context, output: BasicVector) -> None:
-        _, _, qdd = self._trajectory.value(context.get_time())
+        _, _, qdd = self._Evaluate(context.get_time())
         output.SetFromVector(qdd)
