@@ -19,7 +19,7 @@ from anno_drake.limits import NUM_JOINTS
 # after a segment's end (see `_CalcVelocityCommand`).
 DEFAULT_RINGER_PERIOD = 5e-3
 # Distances change smoothly: sampling them every 5 ms instead of 2 ms moves Lab 5's least
-# clearance by 1e-7 m.
+# clearance by less than 1e-6 m.
 DEFAULT_MONITOR_PERIOD = 5e-3
 # Position feedback (1/s) on the planned q, added to the planned joint velocity.
 DEFAULT_POSITION_GAIN = 20.0
