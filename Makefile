@@ -41,3 +41,10 @@ lint: $(STAMP)
 
 clean:
 	rm -rf $(VENV) results
+
+# Speed: kinematics and IK against Drake's, and every lab's simulated and wall time (the median
+# of several runs); the figures also go to results/bench.json.
+.PHONY: bench
+bench: $(STAMP)
+	@mkdir -p results
+	$(BIN)/python benchmarks/run_benchmarks.py --json results/bench.json

@@ -1,0 +1,62 @@
+#!/usr/bin/env python3
+"""Every benchmark (bench_kinematics.py, bench_ik.py, bench_simulation.py) in one run, as
+`make bench` runs them: one table, and with --json the figures in one file:
+
+    {"ik_batch_poses_per_s", "ik_nearest_us", "drake_ik_ms", "drake_ik_success", "fk_us",
+     "jacobian_us", "labs": {"lab1": {"sim_s", "wall_s", "rtf"}, ..., "lab5": {"sim_s",
+     "wall_s", "rtf", "planning_s"}}}
+
+(microseconds, milliseconds and seconds as the names say; successes as fractions). The
+machine's other load shows in every figure: the ratios are what carry over.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import bench_ik
+import bench_kinematics
+import bench_simulation
+
+from anno_drake.cli import FormatTable
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--json", metavar="FILE", type=Path, help="also write the figures here")
+    parser.add_argument("--runs", type=int, default=bench_simulation.DEFAULT_RUNS,
+                        help="runs per lab, the median is reported (default %(default)s)")
+    args = parser.parse_args()
+    if args.runs < 1:
+        parser.error("--runs must be at least 1")
+    kinematics = bench_kinematics.Measure()
+    ik = bench_ik.Measure()
+    labs = bench_simulation.Measure(args.runs)
+    print(FormatTable(["kinematics and IK", "measured"],
+                      bench_kinematics.Rows(kinematics) + bench_ik.Rows(ik)))
+    print()
+    print(f"simulation, median of {args.runs} run(s) (wall: advancing the simulators only)")
+    print(FormatTable(bench_simulation.HEADER, bench_simulation.Rows(labs)))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(Figures(kinematics, ik, labs), indent=2) + "\n")
+    return 0
+
+
+def Figures(kinematics: dict, ik: dict, labs: dict) -> dict:
+    """The JSON figures from the three benchmarks' measurements."""
+    return {
+        "ik_batch_poses_per_s": ik["ik_batch_poses_per_s"],
+        "ik_nearest_us": ik["ik_nearest_us"],
+        "drake_ik_ms": ik["drake_ik_ms"],
+        "drake_ik_success": ik["drake_ik_success"],
+        "fk_us": kinematics["fk_us"],
+        "jacobian_us": kinematics["jacobian_us"],
+        "labs": {name: dict(figures) for name, figures in labs.items()},
+    }
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""The benchmark scripts' bookkeeping (no timings are asserted: they are printed, never tested)."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+
+import bench_simulation  # noqa: E402
+import run_benchmarks  # noqa: E402
+
+
+def test_simulation_timer_adds_up_every_simulation_of_a_lab():
+    # Lab 1 runs six simulations of 2 s each (three FK groups, three IK targets).
+    figures = bench_simulation.MeasureLab("lab1")
+    assert figures["sim_s"] == pytest.approx(12.0)
+    assert figures["wall_s"] > 0 and figures["rtf"] == pytest.approx(12.0 / figures["wall_s"])
+
+
+def test_bench_json_has_exactly_the_issue_s_keys():
+    labs = {f"lab{n}": {"sim_s": 1.0, "wall_s": 0.5, "rtf": 2.0} for n in range(1, 6)}
+    labs["lab5"]["planning_s"] = 3.0
+    figures = run_benchmarks.Figures(
+        {"fk_us": 1.0, "jacobian_us": 2.0, "drake_fk_us": 3.0, "drake_jacobian_us": 4.0,
+         "fk_batch_us": 0.5},
+        {"ik_batch_poses_per_s": 1e6, "ik_nearest_us": 9.0, "ik_nearest_success": 1.0,
+         "drake_ik_ms": 2.0, "drake_ik_success": 0.4},
+        labs,
+    )
+    assert set(figures) == {"ik_batch_poses_per_s", "ik_nearest_us", "drake_ik_ms",
+                            "drake_ik_success", "fk_us", "jacobian_us", "labs"}
+    assert set(figures["labs"]) == {"lab1", "lab2", "lab3", "lab4", "lab5"}
+    assert all(set(lab) == {"sim_s", "wall_s", "rtf"} for name, lab in figures["labs"].items()
+               if name != "lab5")
+    assert set(figures["labs"]["lab5"]) == {"sim_s", "wall_s", "rtf", "planning_s"}
