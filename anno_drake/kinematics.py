@@ -202,9 +202,12 @@ def _transform_from_pose(pose) -> np.ndarray:
 
 def _pose_from_transform(X) -> np.ndarray:
     """transform_to_pose without input checks, for the per-step paths."""
-    R = X[:3, :3] if isinstance(X, np.ndarray) else np.asarray(X)[:3, :3]
-    r00, r01, r02 = float(R[0, 0]), float(R[0, 1]), float(R[0, 2])
-    r10, r20, r21 = float(R[1, 0]), float(R[2, 0]), float(R[2, 1])
+    return np.array(_pose_from_rows(np.asarray(X, dtype=float)[:3].tolist()))
+
+
+def _pose_from_rows(rows) -> list:
+    """`_pose_from_transform` of the first three rows of a transform, as lists of floats."""
+    (r00, r01, r02, x), (r10, r11, _, y), (r20, r21, _, z) = rows
     horizontal = math.hypot(r00, r10)
     pitch = math.atan2(-r20, horizontal)
     if horizontal < 1e-12:
@@ -217,9 +220,8 @@ def _pose_from_transform(X) -> np.ndarray:
         yaw = math.atan2(r10, r00)
         cp, sp = math.cos(pitch), math.sin(pitch)
         cy, sy = math.cos(yaw), math.sin(yaw)
-        r11 = float(R[1, 1])
         roll = math.atan2(sp * (cy * r01 + sy * r11) + cp * r21, -sy * r01 + cy * r11)
-    return np.array([X[0, 3], X[1, 3], X[2, 3], roll, pitch, yaw], dtype=float)
+    return [x, y, z, roll, pitch, yaw]
 
 
 def pose_to_transform(pose) -> np.ndarray:
