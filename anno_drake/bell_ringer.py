@@ -70,7 +70,7 @@ class _SegmentCommand:
 
     For the planner's cubic (and any C1 piecewise polynomial of degree <= 3) this is one cubic
     per piece, rebuilt from the plan's values and velocities at the breaks (cubic Hermite
-    interpolation reproduces each piece) and evaluated in a few operations, instead of three
+    interpolation reproduces each piece) and evaluated by Horner's rule, instead of three
     B-spline evaluations through Drake a step. Other segments are evaluated term by term.
     """
 
@@ -79,9 +79,13 @@ class _SegmentCommand:
         self.duration = segment.duration
         self._half_step, self._gain = half_step, gain
         # After its end the segment holds its last point at rest.
-        self._held = gain * segment.value(segment.duration)
+        self._held = (gain * segment.value(segment.duration)).tolist()
         self._breaks, self._coefficients = self._Cubics()
-        self._powers = np.ones(4)
+        if self._coefficients is not None:
+            # Per piece, per joint (c0, c1, c2, c3) as floats: Horner's rule on six joints in
+            # Python costs less than numpy's calls on 6-vectors.
+            self._pieces = [[tuple(joint) for joint in piece.tolist()]
+                            for piece in self._coefficients]
 
     def _Direct(self, t: float) -> np.ndarray:
         segment = self.segment
@@ -119,16 +123,15 @@ class _SegmentCommand:
                     return None, None
         return breaks, coefficients
 
-    def __call__(self, t: float) -> np.ndarray:
+    def __call__(self, t: float) -> list:
+        """The command's planned part at t (s since the segment's start), six floats."""
         if not 0.0 <= t <= self.duration:
             return self._held
         if self._breaks is None:
-            return self._Direct(t)
+            return self._Direct(t).tolist()
         index = min(bisect.bisect_right(self._breaks, t), len(self._breaks) - 1) - 1
         s = t - self._breaks[index]
-        powers = self._powers
-        powers[1], powers[2], powers[3] = s, s * s, s * s * s
-        return self._coefficients[index] @ powers
+        return [((c3 * s + c2) * s + c1) * s + c0 for c0, c1, c2, c3 in self._pieces[index]]
 
 
 class BellRinger(LeafSystem):
@@ -247,8 +250,10 @@ class BellRinger(LeafSystem):
                 elapsed -= segment.duration
                 segment = self._segment(index + 1)
         # qdot + (h/2) qddot is the plan's mean velocity over the step the command is held for.
-        output.SetFromVector(segment(elapsed)
-                             - self._gain * self._state_port.Eval(context)[:NUM_JOINTS])
+        K = self._gain
+        q = self._state_port.Eval(context)[:NUM_JOINTS].tolist()
+        output.SetFromVector([planned - K * measured
+                              for planned, measured in zip(segment(elapsed), q)])
 
     def _CalcMode(self, context: Context, output: BasicVector) -> None:
         output.SetAtIndex(0, float(self.Status(context).mode))
