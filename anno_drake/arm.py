@@ -1,21 +1,29 @@
 """The Anno arm in a Drake diagram: plant, SceneGraph and the servo interfaces.
 
 `MakeArmStation` returns a diagram in the manner of a hardware station: a discrete
-MultibodyPlant (1 ms, SAP contact) whose joint actuators are the plant's own PD servos, gravity
-compensated by Drake's `InverseDynamics`, behind one of two command interfaces like the course's
-ROS controllers:
+MultibodyPlant (1 ms, SAP) whose joints are driven by computed-torque servos (Drake's
+`InverseDynamics` on the same plant: tau = M(q) vd + C(q, v) v - g(q), the acceleration vd from
+the reference and a PD term), behind one of two command interfaces like the course's ROS
+controllers:
 
 - "velocity": input `arm.velocity` (6 joint velocities), clipped to the velocity limit and
-  integrated into a position reference; the servos get `[q_des; v_des]`, so a constant command
-  gives a constant joint speed and a zero command holds still without drift.
+  integrated into a position reference; a constant command gives a constant joint speed and a
+  zero command holds still without drift.
 - "position": input `arm.position` (6 joint positions). The reference approaches the command
   at no more than the velocity limit (a first-order slew, clipped), through the same
-  integrator, and settles on it exactly; the servos get `[q_des; v_des]` of that reference.
+  integrator, and settles on it exactly.
 
 Outputs (both interfaces): `arm.state` [q; v], `arm.position_measured`, `arm.velocity_measured`,
 `arm.ee_pose_measured` (the ee pose read from the plant, `[x, y, z, roll, pitch, yaw]`),
 `arm.position_commanded` and `arm.velocity_commanded` (the servo reference, after clipping),
-`arm.desired_state`, `body_poses` and `query_object`.
+`arm.desired_state` (the state the arm should be in now: the reference position and the
+velocity commanded over the last step), `body_poses` and `query_object`.
+
+Why computed torque rather than the plant's own PD servos: with the plant's PD gains SAP
+solves a constrained problem at every step (about 4 times the cost of the step itself here),
+while the same tracking comes from torques computed outside the plant, and the plant's step
+stays unconstrained and cheap. The PD term runs on the state at the start of the step, so its
+gains are kept well inside the discrete stability limit (omega h = 0.15 at 1 ms).
 """
 
 from collections.abc import Callable
@@ -34,7 +42,6 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -58,9 +65,10 @@ BASE_FRAME_NAME = "base"
 INTERFACES = ("position", "velocity")
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 
-# Servo stiffness per joint (N m / rad); damping is set for the damping ratio below from the
-# arm's mass matrix at home. SAP treats the PD terms implicitly, so these are stable at 1 ms.
-DEFAULT_POSITION_GAINS = (800.0, 800.0, 400.0, 100.0, 100.0, 40.0)
+# The servos' closed loop per joint, in acceleration units (the computed torque decouples the
+# joints): natural frequency (rad/s) and damping ratio. The PD term is explicit (it acts on the
+# state at the start of each step), so omega h must stay well below 1.
+DEFAULT_SERVO_FREQUENCY = 150.0
 DEFAULT_DAMPING_RATIO = 1.0
 DEFAULT_POSITION_SLEW_RATE = 20.0
 
@@ -105,16 +113,17 @@ class StationConfig:
     Attributes:
         interface: "position" or "velocity" (see the module docstring).
         time_step: the plant's discrete step (s).
-        contact_approximation: "sap", "lagged" or "similar" (never TAMSI: it ignores PD gains).
+        contact_approximation: "sap", "lagged" or "similar" (the discrete solver; the arm
+            alone makes no contact, so they agree).
         scene_directives: a `package://` or file URL of model directives to add (e.g. the lab-5
             scene), or None for the arm alone.
         velocity_limit: per-joint clip of the velocity interface (rad/s).
-        position_gains: servo stiffness per joint (N m / rad).
-        damping_ratio: servo damping as a fraction of critical at the home pose.
+        servo_frequency: the servo loop's natural frequency (rad/s), the same for every joint.
+        damping_ratio: the servo loop's damping ratio.
         position_slew_rate: gain (1/s) with which the position interface's reference
             approaches the command, its speed clipped to velocity_limit.
-        acceleration_feedforward: add inverse-dynamics torque for the reference's
-            acceleration (else gravity compensation only).
+        acceleration_feedforward: include the reference's acceleration in vd (else the
+            servos are PD with gravity and Coriolis compensation only, and lag their reference).
     """
 
     interface: str = "position"
@@ -124,7 +133,7 @@ class StationConfig:
     velocity_limit: list[float] = field(
         default_factory=lambda: HARDWARE_VELOCITY_LIMIT.tolist()
     )
-    position_gains: list[float] = field(default_factory=lambda: list(DEFAULT_POSITION_GAINS))
+    servo_frequency: float = DEFAULT_SERVO_FREQUENCY
     damping_ratio: float = DEFAULT_DAMPING_RATIO
     position_slew_rate: float = DEFAULT_POSITION_SLEW_RATE
     acceleration_feedforward: bool = True
@@ -135,26 +144,25 @@ class StationConfig:
             raise ValueError(f"interface must be one of {INTERFACES}, got {self.interface!r}")
         if self.contact_approximation not in CONTACT_APPROXIMATIONS:
             raise ValueError(
-                f"contact_approximation must be one of {CONTACT_APPROXIMATIONS} "
-                f"(TAMSI ignores the PD servos), got {self.contact_approximation!r}"
+                f"contact_approximation must be one of {CONTACT_APPROXIMATIONS}, "
+                f"got {self.contact_approximation!r}"
             )
         if not (np.isfinite(self.time_step) and self.time_step > 0):
             raise ValueError(f"time_step must be positive, got {self.time_step!r}")
-        for name in ("velocity_limit", "position_gains"):
-            values = np.asarray(getattr(self, name), dtype=float)
-            if values.shape != (NUM_JOINTS,) or not np.all(np.isfinite(values) & (values > 0)):
-                raise ValueError(f"{name} must be {NUM_JOINTS} positive numbers, got {values}")
-        for name in ("damping_ratio", "position_slew_rate"):
+        values = np.asarray(self.velocity_limit, dtype=float)
+        if values.shape != (NUM_JOINTS,) or not np.all(np.isfinite(values) & (values > 0)):
+            raise ValueError(f"velocity_limit must be {NUM_JOINTS} positive numbers, got {values}")
+        for name in ("servo_frequency", "damping_ratio", "position_slew_rate"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value!r}")
-
-
-def _servo_damping(gains: np.ndarray, damping_ratio: float) -> np.ndarray:
-    control_plant = MakeArmControlPlant()
-    context = control_plant.CreateDefaultContext()
-    inertia = np.diag(control_plant.CalcMassMatrix(context))
-    return 2.0 * damping_ratio * np.sqrt(gains * inertia)
+        stability = self.servo_frequency * self.time_step * max(1.0, 2.0 * self.damping_ratio)
+        if stability > 0.5:
+            raise ValueError(
+                f"servo_frequency {self.servo_frequency!r} rad/s is too stiff for time_step "
+                f"{self.time_step!r} s (the explicit servo needs omega h max(1, 2 zeta) <= 0.5, "
+                f"got {stability:.3g})"
+            )
 
 
 def MakeArmStation(
@@ -195,57 +203,45 @@ def MakeArmStation(
     if add_scene is not None:
         add_scene(plant, parser)
 
-    gains = np.asarray(config.position_gains, dtype=float)
-    damping = _servo_damping(gains, config.damping_ratio)
-    # (GetJointActuatorIndices(model) is empty before Finalize: filter all actuators instead.)
-    arm_actuators = [
-        plant.get_mutable_joint_actuator(index)
-        for index in plant.GetJointActuatorIndices()
-        if plant.get_joint_actuator(index).model_instance() == arm
-    ]
-    for actuator, p, d in zip(arm_actuators, gains, damping, strict=True):
-        actuator.set_controller_gains(PdControllerGains(p=p, d=d))
     plant.Finalize()
     ApplyArmCollisionFilters(plant, scene_graph)
-
-    # Feed-forward torque on the measured state: gravity, and with acceleration_feedforward also
-    # M(q) a_ref + C(q, v) v for the reference's acceleration, so that the servos track without
-    # the lag a pure PD has. It uses this plant
-    # (owned by the diagram, so it lives as long as the system does); the scene is welded, so
-    # the arm has all the dofs.
     if plant.num_positions() != NUM_JOINTS or plant.num_velocities() != NUM_JOINTS:
         raise ValueError(
             "the scene must not add degrees of freedom to the station's plant, got "
             f"{plant.num_positions()} positions"
         )
-    mode = (InverseDynamics.InverseDynamicsMode.kInverseDynamics
-            if config.acceleration_feedforward
-            else InverseDynamics.InverseDynamicsMode.kGravityCompensation)
-    feedforward = builder.AddNamedSystem("feedforward", InverseDynamics(plant, mode))
-    builder.Connect(plant.get_state_output_port(arm),
-                    feedforward.get_input_port_estimated_state())
-    builder.Connect(feedforward.get_output_port_generalized_force(),
-                    plant.get_actuation_input_port(arm))
 
-    limit = np.asarray(config.velocity_limit, dtype=float)
-    clip, integrator = _AddVelocityReference(
-        builder, plant.get_desired_state_input_port(arm), limit, config.time_step
+    # The servos: tau = M(q) vd + C(q, v) v - g(q) from the measured state, by Drake's
+    # InverseDynamics on this plant (owned by the diagram, so it lives as long as the system
+    # does; the scene is welded, so the arm has all the dofs).
+    servo = builder.AddNamedSystem(
+        "servo", InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics)
     )
-    if config.acceleration_feedforward:
-        # a_ref[n] = (v[n] - v[n-1]) / h, the acceleration over the step now commanded: a
-        # discrete linear system with feedthrough (x[n+1] = v[n], y = (v[n] - x[n]) / h).
-        # Drake's DiscreteDerivative reports it one step late, which shows as overshoot.
-        identity = np.eye(NUM_JOINTS)
-        derivative = builder.AddNamedSystem(
-            "reference_acceleration",
-            LinearSystem(A=np.zeros((NUM_JOINTS, NUM_JOINTS)), B=identity,
-                         C=-identity / config.time_step, D=identity / config.time_step,
-                         time_period=config.time_step),
-        )
-        builder.Connect(clip.get_output_port(), derivative.get_input_port())
-        builder.Connect(derivative.get_output_port(),
-                        feedforward.get_input_port_desired_acceleration())
-    builder.ExportOutput(integrator.get_output_port(), "arm.position_commanded")
+    builder.Connect(plant.get_state_output_port(arm), servo.get_input_port_estimated_state())
+    builder.Connect(servo.get_output_port_generalized_force(),
+                    plant.get_actuation_input_port(arm))
+    limit = np.asarray(config.velocity_limit, dtype=float)
+    clip = builder.AddNamedSystem("velocity_clip", Saturation(-limit, limit))
+    reference, acceleration = _ServoReference(config)
+    reference = builder.AddNamedSystem("servo_reference", reference)
+    builder.Connect(clip.get_output_port(), reference.get_input_port())
+    acceleration = builder.AddNamedSystem("servo_acceleration", acceleration)
+    acceleration_input = builder.AddNamedSystem(
+        "servo_acceleration_input", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS, 2 * NUM_JOINTS])
+    )
+    builder.Connect(clip.get_output_port(), acceleration_input.get_input_port(0))
+    builder.Connect(reference.get_output_port(), acceleration_input.get_input_port(1))
+    builder.Connect(plant.get_state_output_port(arm), acceleration_input.get_input_port(2))
+    builder.Connect(acceleration_input.get_output_port(), acceleration.get_input_port())
+    builder.Connect(acceleration.get_output_port(), servo.get_input_port_desired_acceleration())
+    desired_state = reference.get_output_port()
+    builder.ExportOutput(desired_state, "arm.desired_state")
+    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
+    position_reference = builder.AddNamedSystem(
+        "position_reference", MatrixGain(np.hstack([identity, zeros]))
+    )
+    builder.Connect(desired_state, position_reference.get_input_port())
+    builder.ExportOutput(position_reference.get_output_port(), "arm.position_commanded")
     builder.ExportOutput(clip.get_output_port(), "arm.velocity_commanded")
     if config.interface == "velocity":
         builder.ExportInput(clip.get_input_port(), "arm.velocity")
@@ -254,12 +250,11 @@ def MakeArmStation(
         # speed is k (q_command - q_reference), clipped. (A step fed straight to the servos
         # would swing the arm at tens of rad/s.)
         error_mux = builder.AddNamedSystem(
-            "position_error_mux", Multiplexer([NUM_JOINTS, NUM_JOINTS])
+            "position_error_mux", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS])
         )
-        identity = np.eye(NUM_JOINTS)
-        slew_gain = config.position_slew_rate * np.hstack([identity, -identity])
+        slew_gain = config.position_slew_rate * np.hstack([identity, -identity, zeros])
         slew = builder.AddNamedSystem("position_slew", MatrixGain(slew_gain))
-        builder.Connect(integrator.get_output_port(), error_mux.get_input_port(1))
+        builder.Connect(desired_state, error_mux.get_input_port(1))
         builder.Connect(error_mux.get_output_port(), slew.get_input_port())
         builder.Connect(slew.get_output_port(), clip.get_input_port())
         builder.ExportInput(error_mux.get_input_port(0), "arm.position")
@@ -289,38 +284,42 @@ def MakeArmStation(
     return diagram
 
 
-def _AddVelocityReference(
-    builder: DiagramBuilder, desired_state_port, limit: np.ndarray, time_step: float
-):
-    """Clip -> integrate -> servo target. Returns (clip, integrator).
+def _ServoReference(config: StationConfig) -> tuple[LinearSystem, MatrixGain]:
+    """The servos' reference and desired acceleration: (reference, acceleration).
 
-    The integrator is discrete, q_ref[n+1] = q_ref[n] + h v[n], updated with the plant's step
-    h: the command is held over each step, so this is exact, and the whole station stays
-    discrete (no continuous state for the simulator to integrate). The servos get
-    [q_ref[n] + h v[n]; v[n]]: SAP applies the PD implicitly, driving the positions at the end
-    of the step towards the target, so the target is where the reference will be then (with
-    q_ref[n] the arm would trail its command by one step).
+    `reference`, a discrete linear system with state and output [q_ref; u_prev], the reference
+    position and the velocity command of the last step, updated with the plant's step h as
+    q_ref[n+1] = q_ref[n] + h u[n], u_prev[n+1] = u[n] (the command is held over each step, so
+    the integration is exact); input u, the clipped command.
+
+    `acceleration`, a gain from [u; q_ref; u_prev; q; v] (with the measured state) to
+
+        vd = (u - u_prev) / h + kp (q_ref - q) + kd (u_prev - v).
+
+    The plant's step is semi-implicit Euler, v[n+1] = v[n] + h vd, q[n+1] = q[n] + h v[n+1],
+    and the computed torque gives it exactly vd; so an arm on its reference (q = q_ref,
+    v = u_prev) stays on it to rounding, and any error decays as the PD loop's
+    (kp = omega^2, kd = 2 zeta omega). Without acceleration feed-forward the first term is left
+    out. (Two systems, not one: the reference has no feedthrough, which the position
+    interface's slew needs.)
     """
-    clip = builder.AddNamedSystem("velocity_clip", Saturation(-limit, limit))
-    identity = np.eye(NUM_JOINTS)
-    integrator = builder.AddNamedSystem(
-        "velocity_integrator",
-        LinearSystem(A=identity, B=time_step * identity, C=identity,
-                     D=np.zeros((NUM_JOINTS, NUM_JOINTS)), time_period=time_step),
+    h = config.time_step
+    omega, zeta = config.servo_frequency, config.damping_ratio
+    kp, kd = omega**2, 2.0 * zeta * omega
+    feedforward = 1.0 / h if config.acceleration_feedforward else 0.0
+    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
+    reference = LinearSystem(
+        A=np.block([[identity, zeros], [zeros, zeros]]),
+        B=np.vstack([h * identity, identity]),
+        C=np.eye(2 * NUM_JOINTS),
+        D=np.zeros((2 * NUM_JOINTS, NUM_JOINTS)),
+        time_period=h,
     )
-    mux = builder.AddNamedSystem("desired_state_mux", Multiplexer([NUM_JOINTS, NUM_JOINTS]))
-    builder.Connect(clip.get_output_port(), integrator.get_input_port())
-    builder.Connect(integrator.get_output_port(), mux.get_input_port(0))
-    builder.Connect(clip.get_output_port(), mux.get_input_port(1))
-    zeros = np.zeros((NUM_JOINTS, NUM_JOINTS))
-    target = builder.AddNamedSystem(
-        "servo_target",
-        MatrixGain(np.block([[identity, time_step * identity], [zeros, identity]])),
-    )
-    builder.Connect(mux.get_output_port(), target.get_input_port())
-    builder.Connect(target.get_output_port(), desired_state_port)
-    builder.ExportOutput(target.get_output_port(), "arm.desired_state")
-    return clip, integrator
+    acceleration = MatrixGain(np.hstack([
+        feedforward * identity, kp * identity, (kd - feedforward) * identity,
+        -kp * identity, -kd * identity,
+    ]))
+    return reference, acceleration
 
 
 def _resolve(parser: Parser, url: str) -> str:
@@ -372,7 +371,6 @@ def SetArmPositions(station: Diagram, station_context: Context, q) -> None:
     plant.SetPositions(plant_context, plant.GetModelInstanceByName(ARM_MODEL_NAME), q)
     plant.SetVelocities(plant_context, plant.GetModelInstanceByName(ARM_MODEL_NAME),
                         np.zeros(NUM_JOINTS))
-    if station.HasSubsystemNamed("velocity_integrator"):
-        integrator = station.GetSubsystemByName("velocity_integrator")
-        integrator_context = station.GetMutableSubsystemContext(integrator, station_context)
-        integrator_context.SetDiscreteState(q)
+    reference = station.GetSubsystemByName("servo_reference")
+    reference_context = station.GetMutableSubsystemContext(reference, station_context)
+    reference_context.SetDiscreteState(np.concatenate([q, np.zeros(NUM_JOINTS)]))

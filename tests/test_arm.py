@@ -74,11 +74,11 @@ def test_velocity_interface_constant_command_gives_constant_speed():
     q_start = station.GetOutputPort("arm.position_measured").Eval(context).copy()
     simulator.AdvanceTo(1.5)
     q_end = station.GetOutputPort("arm.position_measured").Eval(context)
-    # The servo's small lag changes as the uncompensated inertial load changes along the move,
-    # so the speed is constant to about 1e-7 rad/s, not to rounding.
-    np.testing.assert_allclose((q_end - q_start) / 1.0, command, atol=1e-6)
+    # The computed torque gives the plant's step exactly the reference's acceleration, so once
+    # the command's first step is taken the speed is constant to rounding.
+    np.testing.assert_allclose((q_end - q_start) / 1.0, command, atol=1e-12)
     v = station.GetOutputPort("arm.velocity_measured").Eval(context)
-    np.testing.assert_allclose(v, command, atol=1e-6)
+    np.testing.assert_allclose(v, command, atol=1e-12)
 
 
 def test_velocity_command_beyond_limit_is_clipped_visibly():
@@ -119,7 +119,9 @@ def test_scene_loads_and_arm_self_collisions_are_filtered():
         ("contact_approximation", "tamsi", "contact_approximation"),
         ("time_step", 0.0, "time_step"),
         ("velocity_limit", [1.0] * 5, "velocity_limit"),
-        ("position_gains", [1.0, 1.0, -1.0, 1.0, 1.0, 1.0], "position_gains"),
+        ("servo_frequency", -1.0, "servo_frequency"),
+        # omega h = 0.6 at 1 ms: the explicit PD loop would ring or diverge.
+        ("servo_frequency", 600.0, "too stiff"),
     ],
 )
 def test_bad_station_config_is_rejected(field, value, words):
