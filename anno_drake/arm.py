@@ -67,7 +67,7 @@ CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 
 # The servos' closed loop per joint, in acceleration units (the computed torque decouples the
 # joints): natural frequency (rad/s) and damping ratio. The PD term is explicit (it acts on the
-# state at the start of each step), so omega h must stay well below 1.
+# state at the start of each step), so omega h must stay well below 1 (0.15 at 1 ms, 0.3 at 2).
 DEFAULT_SERVO_FREQUENCY = 150.0
 DEFAULT_DAMPING_RATIO = 1.0
 DEFAULT_POSITION_SLEW_RATE = 20.0
@@ -156,12 +156,14 @@ class StationConfig:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value!r}")
-        stability = self.servo_frequency * self.time_step * max(1.0, 2.0 * self.damping_ratio)
-        if stability > 0.5:
+        # The explicit PD loop on the plant's semi-implicit Euler step is stable for h kd < 2
+        # and h^2 kp < 4 - 2 h kd; keep well inside: h kd <= 1 and h^2 kp <= 0.25.
+        h, omega = self.time_step, self.servo_frequency
+        if h * 2.0 * self.damping_ratio * omega > 1.0 or (h * omega) ** 2 > 0.25:
             raise ValueError(
-                f"servo_frequency {self.servo_frequency!r} rad/s is too stiff for time_step "
-                f"{self.time_step!r} s (the explicit servo needs omega h max(1, 2 zeta) <= 0.5, "
-                f"got {stability:.3g})"
+                f"servo_frequency {omega!r} rad/s with damping_ratio {self.damping_ratio!r} is "
+                f"too stiff for time_step {h!r} s: the explicit servo needs "
+                "2 zeta omega h <= 1 and (omega h)^2 <= 0.25"
             )
 
 

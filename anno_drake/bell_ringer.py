@@ -8,23 +8,33 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import GeometryId, QueryObject
-from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
+from pydrake.polynomial import Polynomial
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    Diagram,
+    DiagramBuilder,
+    EventStatus,
+    InputPortIndex,
+    LeafSystem,
+    State,
+)
+from pydrake.systems.primitives import Adder, MatrixGain, PortSwitch, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from anno_drake.bell_planner import BellPlan, Segment
 from anno_drake.limits import NUM_JOINTS
 
 # The state machine needs far less than the plant's 1 kHz: the ee stays within the strike
 # tolerance of B and of the bell for hundreds of milliseconds at every visit, and the velocity
-# command, computed at every step, already runs on into the next segment when an update comes
-# after a segment's end (see `_CalcVelocityCommand`).
-DEFAULT_RINGER_PERIOD = 5e-3
+# command, evaluated at every step, already runs on into the next segment when an update comes
+# after a segment's end (see `_CalcVelocityCommand` and `MakeBellRinger`).
+DEFAULT_RINGER_PERIOD = 0.02
 # Distances change smoothly: sampling them every 5 ms instead of 2 ms moves Lab 5's least
 # clearance by less than 1e-6 m.
 DEFAULT_MONITOR_PERIOD = 5e-3
 # Position feedback (1/s) on the planned q, added to the planned joint velocity.
 DEFAULT_POSITION_GAIN = 20.0
-# A segment that starts less than this late keeps to the schedule (starts at the planned time).
-SCHEDULE_SLACK = 0.01
 
 
 class Mode(enum.IntEnum):
@@ -47,6 +57,8 @@ class RingerStatus:
         armed: the ee has been within tolerance of B since the last strike.
         strikes: (time, distance from the bell centre) of each strike; the distance is the
             closest the ee came while within tolerance of that strike.
+        on_schedule: every segment so far started at its planned time, so the command is the
+            nominal one (`BellRinger.NominalPlannedCommand`).
     """
 
     mode: Mode = Mode.TO_B
@@ -54,6 +66,7 @@ class RingerStatus:
     segment_start: float = 0.0
     armed: bool = False
     strikes: tuple = ()
+    on_schedule: bool = True
 
     def __deepcopy__(self, memo):
         # Drake copies abstract state around every update; an immutable value can be shared.
@@ -79,7 +92,7 @@ class _SegmentCommand:
         self.duration = segment.duration
         self._half_step, self._gain = half_step, gain
         # After its end the segment holds its last point at rest.
-        self._held = (gain * segment.value(segment.duration)).tolist()
+        self.held = (gain * segment.value(segment.duration)).tolist()
         self._breaks, self._coefficients = self._Cubics()
         if self._coefficients is not None:
             # Per piece, per joint (c0, c1, c2, c3) as floats: Horner's rule on six joints in
@@ -123,10 +136,20 @@ class _SegmentCommand:
                     return None, None
         return breaks, coefficients
 
+    def Polynomials(self, start: float) -> tuple[list, list] | None:
+        """The command's pieces shifted to start at `start`: (breaks, per piece a (6, 1) array of
+        pydrake Polynomials in the time since the piece's start), or None where the segment is
+        not a piecewise cubic."""
+        if self._breaks is None:
+            return None
+        pieces = [np.array([[Polynomial(row)] for row in coefficients])
+                  for coefficients in self._coefficients]
+        return [start + t for t in self._breaks], pieces
+
     def __call__(self, t: float) -> list:
         """The command's planned part at t (s since the segment's start), six floats."""
         if not 0.0 <= t <= self.duration:
-            return self._held
+            return self.held
         if self._breaks is None:
             return self._Direct(t).tolist()
         index = min(bisect.bisect_right(self._breaks, t), len(self._breaks) - 1) - 1
@@ -150,14 +173,21 @@ class BellRinger(LeafSystem):
         output `mode`: the `Mode` as a number.
         output `strike_count`: strikes so far.
 
+        output `command_source` (only with `command_source_ports`): which input of a
+            `PortSwitch` carries the command, the nominal one while on schedule, else this
+            system's `velocity_command` (see `MakeBellRinger`).
+
     Args:
         plan: the planned motion.
         bell_center, waypoint_b: positions (m).
         tolerance: strike and return tolerance (m).
-        end_time: after it, the arm holds still (mode DONE).
+        end_time: no segment starts at or after it; then the arm finishes the segment it is on
+            and holds still (mode DONE).
         period: the state machine's update period (s).
         position_gain: K (1/s).
         command_hold: h (s), the plant step over which the station holds each command.
+        command_source_ports: (nominal, own) input port indices of a PortSwitch, to declare
+            the `command_source` output.
     """
 
     def __init__(
@@ -170,6 +200,7 @@ class BellRinger(LeafSystem):
         period: float = DEFAULT_RINGER_PERIOD,
         position_gain: float = DEFAULT_POSITION_GAIN,
         command_hold: float = 1e-3,
+        command_source_ports: tuple | None = None,
     ):
         super().__init__()
         half_step = 0.5 * float(command_hold)
@@ -181,6 +212,7 @@ class BellRinger(LeafSystem):
         self._b = np.asarray(waypoint_b, dtype=float).tolist()
         self._tolerance = float(tolerance)
         self._end_time = float(end_time)
+        self._period = float(period)
         self._ee_pose_port = self.DeclareVectorInputPort("ee_pose", 6)
         self._state_port = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
         self._status_index = self.DeclareAbstractState(AbstractValue.Make(RingerStatus()))
@@ -194,6 +226,14 @@ class BellRinger(LeafSystem):
                                      prerequisites_of_calc={self.all_state_ticket()})
         self.DeclareVectorOutputPort("strike_count", 1, self._CalcStrikeCount,
                                      prerequisites_of_calc={self.all_state_ticket()})
+        if command_source_ports is not None:
+            nominal, own = (InputPortIndex(int(index)) for index in command_source_ports)
+            self.DeclareAbstractOutputPort(
+                "command_source", lambda: AbstractValue.Make(nominal),
+                lambda context, output: output.set_value(
+                    nominal if self.Status(context).on_schedule else own),
+                prerequisites_of_calc={self.all_state_ticket()},
+            )
 
     # The sequence of segments: 0 is the approach, odd ones go to the bell, even ones back.
     def _segment(self, index: int) -> _SegmentCommand:
@@ -201,6 +241,29 @@ class BellRinger(LeafSystem):
 
     def _goal(self, index: int) -> list:
         return self._bell if index % 2 == 1 else self._b
+
+    def NominalPlannedCommand(self) -> PiecewisePolynomial | None:
+        """The planned part of the command (qdot + (h/2) qddot + K q_plan) over the whole run when
+        every segment starts at its planned time: the approach at 0, then swings one after the
+        other while they start before the end time, then holding the last point. None where a
+        segment is not a piecewise cubic."""
+        breaks, pieces, start, index = [], [], 0.0, 0
+        while True:
+            segment = self._segment(index)
+            shifted = segment.Polynomials(start)
+            if shifted is None:
+                return None
+            segment_breaks, segment_pieces = shifted
+            breaks.extend(segment_breaks[:-1])
+            pieces.extend(segment_pieces)
+            start += segment.duration
+            index += 1
+            if start >= self._end_time:
+                break
+        # Then the last point, held (a constant piece; beyond it the trajectory stays constant).
+        breaks.extend([start, start + 1.0])
+        pieces.append(np.array([[Polynomial([value])] for value in segment.held]))
+        return PiecewisePolynomial(pieces, breaks)
 
     def Status(self, context: Context) -> RingerStatus:
         """The state machine's status in a context (strikes, mode...)."""
@@ -213,23 +276,28 @@ class BellRinger(LeafSystem):
         distance_to_bell = _distance(p, self._bell)
         mode, segment, segment_start = status.mode, status.segment, status.segment_start
         armed = status.armed or _distance(p, self._b) <= self._tolerance
-        strikes = status.strikes
+        strikes, on_schedule = status.strikes, status.on_schedule
         if mode == Mode.TO_BELL and armed and distance_to_bell <= self._tolerance:
             mode, armed = Mode.STRIKE, False
             strikes = (*strikes, (now, distance_to_bell))
         elif mode == Mode.STRIKE and distance_to_bell < strikes[-1][1]:
             # Within tolerance (the strike's distance is): a closer approach to this strike.
             strikes = (*strikes[:-1], (strikes[-1][0], distance_to_bell))
-        if now >= self._end_time:
-            mode = Mode.DONE  # no segment starts any more
-        elif mode != Mode.DONE:
+        if mode != Mode.DONE:
             planned_end = segment_start + self._segment(segment).duration
             if now >= planned_end and _distance(p, self._goal(segment)) <= self._tolerance:
-                # Keep to the schedule when on time; restart from now after a delay.
-                segment_start = planned_end if now - planned_end < SCHEDULE_SLACK else now
-                segment += 1
-                mode = Mode.TO_BELL if segment % 2 == 1 else Mode.TO_B
-        new = RingerStatus(mode, segment, segment_start, armed, strikes)
+                # On time (the goal reached at the first update after the planned end, at most
+                # one period late): keep to the schedule; after a delay, restart from now.
+                start = planned_end if now - planned_end <= self._period else now
+                if start < self._end_time:
+                    on_schedule = on_schedule and start == planned_end
+                    segment, segment_start = segment + 1, start
+                    mode = Mode.TO_BELL if segment % 2 == 1 else Mode.TO_B
+            elif now >= planned_end and planned_end < self._end_time:
+                on_schedule = False  # the goal was not reached in time: waiting for it
+        if now >= self._end_time:
+            mode = Mode.DONE  # no segment starts any more
+        new = RingerStatus(mode, segment, segment_start, armed, strikes, on_schedule)
         if new == status:
             # Most updates change nothing: say so, and Drake keeps the context (and the cached
             # velocity command) as it is.
@@ -242,7 +310,8 @@ class BellRinger(LeafSystem):
         index = status.segment
         segment = self._segment(index)
         elapsed = context.get_time() - status.segment_start
-        if elapsed > segment.duration and status.mode != Mode.DONE:
+        if (elapsed > segment.duration and status.mode != Mode.DONE
+                and status.segment_start + segment.duration < self._end_time):
             # Between the planned end and the update that switches segments: continue into the
             # next one if the goal is reached, so that the command stays smooth.
             p = self._ee_pose_port.Eval(context)
@@ -260,6 +329,60 @@ class BellRinger(LeafSystem):
 
     def _CalcStrikeCount(self, context: Context, output: BasicVector) -> None:
         output.SetAtIndex(0, float(len(self.Status(context).strikes)))
+
+
+def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, end_time: float,
+                   period: float = DEFAULT_RINGER_PERIOD,
+                   position_gain: float = DEFAULT_POSITION_GAIN,
+                   command_hold: float = 1e-3) -> tuple[Diagram, BellRinger]:
+    """The bell_ringer role as Lab 5 runs it: a `BellRinger` whose command, while on schedule,
+    is evaluated by Drake's C++ systems instead of Python at every step.
+
+    On schedule (every segment started at its planned time, as in every run that reaches its
+    goals) the command is a fixed function of time and the state: the ringer's
+    `NominalPlannedCommand` in a TrajectorySource, minus K q by a gain on the measured state.
+    A PortSwitch passes it on, or the ringer's own (Python) `velocity_command` once the
+    ringer's `command_source` says it is off schedule; the two agree to rounding while on
+    schedule (tests/test_bell_ringer.py). When a goal is missed the nominal command has run on
+    into the next segment until the ringer's next update notices, at most one `period`.
+
+    Returns:
+        (the diagram, named "bell_ringer", with inputs `ee_pose`, `arm_state` and outputs
+        `velocity_command`, `mode`, `strike_count`; the BellRinger in it, for its `Status`).
+    """
+    builder = DiagramBuilder()
+    switch = builder.AddNamedSystem("command_switch", PortSwitch(NUM_JOINTS))
+    nominal_port = switch.DeclareInputPort("nominal")
+    own_port = switch.DeclareInputPort("state_machine")
+    ringer = builder.AddNamedSystem("state_machine", BellRinger(
+        plan, bell_center, waypoint_b, tolerance, end_time, period=period,
+        position_gain=position_gain, command_hold=command_hold,
+        command_source_ports=(nominal_port.get_index(), own_port.get_index()),
+    ))
+    builder.ExportInput(ringer.GetInputPort("ee_pose"), "ee_pose")
+    arm_state = builder.ExportInput(ringer.GetInputPort("arm_state"), "arm_state")
+    builder.Connect(ringer.GetOutputPort("velocity_command"), own_port)
+    builder.Connect(ringer.GetOutputPort("command_source"), switch.get_port_selector_input_port())
+    planned = ringer.NominalPlannedCommand()
+    if planned is None:
+        # Not piecewise cubic: the state machine's own command throughout.
+        builder.ExportOutput(ringer.GetOutputPort("velocity_command"), "velocity_command")
+    else:
+        source = builder.AddNamedSystem("nominal_planned_command", TrajectorySource(planned))
+        identity = np.eye(NUM_JOINTS)
+        feedback = builder.AddNamedSystem("position_feedback", MatrixGain(
+            -float(position_gain) * np.hstack([identity, np.zeros_like(identity)])))
+        builder.ConnectInput(arm_state, feedback.get_input_port())
+        total = builder.AddNamedSystem("nominal_command", Adder(2, NUM_JOINTS))
+        builder.Connect(source.get_output_port(), total.get_input_port(0))
+        builder.Connect(feedback.get_output_port(), total.get_input_port(1))
+        builder.Connect(total.get_output_port(), nominal_port)
+        builder.ExportOutput(switch.get_output_port(), "velocity_command")
+    builder.ExportOutput(ringer.GetOutputPort("mode"), "mode")
+    builder.ExportOutput(ringer.GetOutputPort("strike_count"), "strike_count")
+    diagram = builder.Build()
+    diagram.set_name("bell_ringer")
+    return diagram, ringer
 
 
 @dataclass(frozen=True)

@@ -72,13 +72,20 @@ def _as_array(value, shape: tuple, name: str) -> np.ndarray:
     return array
 
 
+def _all_finite(values: list) -> bool:
+    """Whether every float of the list is finite. A finite sum implies it (an inf or a nan
+    among the terms makes the sum inf or nan); only when the sum is not (it may overflow) are
+    the values tested one by one."""
+    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
+
+
 def _as_vector(value, name: str) -> list:
     """Checks six finite numbers; returns them as floats."""
     array = _as_float_array(value, name)
     if array.shape != (NUM_JOINTS,):
         raise ValueError(f"{name} must have shape ({NUM_JOINTS},), got {array.shape}")
     values = array.tolist()
-    if not all(map(math.isfinite, values)):
+    if not _all_finite(values):
         raise ValueError(f"{name} must be finite, got {values}")
     return values
 
@@ -104,14 +111,14 @@ def _as_transform_batch(X, name: str) -> np.ndarray:
 
 
 def _rotation_defects(R):
-    """(the six entries of |R^T R - I| that can differ, det R) for rotation rows R (floats or
+    """(the six entries of R^T R - I that can differ, det R) for rotation rows R (floats or
     arrays alike)."""
     (a, b, c), (d, e, f), (g, h, i) = R
-    defects = [
-        abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
-        abs(c * c + f * f + i * i - 1.0), abs(a * b + d * e + g * h),
-        abs(a * c + d * f + g * i), abs(b * c + e * f + h * i),
-    ]
+    defects = (
+        a * a + d * d + g * g - 1.0, b * b + e * e + h * h - 1.0,
+        c * c + f * f + i * i - 1.0, a * b + d * e + g * h,
+        a * c + d * f + g * i, b * c + e * f + h * i,
+    )
     determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
     return defects, determinant
 
@@ -127,16 +134,23 @@ def _check_transforms(entries, name: str, first_index: int = 0) -> None:
     R = [entries[0:3], entries[4:7], entries[8:11]]
     defects, determinant = _rotation_defects(R)
     if isinstance(determinant, float):
-        orthogonality = max(defects)
-        if orthogonality > 1e-6 or determinant < 0:
-            raise ValueError(
-                f"{name} does not hold a rotation matrix "
-                f"(|R^T R - I| = {orthogonality:.2e}, det = {determinant:.3f})"
-            )
-        last_row = max(abs(entries[12]), abs(entries[13]), abs(entries[14]),
-                       abs(entries[15] - 1.0))
+        # The common case by comparisons alone; the measures of the message otherwise.
+        d0, d1, d2, d3, d4, d5 = defects
+        if not (-1e-6 <= d0 <= 1e-6 and -1e-6 <= d1 <= 1e-6 and -1e-6 <= d2 <= 1e-6
+                and -1e-6 <= d3 <= 1e-6 and -1e-6 <= d4 <= 1e-6 and -1e-6 <= d5 <= 1e-6
+                and determinant >= 0):
+            orthogonality = max(map(abs, defects))
+            if orthogonality > 1e-6 or determinant < 0:
+                raise ValueError(
+                    f"{name} does not hold a rotation matrix "
+                    f"(|R^T R - I| = {orthogonality:.2e}, det = {determinant:.3f})"
+                )
+        x, y, z, w = entries[12:16]
+        if x == 0.0 and y == 0.0 and z == 0.0 and w == 1.0:
+            return
+        last_row = max(abs(x), abs(y), abs(z), abs(w - 1.0))
     else:
-        orthogonality = np.maximum.reduce(defects)
+        orthogonality = np.maximum.reduce([np.abs(defect) for defect in defects])
         bad = np.flatnonzero((orthogonality > 1e-6) | (determinant < 0))
         if bad.size:
             index = bad[0]
@@ -156,7 +170,7 @@ def _as_transform(X, name: str = "X") -> tuple[np.ndarray, list]:
     if array.shape != (4, 4):
         raise ValueError(f"{name} must have shape (4, 4), got {array.shape}")
     entries = array.ravel().tolist()
-    if not all(map(math.isfinite, entries)):
+    if not _all_finite(entries):
         raise ValueError(f"{name} must be finite, got {array.tolist()}")
     _check_transforms(entries, name)
     return array, entries
@@ -265,7 +279,7 @@ INV_TWO_PI = 1.0 / TWO_PI
 _LOWER = (POSITION_LOWER - LIMIT_TOLERANCE).tolist()
 _UPPER = (POSITION_UPPER + LIMIT_TOLERANCE).tolist()
 _MIDDLE = (0.5 * (POSITION_LOWER + POSITION_UPPER)).tolist()
-# A reference angle is clamped to these before the representative nearest to it is chosen:
+# `wrap` clamps a reference angle to these before it chooses the representative nearest to it:
 # beyond them the nearest representative within the limits is the same.
 _NEAR_LOWER = [lower - math.pi for lower in _LOWER]
 _NEAR_UPPER = [upper + math.pi for upper in _UPPER]
@@ -295,12 +309,18 @@ class _ScalarMath:
         return if_true if condition else if_false
 
     @staticmethod
+    def where_each(condition, if_true: tuple, if_false: tuple) -> tuple:
+        """`where` applied to tuples of values alike, entry by entry."""
+        return if_true if condition else if_false
+
+    # (Conditional expressions: min and max would cost a call each.)
+    @staticmethod
     def clip(value, lower, upper):
-        return min(max(value, lower), upper)
+        return lower if value < lower else upper if value > upper else value
 
     @staticmethod
     def maximum(a, b):
-        return max(a, b)
+        return b if b > a else a
 
     @staticmethod
     def abs_angle(angle: float) -> float:
@@ -312,7 +332,11 @@ class _ScalarMath:
         """See `_ArrayMath.wrap`: the same arithmetic, with a shortcut for the common case."""
         lower, upper = _LOWER[joint], _UPPER[joint]
         if lower <= q <= upper and -3.0 < near - q < 3.0:
-            return q, True  # shift 0: q itself is the representative nearest to near
+            # Shift 0: q itself is the representative nearest to near. (Clamping near would
+            # not change this: a near it moves is more than pi from every q within the limits.)
+            return q, True
+        near_lower, near_upper = _NEAR_LOWER[joint], _NEAR_UPPER[joint]
+        near = near_lower if near < near_lower else near_upper if near > near_upper else near
         shift = round((near - q) * INV_TWO_PI)
         wrapped = q + TWO_PI * shift
         if wrapped < lower or wrapped > upper:
@@ -344,6 +368,11 @@ class _ArrayMath:
         return chosen
 
     @staticmethod
+    def where_each(condition, if_true: tuple, if_false: tuple) -> tuple:
+        return tuple(_ArrayMath.where(condition, true_value, false_value)
+                     for true_value, false_value in zip(if_true, if_false))
+
+    @staticmethod
     def cos_sin(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """cos and sin from the half-angle tangent, within a few ulp: numpy's float64 tan is
         vectorised (SIMD) where its cos and sin are not, which makes this 3 to 4 times
@@ -367,13 +396,14 @@ class _ArrayMath:
         """Moves joint angles by multiples of 2 pi into the joint's limits, nearest to `near`.
 
         Of the representatives q + 2 pi k, k = -2 ... 2, within the limits (with
-        LIMIT_TOLERANCE) the one nearest to `near` (clamped to within pi of the limits);
-        where there is none, the one nearest the limits' middle, flagged false.
+        LIMIT_TOLERANCE) the one nearest to `near` (a float, clamped here to within pi of the
+        limits); where there is none, the one nearest the limits' middle, flagged false.
 
         Returns:
             (wrapped angles, within limits: an array, or True when all are).
         """
         lower, upper = _LOWER[joint], _UPPER[joint]
+        near = min(max(near, _NEAR_LOWER[joint]), _NEAR_UPPER[joint])
         shift = np.rint((near - q) * INV_TWO_PI)
         # (The tests below skip the work that most calls do not need.)
         wrapped = q + TWO_PI * shift if shift.any() else q
@@ -539,8 +569,14 @@ def jacobian(q) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # Inverse kinematics.
 
-_ARM_SQUARES = (_A2**2, _D4**2)
+# The arm's lengths as the IK uses them, computed once.
+_A2_SQUARED = _A2**2
+_D4_SQUARED = _D4**2
 _ARM_PRODUCT = 2 * _A2 * _D4
+# The shoulder-to-wrist distances of the workspace, and the largest |sin theta3| accepted.
+_REACH_MAX = _A2 + _D4
+_REACH_MIN = abs(_A2 - _D4)
+_SINE3_LIMIT = 1.0 + REACH_TOLERANCE
 
 
 def _solve_arms(R, p, q_near, math_):
@@ -557,12 +593,14 @@ def _solve_arms(R, p, q_near, math_):
         (reachable, reach_excess, arms, reference): reachable within REACH_TOLERANCE; metres
         beyond the workspace (<= 0 inside); for arm branch k = 2 shoulder + elbow, arms[k] =
         (three (wrapped angle, within limits) pairs, cos and sin of theta23, a, b) (see M
-        below); what the wrist needs of q_near.
+        below); what the wrist needs of q_near (see `_solve_wrist`).
     """
     sqrt, atan2, where, wrap = math_.sqrt, math_.atan2, math_.where, math_.wrap
+    (r00, r01, r02), (r10, r11, r12), _ = R
+    q1_near, q2_near, q3_near, q4_near, q5_near, q6_near = q_near
     # Wrist centre: back from the ee origin along the tool axis (DH z6 is the ee's -y).
-    xw = p[0] + _D6 * R[0][1]
-    yw = p[1] + _D6 * R[1][1]
+    xw = p[0] + _D6 * r01
+    yw = p[1] + _D6 * r11
     zw = p[2] + _D6 * R[2][1] - _H1
 
     # Shoulder: theta1 points the arm plane at the wrist, or away from it (+ pi). On the base
@@ -570,9 +608,10 @@ def _solve_arms(R, p, q_near, math_):
     radius = sqrt(xw * xw + yw * yw)
     off_axis = radius > SHOULDER_SINGULAR_RADIUS
     safe_radius = where(off_axis, radius, 1.0)
-    theta1 = where(off_axis, atan2(yw, xw), q_near[0])
-    c1 = where(off_axis, xw / safe_radius, math_.cos(q_near[0]))
-    s1 = where(off_axis, yw / safe_radius, math_.sin(q_near[0]))
+    theta1, c1, s1 = math_.where_each(
+        off_axis, (atan2(yw, xw), xw / safe_radius, yw / safe_radius),
+        (q1_near, math_.cos(q1_near), math_.sin(q1_near)),
+    )
     # The wrist in the arm plane: u along its horizontal axis (+-radius), zw up; the line
     # from the shoulder to it has length rho and elevation phi = atan2(zw, u). (Zero lengths
     # fall back to the cosine and sine of atan2(0, 0) = 0, here and below: such poses are out
@@ -584,50 +623,53 @@ def _solve_arms(R, p, q_near, math_):
 
     # Elbow: the shoulder-wrist distance decides sin(theta3).
     distance = sqrt(radius * radius + zw * zw)
-    sine3 = (distance * distance - _ARM_SQUARES[0] - _ARM_SQUARES[1]) / _ARM_PRODUCT
-    reach_excess = math_.maximum(distance - (_A2 + _D4), abs(_A2 - _D4) - distance)
-    reachable = abs(sine3) <= 1.0 + REACH_TOLERANCE
+    sine3 = (distance * distance - _A2_SQUARED - _D4_SQUARED) / _ARM_PRODUCT
+    reach_excess = math_.maximum(distance - _REACH_MAX, _REACH_MIN - distance)
+    reachable = abs(sine3) <= _SINE3_LIMIT
     sine3 = math_.clip(sine3, -1.0, 1.0)
     cosine3 = sqrt(1.0 - sine3 * sine3)
 
-    near = [min(max(value, lower), upper)
-            for value, lower, upper in zip(q_near, _NEAR_LOWER, _NEAR_UPPER)]
-    elbows = []
-    for cos3 in (cosine3, -cosine3):
-        # The wrist seen from the shoulder in the upper arm's frame: (px, py); the forearm's
-        # angle from the shoulder-wrist line is delta = theta3 - atan2(py, px).
-        px = _A2 + _D4 * sine3
-        py = -_D4 * cos3
-        length = sqrt(px * px + py * py)
-        safe_length = where(length > 0.0, length, 1.0)
-        elbows.append((
-            wrap(atan2(sine3, cos3), near[2], 2),
-            atan2(py, px),
-            where(length > 0.0, _A2 * cos3 / safe_length, 1.0),
-            (_A2 * sine3 + _D4) / safe_length,
-        ))
+    # The wrist seen from the shoulder in the upper arm's frame: (px, py), py = -+D4 cos3 for
+    # the two elbows (so px and the length are theirs alike); the forearm's angle from the
+    # shoulder-wrist line is delta = theta3 - atan2(py, px).
+    px = _A2 + _D4 * sine3
+    py = -_D4 * cosine3
+    length = sqrt(px * px + py * py)
+    nonzero_length = length > 0.0
+    safe_length = where(nonzero_length, length, 1.0)
+    sin_delta = (_A2 * sine3 + _D4) / safe_length
+    elbows = [
+        (wrap(atan2(sine3, cos3), q3_near, 2), atan2(elbow_py, px),
+         where(nonzero_length, _A2 * cos3 / safe_length, 1.0))
+        for cos3, elbow_py in ((cosine3, py), (-cosine3, -py))
+    ]
 
     # The wrist's rotation in DH frame 3 is M = R_03^T R_BE. With R_03 = Rz(theta1) Rx(pi/2)
     # Rz(theta23), rows 0 and 1 of M turn a_j = c1 R_0j + s1 R_1j and R_2j by theta23; row 2
-    # is b_j = s1 R_0j - c1 R_1j.
-    a_front = [c1 * R[0][j] + s1 * R[1][j] for j in range(3)]
-    b_front = [s1 * R[0][j] - c1 * R[1][j] for j in range(3)]
+    # is b_j = s1 R_0j - c1 R_1j. The back shoulder, theta1 + pi, changes the signs of c1, s1
+    # and so of a, b and u.
+    a = (c1 * r00 + s1 * r10, c1 * r01 + s1 * r11, c1 * r02 + s1 * r12)
+    b = (s1 * r00 - c1 * r10, s1 * r01 - c1 * r11, s1 * r02 - c1 * r12)
+    sin_phi = zw / safe_rho
     arms = []
-    for front in (True, False):
-        # The back shoulder: theta1 + pi, so c1, s1 and u change sign.
-        q1 = wrap(theta1 if front else theta1 + math.pi, near[0], 0)
-        a = a_front if front else [-value for value in a_front]
-        b = b_front if front else [-value for value in b_front]
-        phi = atan2(zw, u if front else -u)
-        cos_phi = where(nonzero_rho, (u if front else -u) / safe_rho, 1.0)
-        sin_phi = zw / safe_rho
-        for q3, psi, cos_delta, sin_delta in elbows:
-            q2 = wrap(phi - psi - _Q2_OFFSET, near[1], 1)
+    for theta1_side, u_side, a_side, b_side in (
+        (theta1, u, a, b),
+        (theta1 + math.pi, -u, (-a[0], -a[1], -a[2]), (-b[0], -b[1], -b[2])),
+    ):
+        q1 = wrap(theta1_side, q1_near, 0)
+        phi = atan2(zw, u_side)
+        cos_phi = where(nonzero_rho, u_side / safe_rho, 1.0)
+        for q3, psi, cos_delta in elbows:
+            q2 = wrap(phi - psi - _Q2_OFFSET, q2_near, 1)
             # theta23 = theta2 + theta3 = phi + delta.
             c23 = cos_phi * cos_delta - sin_phi * sin_delta
             s23 = sin_phi * cos_delta + cos_phi * sin_delta
-            arms.append(((q1, q2, q3), c23, s23, a, b))
-    return reachable, reach_excess, arms, _WristReference(q_near[3], near, math_)
+            arms.append(((q1, q2, q3), c23, s23, a_side, b_side))
+    # What the wrist needs of q_near: joint 4's angle as a = -theta4, with its cosine and
+    # sine, and the references of joints 4 to 6.
+    near_a = -q4_near
+    reference = (near_a, math_.cos(near_a), math_.sin(near_a), q4_near, q5_near, q6_near)
+    return reachable, reach_excess, arms, reference
 
 
 def _solve_branches(R, p, q_near, math_):
@@ -645,19 +687,13 @@ def _solve_branches(R, p, q_near, math_):
     return reachable, reach_excess, branches
 
 
-class _WristReference:
-    """What the wrist needs of q_near: joint 4's angle, as a = -theta4, with its cosine and
-    sine, and the clamped references of joints 4 to 6."""
-
-    def __init__(self, q4_near, near, math_):
-        self.a = -q4_near
-        self.cos_a, self.sin_a = math_.cos(self.a), math_.sin(self.a)
-        self.near = near
-
-
-def _solve_wrist(arm, R, reference: _WristReference, math_):
+def _solve_wrist(arm, R, reference, math_):
     """The two wrist branches of one arm branch (an entry of `_solve_arms`'s arms), from
     M = R_03^T R_BE = Ry(a) Rz(b) Ry(c) with theta4 = -a, theta5 = b, theta6 = -c.
+
+    Args:
+        reference: q_near's part (`_solve_arms`): a = -q4_near, its cosine and sine, and the
+            references of joints 4, 5 and 6.
 
     Returns:
         Two (six wrapped angles, six within-limits flags).
@@ -678,8 +714,7 @@ def _solve_wrist(arm, R, reference: _WristReference, math_):
     norm_a = sqrt(m21 * m21 + m01 * m01)
     safe_norm_a = where(norm_a > 0.0, norm_a, 1.0)
     (q1, inside1), (q2, inside2), (q3, inside3) = angles
-    near_a, cos_near_a, sin_near_a = reference.a, reference.cos_a, reference.sin_a
-    near4, near5, near6 = reference.near[3:]
+    near_a, cos_near_a, sin_near_a, near4, near5, near6 = reference
     branches = []
     for y5, y_a, x_a in ((sine5, m21, -m01), (-sine5, -m21, m01)):
         # The two wrist branches: b and -b, with a (and c) turned by pi.
@@ -690,9 +725,10 @@ def _solve_wrist(arm, R, reference: _WristReference, math_):
         # keep joint 4 at q_near where that changes the pose by less than
         # WRIST_SPLIT_TOLERANCE (the error of doing so is |sin b| |a_near - a|).
         use_near = sine5 * math_.abs_angle(near_a - regular_a) < WRIST_SPLIT_TOLERANCE
-        angle_a = where(use_near, near_a, regular_a)
-        cos_a = where(use_near, cos_near_a, x_a / safe_norm_a)
-        sin_a = where(use_near, sin_near_a, y_a / safe_norm_a)
+        angle_a, cos_a, sin_a = math_.where_each(
+            use_near, (near_a, cos_near_a, sin_near_a),
+            (regular_a, x_a / safe_norm_a, y_a / safe_norm_a),
+        )
         # Given a, c follows exactly from Ry(c) = Rz(-b) Ry(-a) M (its row 0).
         n00 = cos5 * (cos_a * m00 - sin_a * m20) + sin5 * m10
         n02 = cos5 * (cos_a * m02 - sin_a * m22) + sin5 * m12
@@ -710,29 +746,24 @@ def _solve_wrist(arm, R, reference: _WristReference, math_):
 # and p_q - p_BE = R_03 (w + TOOL_LENGTH z6) with w = R_03^T (p_wrist - p_BE).
 
 
-def _arm_check_terms(q1, q2, q3, R, p, math_):
-    """The columns of T = R_03^T R_BE and w = R_03^T (p_wrist - p_BE), for the arm angles q1,
-    q2, q3."""
-    c1, s1, c23, s23, _, _, wrist = _arm_terms(
-        math_.cos_sin(q1), math_.cos_sin(q2), math_.cos_sin(q3)
-    )
+def _arm_check_terms(cos_sin_1, cos_sin_2, cos_sin_3, R, p):
+    """The columns of T = R_03^T R_BE and w = R_03^T (p_wrist - p_BE), from (cos, sin) of the
+    arm angles q1, q2, q3."""
+    c1, s1, c23, s23, _, _, wrist = _arm_terms(cos_sin_1, cos_sin_2, cos_sin_3)
     T_columns = []
-    for j in range(3):
-        a = c1 * R[0][j] + s1 * R[1][j]
-        T_columns.append((c23 * a + s23 * R[2][j], c23 * R[2][j] - s23 * a,
-                          s1 * R[0][j] - c1 * R[1][j]))
+    for top, middle, bottom in zip(R[0], R[1], R[2]):  # column by column
+        a = c1 * top + s1 * middle
+        T_columns.append((c23 * a + s23 * bottom, c23 * bottom - s23 * a, s1 * top - c1 * middle))
     gx, gy, gz = wrist[0] - p[0], wrist[1] - p[1], wrist[2] - p[2]
     horizontal = c1 * gx + s1 * gy
     w = (c23 * horizontal + s23 * gz, c23 * gz - s23 * horizontal, s1 * gx - c1 * gy)
     return T_columns, w
 
 
-def _wrist_check(q4, q5, q6, T_columns, w, math_):
+def _wrist_check(cos_sin_4, cos_sin_5, cos_sin_6, T_columns, w, math_):
     """Whether the wrist angles complete the arm's part (T, w) to the pose, within
-    FK_CHECK_TOLERANCE (m and rad)."""
-    (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = _wrist_columns(
-        math_.cos_sin(q4), math_.cos_sin(q5), math_.cos_sin(q6)
-    )
+    FK_CHECK_TOLERANCE (m and rad), from (cos, sin) of q4, q5, q6."""
+    (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = _wrist_columns(cos_sin_4, cos_sin_5, cos_sin_6)
     ex, ey, ez = w[0] + _D6 * z0, w[1] + _D6 * z1, w[2] + _D6 * z2
     position_error = math_.sqrt(ex * ex + ey * ey + ez * ez)
     # P = A^T T, A's columns being x, -z, y (P_ij = A_i . T_j): the angle of P from its skew
@@ -750,8 +781,11 @@ def _wrist_check(q4, q5, q6, T_columns, w, math_):
 
 def _reproduces(q, R, p) -> bool:
     """Whether fk(q) reproduces the pose (R, p) to FK_CHECK_TOLERANCE (floats)."""
-    T, w = _arm_check_terms(q[0], q[1], q[2], R, p, _ScalarMath)
-    return _wrist_check(q[3], q[4], q[5], T, w, _ScalarMath)
+    cos, sin = math.cos, math.sin
+    q1, q2, q3, q4, q5, q6 = q
+    T, w = _arm_check_terms((cos(q1), sin(q1)), (cos(q2), sin(q2)), (cos(q3), sin(q3)), R, p)
+    return _wrist_check((cos(q4), sin(q4)), (cos(q5), sin(q5)), (cos(q6), sin(q6)), T, w,
+                        _ScalarMath)
 
 
 # ik_batch works through the poses in chunks of this many, so that its temporaries stay in the
@@ -785,12 +819,13 @@ def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
         p = (entries[3], entries[7], entries[11])
         reachable, _, branches = _solve_branches(R, p, q_near, _ArrayMath)
         columns = np.empty((NUM_BRANCHES * NUM_JOINTS, stop - start))
+        cos_sin = _ArrayMath.cos_sin
         for index, (q, inside) in enumerate(branches):
             columns[NUM_JOINTS * index:NUM_JOINTS * (index + 1)] = q
             if index % 2 == 0:
-                T, w = _arm_check_terms(q[0], q[1], q[2], R, p, _ArrayMath)
-            valid[start:stop, index] = (
-                reachable & _all_true(inside) & _wrist_check(q[3], q[4], q[5], T, w, _ArrayMath)
+                T, w = _arm_check_terms(cos_sin(q[0]), cos_sin(q[1]), cos_sin(q[2]), R, p)
+            valid[start:stop, index] = reachable & _all_true(inside) & _wrist_check(
+                cos_sin(q[3]), cos_sin(q[4]), cos_sin(q[5]), T, w, _ArrayMath
             )
         solutions[start:stop] = columns.T
     return solutions.reshape(count, NUM_BRANCHES, NUM_JOINTS), valid
@@ -883,31 +918,28 @@ def _nearest_confirmed(arms, R, p, q_near, reference):
     A wrist pair is solved only while its arm angles alone are no farther from q_near than the
     best branch found so far, and a branch is checked only when it is the nearest left.
     """
-    n1, n2, n3, n4, n5, n6 = q_near
+    n1, n2, n3 = q_near[0], q_near[1], q_near[2]
     arm_order = []
-    for k, ((q1, inside1), (q2, inside2), (q3, inside3)) in enumerate(arm[0] for arm in arms):
+    for k, arm in enumerate(arms):
+        (q1, inside1), (q2, inside2), (q3, inside3) = arm[0]
         if inside1 and inside2 and inside3:
             d1, d2, d3 = q1 - n1, q2 - n2, q3 - n3
             arm_order.append((math.sqrt(d1 * d1 + d2 * d2 + d3 * d3), k))
     arm_order.sort()
+    arm_order.append((math.inf, None))
     candidates = []  # heap of (distance, branch index, angles)
-
-    def nearest_confirmed_below(bound):
-        while candidates and candidates[0][0] < bound:
-            _, _, q = heapq.heappop(candidates)
+    for arm_distance, k in arm_order:
+        # Every branch of this arm and the ones after is at least arm_distance away: the
+        # candidates nearer than that are checked first.
+        while candidates and candidates[0][0] < arm_distance:
+            q = heapq.heappop(candidates)[2]
             if _reproduces(q, R, p):
                 return q
-        return None
-
-    for arm_distance, k in arm_order:
-        # Every branch of this arm and the ones after is at least arm_distance away.
-        q = nearest_confirmed_below(arm_distance)
-        if q is not None:
-            return q
+        if k is None:
+            return None
         for flip, (q, inside) in enumerate(_solve_wrist(arms[k], R, reference, _ScalarMath)):
             if inside[3] and inside[4] and inside[5]:
                 heapq.heappush(candidates, (_distance(q, q_near), 2 * k + flip, q))
-    return nearest_confirmed_below(math.inf)
 
 
 def _explain_failure(R, p, reachable, reach_excess, branches) -> str:
@@ -916,7 +948,7 @@ def _explain_failure(R, p, reachable, reach_excess, branches) -> str:
         return (
             f"pose at {position} is out of reach: its wrist centre lies {reach_excess:.4f} m "
             f"outside the arm's workspace (shoulder-to-wrist distance must be within "
-            f"[{abs(_A2 - _D4):.4f}, {_A2 + _D4:.4f}] m)"
+            f"[{_REACH_MIN:.4f}, {_REACH_MAX:.4f}] m)"
         )
     violations = []
     for index, (q, inside) in enumerate(branches):

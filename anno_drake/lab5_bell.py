@@ -15,8 +15,14 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.bell_planner import BellPlan, PlanBellRinging
-from anno_drake.bell_ringer import BellRinger, CollisionMonitor
+from anno_drake.bell_ringer import (
+    DEFAULT_MONITOR_PERIOD,
+    BellRinger,
+    CollisionMonitor,
+    MakeBellRinger,
+)
 from anno_drake.harness import AdvanceWatched, WatchRoleOutput
+from anno_drake.kinematics import fk_batch
 from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
 from anno_drake.limits import NUM_JOINTS
 from anno_drake.progress import SimulationProgress
@@ -27,7 +33,8 @@ from anno_drake.scenario import Lab5Scenario
 SEED_STRIKES = 10
 OTHER_REPORT_STRIKES = 9
 STRIKE_BOUND = 13
-STATE_LOG_PERIOD = 1e-3
+# The plant's step (s) for Lab 5.
+DEFAULT_TIME_STEP = 1e-3
 
 
 @dataclass
@@ -41,12 +48,13 @@ class Lab5Diagram:
     plan: BellPlan
     scenario: Lab5Scenario
     state_logger: object
-    ee_logger: object
     watches: list
 
 
 def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshcat=None,
-                    duration: float | None = None, ringer=None) -> Lab5Diagram:
+                    duration: float | None = None, ringer=None,
+                    time_step: float = DEFAULT_TIME_STEP,
+                    monitor_period: float = DEFAULT_MONITOR_PERIOD) -> Lab5Diagram:
     """Plans (unless given a plan) and wires the Lab 5 diagram for a checked scenario.
 
     Args:
@@ -56,7 +64,9 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
         duration: simulated time; default the scenario's.
         ringer: a system (or a factory of one) for the bell_ringer role, see
             `anno_drake.roles`: inputs `ee_pose` (6), `arm_state` (12); output
-            `velocity_command` (6). Default `BellRinger`. The lab counts strikes itself.
+            `velocity_command` (6). Default `MakeBellRinger`'s. The lab counts strikes itself.
+        time_step: the plant's step (s); the state is logged at every step.
+        monitor_period: the collision monitor's sampling period (s).
 
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
@@ -71,40 +81,40 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
 
     station = builder.AddNamedSystem(
         "station",
-        MakeArmStation(StationConfig(interface="velocity"), add_scene=add_scene, meshcat=meshcat),
+        MakeArmStation(StationConfig(interface="velocity", time_step=time_step),
+                       add_scene=add_scene, meshcat=meshcat),
     )
     if ringer is None:
-        ringer = BellRinger(plan, scenario.bell.center, scenario.waypoint_b,
-                            scenario.strike_tolerance, end_time=duration,
-                            command_hold=station.GetSubsystemByName("plant").time_step())
+        role, ringer = MakeBellRinger(
+            plan, scenario.bell.center, scenario.waypoint_b, scenario.strike_tolerance,
+            end_time=duration, command_hold=station.GetSubsystemByName("plant").time_step(),
+        )
     else:
-        ringer = BuildReplacement(
+        ringer = role = BuildReplacement(
             ringer, "bell_ringer", plan=plan, scenario=scenario,
             bell_center=scenario.bell.center, waypoint_b=scenario.waypoint_b,
             tolerance=scenario.strike_tolerance, end_time=duration,
             command_hold=station.GetSubsystemByName("plant").time_step(),
         )
-    ringer = builder.AddNamedSystem("bell_ringer", ringer)
-    builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), ringer.GetInputPort("ee_pose"))
-    builder.Connect(station.GetOutputPort("arm.state"), ringer.GetInputPort("arm_state"))
-    builder.Connect(ringer.GetOutputPort("velocity_command"), station.GetInputPort("arm.velocity"))
+    role = builder.AddNamedSystem("bell_ringer", role)
+    builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), role.GetInputPort("ee_pose"))
+    builder.Connect(station.GetOutputPort("arm.state"), role.GetInputPort("arm_state"))
+    builder.Connect(role.GetOutputPort("velocity_command"), station.GetInputPort("arm.velocity"))
     monitor = builder.AddNamedSystem(
         "collision_monitor",
-        CollisionMonitor(obstacle_ids[0], max_distance=MonitorRange(scenario)),
+        CollisionMonitor(obstacle_ids[0], max_distance=MonitorRange(scenario),
+                         period=monitor_period),
     )
     builder.Connect(station.GetOutputPort("query_object"), monitor.GetInputPort("query_object"))
-    state_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, STATE_LOG_PERIOD)
+    # The state is logged at every plant step.
+    state_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, time_step)
     state_logger.set_name("log_state")
-    ee_logger = LogVectorOutput(station.GetOutputPort("arm.ee_pose_measured"), builder,
-                                STATE_LOG_PERIOD)
-    ee_logger.set_name("log_ee_pose")
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)
-    watches = [WatchRoleOutput(builder, ringer, "bell_ringer", "velocity_command", -limit, limit,
+    watches = [WatchRoleOutput(builder, role, "bell_ringer", "velocity_command", -limit, limit,
                                "the arm's velocity limit")]
     diagram = builder.Build()
     diagram.set_name("lab5")
-    return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger,
-                       ee_logger, watches)
+    return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger, watches)
 
 
 def MonitorRange(scenario: Lab5Scenario) -> float:
@@ -153,11 +163,13 @@ def _peak_ratios(times, state, scenario) -> tuple[float, float]:
 
 
 def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, *,
-            meshcat=None, progress: SimulationProgress | None = None) -> dict:
+            meshcat=None, progress: SimulationProgress | None = None,
+            time_step: float = DEFAULT_TIME_STEP,
+            monitor_period: float = DEFAULT_MONITOR_PERIOD) -> dict:
     """Plans, simulates and measures Lab 5.
 
     `meshcat` (optional) draws the arm and the scene; `progress` (optional) advances the
-    simulation.
+    simulation; `time_step` and `monitor_period` as for `MakeLab5Diagram`.
 
     Returns:
         The figures of `diagrams/lab5_bell.py --json` (see there) plus "plan" and the logged
@@ -167,7 +179,8 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
     start = time.perf_counter()
     plan = PlanBellRinging(scenario, MakeLab5Geometry(scenario))
     planning_time = time.perf_counter() - start
-    lab = MakeLab5Diagram(scenario, plan, meshcat=meshcat, duration=duration, ringer=ringer)
+    lab = MakeLab5Diagram(scenario, plan, meshcat=meshcat, duration=duration, ringer=ringer,
+                          time_step=time_step, monitor_period=monitor_period)
     context = lab.diagram.CreateDefaultContext()
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context),
                     plan.targets["A"])
@@ -175,19 +188,24 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
     wall = time.perf_counter()
     AdvanceWatched(simulator, duration, lab.watches, progress)
     simulation_time = time.perf_counter() - wall
-    ee_log = lab.ee_logger.FindLog(context)
-    strikes = CountStrikes(ee_log.sample_times(), ee_log.data()[:3].T, scenario.bell.center,
+    log = lab.state_logger.FindLog(context)
+    # The ee path is fk of the logged joint positions (the plant's ee pose equals fk to 1e-15 m,
+    # tests/test_arm.py): computed after the run, not read from a sensor at every step.
+    ee_positions = fk_batch(log.data()[:NUM_JOINTS].T)[:, :3, 3]
+    strikes = CountStrikes(log.sample_times(), ee_positions, scenario.bell.center,
                            scenario.waypoint_b, scenario.strike_tolerance)
     # The built-in state machine counts too: its count is kept beside the lab's as a check.
-    ringer_strikes = None
+    ringer_strikes = on_schedule = None
     if isinstance(lab.ringer, BellRinger):
-        ringer_strikes = len(lab.ringer.Status(lab.ringer.GetMyContextFromRoot(context)).strikes)
+        status = lab.ringer.Status(lab.ringer.GetMyContextFromRoot(context))
+        ringer_strikes, on_schedule = len(status.strikes), status.on_schedule
     monitor = lab.monitor.Status(lab.monitor.GetMyContextFromRoot(context))
-    log = lab.state_logger.FindLog(context)
     velocity_ratio, acceleration_ratio = _peak_ratios(log.sample_times(), log.data(), scenario)
     return {
         "strikes": len(strikes),
         "ringer_strikes": ringer_strikes,
+        # Every segment started at its planned time (the built-in ringer's nominal command).
+        "on_schedule": on_schedule,
         "strike_times": [t for t, _ in strikes],
         "strike_errors": [d for _, d in strikes],
         "min_clearance": monitor.min_clearance,

@@ -15,7 +15,7 @@ from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.cartesian_reference import CartesianReference, CartesianReferenceSource
 from anno_drake.harness import AdvanceWatched, WatchRoleOutput
 from anno_drake.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
-from anno_drake.kinematics import _transform_from_pose
+from anno_drake.kinematics import fk_batch
 from anno_drake.limits import NUM_JOINTS
 from anno_drake.progress import SimulationProgress
 from anno_drake.roles import BuildReplacement
@@ -80,9 +80,10 @@ def MakeVelocityControlDiagram(
     builder.Connect(station.GetOutputPort("arm.state"), controller.GetInputPort("arm_state"))
     builder.Connect(controller.GetOutputPort("velocity_command"),
                     station.GetInputPort("arm.velocity"))
+    # The ee path is not logged: it is fk of the logged joint positions (the plant's ee pose
+    # equals fk to 1e-15 m, tests/test_arm.py), computed after the run instead of a sensor read
+    # at every step.
     loggers = {
-        "ee_pose": LogVectorOutput(station.GetOutputPort("arm.ee_pose_measured"), builder,
-                                   LOG_PERIOD),
         "state": LogVectorOutput(station.GetOutputPort("arm.state"), builder, LOG_PERIOD),
         "velocity_commanded": LogVectorOutput(
             station.GetOutputPort("arm.velocity_commanded"), builder, LOG_PERIOD
@@ -123,11 +124,11 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
     simulator = Simulator(lab.diagram, context)
     AdvanceWatched(simulator, duration, lab.watches, progress)
     logs = {key: logger.FindLog(context) for key, logger in lab.loggers.items()}
-    poses = logs["ee_pose"].data().T
+    q = logs["state"].data()[:NUM_JOINTS].T
     return VelocityLabRun(
-        times=logs["ee_pose"].sample_times(),
-        X_WE=np.array([_transform_from_pose(pose) for pose in poses]),
-        q=logs["state"].data()[:NUM_JOINTS].T,
+        times=logs["state"].sample_times(),
+        X_WE=fk_batch(q),
+        q=q,
         v=logs["state"].data()[NUM_JOINTS:].T,
         velocity_commanded=logs["velocity_commanded"].data().T,
         reference_pose=logs["reference_pose"].data().T,

@@ -1,7 +1,10 @@
 """The speed-ups of the per-step systems against the straightforward computations they replace:
 the ee pose sensor (read from SceneGraph) against the plant, the bell ringer's command (one
-cubic per piece) against the plan's B-spline, its 5 ms state machine against the schedule, and
-updates that change nothing leaving the state as it is."""
+cubic per piece) against the plan's B-spline, its state machine against the schedule, the
+C++ nominal command against the state machine's own, and updates that change nothing leaving
+the state as it is."""
+
+import math
 
 import numpy as np
 import pytest
@@ -11,7 +14,13 @@ from pydrake.trajectories import BsplineTrajectory
 
 from anno_drake.arm import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.bell_planner import BellPlan, Segment
-from anno_drake.bell_ringer import DEFAULT_RINGER_PERIOD, BellRinger, Mode, _SegmentCommand
+from anno_drake.bell_ringer import (
+    DEFAULT_RINGER_PERIOD,
+    BellRinger,
+    MakeBellRinger,
+    Mode,
+    _SegmentCommand,
+)
 from anno_drake.kinematics import pose_to_transform, rotation_angle
 from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
 
@@ -94,8 +103,8 @@ def _plan(approach_duration: float, swing_duration: float) -> BellPlan:
 
 
 def test_segments_start_on_schedule_between_state_machine_updates():
-    # Segment ends that fall between the 5 ms updates: the next segment still starts at the
-    # planned time, and until the update switches to it the command already follows it.
+    # Segment ends that fall between the state machine's updates: the next segment still starts
+    # at the planned time, and until the update switches to it the command already follows it.
     approach, swing = 1.0013, 2.0027
     plan = _plan(approach, swing)
     ringer = BellRinger(plan, BELL, B, TOLERANCE, end_time=100.0)
@@ -104,20 +113,70 @@ def test_segments_start_on_schedule_between_state_machine_updates():
     ringer.GetInputPort("arm_state").FixValue(context, np.concatenate([q, np.zeros(6)]))
     ringer.GetInputPort("ee_pose").FixValue(context, [*B, 0.0, 0.0, 0.0])
     simulator = Simulator(ringer, context)
-    simulator.AdvanceTo(1.002)  # past the approach's end, before the next update at 1.005
+    first_update = math.ceil(approach / DEFAULT_RINGER_PERIOD) * DEFAULT_RINGER_PERIOD
+    before = first_update - 0.5 * (first_update - approach)  # past the end, before the update
+    simulator.AdvanceTo(before)
     status = ringer.Status(context)
     assert (status.segment, status.mode) == (0, Mode.TO_B)
-    expected = _direct(plan.swing, 1.002 - approach, 0.5e-3, 20.0) - 20.0 * q
+    expected = _direct(plan.swing, before - approach, 0.5e-3, 20.0) - 20.0 * q
     np.testing.assert_allclose(ringer.GetOutputPort("velocity_command").Eval(context), expected,
                                atol=1e-12)
-    simulator.AdvanceTo(1.006)
+    after = first_update + 0.001
+    simulator.AdvanceTo(after)
     status = ringer.Status(context)
     assert (status.segment, status.mode) == (1, Mode.TO_BELL)
     assert status.segment_start == approach  # on schedule, not the update's time
+    assert status.on_schedule
     np.testing.assert_allclose(ringer.GetOutputPort("velocity_command").Eval(context),
-                               _direct(plan.swing, 1.006 - approach, 0.5e-3, 20.0) - 20.0 * q,
+                               _direct(plan.swing, after - approach, 0.5e-3, 20.0) - 20.0 * q,
                                atol=1e-12)
-    assert DEFAULT_RINGER_PERIOD == pytest.approx(5e-3)
+
+
+def _drive_bell_ringer(plan, positions, end_time=100.0, gain=20.0):
+    """Runs MakeBellRinger's diagram with the ee placed by hand: `positions` is a list of
+    (from time, ee position). Yields (t, the diagram's command, the state machine's own
+    command, its status) every 10 ms."""
+    diagram, ringer = MakeBellRinger(plan, BELL, B, TOLERANCE, end_time=end_time,
+                                     position_gain=gain)
+    context = diagram.CreateDefaultContext()
+    ringer_context = ringer.GetMyContextFromRoot(context)
+    rng = np.random.default_rng(5)
+    simulator = Simulator(diagram, context)
+    for t in np.arange(0.0, 9.0, 0.01):
+        p = [p for start, p in positions if start <= t][-1]
+        diagram.GetInputPort("ee_pose").FixValue(context, [*p, 0.0, 0.0, 0.0])
+        diagram.GetInputPort("arm_state").FixValue(context, rng.normal(scale=0.1, size=12))
+        simulator.AdvanceTo(t + 0.0037)  # between updates and between the 10 ms samples
+        yield (context.get_time(), diagram.GetOutputPort("velocity_command").Eval(context),
+               ringer.GetOutputPort("velocity_command").Eval(ringer_context),
+               ringer.Status(ringer_context))
+
+
+def test_nominal_command_is_the_state_machine_command_on_schedule():
+    # Goals reached on time (the approach ends at 1.0013 s at B, swings of 2.0027 s): the
+    # command comes from the C++ path, and agrees with the state machine's own.
+    plan = _plan(1.0013, 2.0027)
+    at_goal = [(0.0, B), (1.1, BELL), (3.1, B), (5.1, BELL), (7.1, B)]
+    for t, command, own, status in _drive_bell_ringer(plan, at_goal):
+        assert status.on_schedule, t
+        np.testing.assert_allclose(command, own, rtol=0, atol=1e-12, err_msg=f"t = {t}")
+    assert len(status.strikes) == 2
+
+
+def test_missed_goal_switches_to_the_state_machine_command():
+    # B is reached only at 2 s, long after the approach's end: off schedule, the state machine
+    # waits for B and restarts from then, and its command is the one passed on.
+    plan = _plan(1.0013, 2.0027)
+    late = [(0.0, AWAY), (2.0, B), (2.5, BELL)]
+    seen_off = False
+    for t, command, own, status in _drive_bell_ringer(plan, late):
+        if not status.on_schedule:
+            seen_off = True
+            np.testing.assert_array_equal(command, own)
+        if t > 1.0013 + DEFAULT_RINGER_PERIOD + 0.001:
+            assert not status.on_schedule, t
+    assert seen_off
+    assert status.segment >= 1 and status.segment_start >= 2.0
 
 
 def test_an_update_that_changes_nothing_keeps_the_state():

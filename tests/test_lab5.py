@@ -38,6 +38,9 @@ def test_default_scene_reaches_the_bound(default_results):
     assert results["planned_acceleration_ratio"] <= 1.0
     assert results["max_velocity_ratio"] <= 1.02
     assert results["max_acceleration_ratio"] <= 1.02
+    # Every goal reached in time: the whole run on the C++ nominal command.
+    assert results["on_schedule"] is True
+    assert results["ringer_strikes"] == results["strikes"]
 
 
 def test_default_scene_timing_against_spec_bound(default_results):
