@@ -15,7 +15,6 @@ microsecond a pose), so the single-pose and batch functions share one implementa
 Poses as 6-vectors are `[x, y, z, roll, pitch, yaw]` with R = Rz(yaw) Ry(pitch) Rx(roll).
 """
 
-import heapq
 import math
 
 import numpy as np
@@ -123,15 +122,14 @@ def _rotation_defects(R):
     return defects, determinant
 
 
-def _check_transforms(entries, name: str, first_index: int = 0) -> None:
+def _check_transforms(R, last_row, name: str, first_index: int = 0) -> None:
     """Raises ValueError unless the transforms hold rotations and a [0, 0, 0, 1] last row.
 
     Args:
-        entries: the 16 entries of each transform, row by row (floats, or arrays with one
-            entry per transform).
+        R: the rows of the transforms' rotation parts (3 x 3 entries), `last_row` their last
+            rows (4 entries): floats, or arrays with one entry per transform.
         name: the argument's name for the message; `first_index` numbers array entries.
     """
-    R = [entries[0:3], entries[4:7], entries[8:11]]
     defects, determinant = _rotation_defects(R)
     if isinstance(determinant, float):
         # The common case by comparisons alone; the measures of the message otherwise.
@@ -145,10 +143,10 @@ def _check_transforms(entries, name: str, first_index: int = 0) -> None:
                     f"{name} does not hold a rotation matrix "
                     f"(|R^T R - I| = {orthogonality:.2e}, det = {determinant:.3f})"
                 )
-        x, y, z, w = entries[12:16]
+        x, y, z, w = last_row
         if x == 0.0 and y == 0.0 and z == 0.0 and w == 1.0:
             return
-        last_row = max(abs(x), abs(y), abs(z), abs(w - 1.0))
+        last_row_error = max(abs(x), abs(y), abs(z), abs(w - 1.0))
     else:
         orthogonality = np.maximum.reduce([np.abs(defect) for defect in defects])
         bad = np.flatnonzero((orthogonality > 1e-6) | (determinant < 0))
@@ -158,22 +156,26 @@ def _check_transforms(entries, name: str, first_index: int = 0) -> None:
                 f"{name}[{first_index + index}] does not hold a rotation matrix "
                 f"(|R^T R - I| = {orthogonality[index]:.2e}, det = {determinant[index]:.3f})"
             )
-        last_row = max(np.abs(entries[12]).max(), np.abs(entries[13]).max(),
-                       np.abs(entries[14]).max(), np.abs(entries[15] - 1.0).max())
-    if last_row > 1e-12:
+        x, y, z, w = last_row
+        last_row_error = max(np.abs(x).max(), np.abs(y).max(), np.abs(z).max(),
+                             np.abs(w - 1.0).max())
+    if last_row_error > 1e-12:
         raise ValueError(f"{name} must have [0, 0, 0, 1] as its last row")
 
 
-def _as_transform(X, name: str = "X") -> tuple[np.ndarray, list]:
-    """Checks one transform; returns it as an array and as 16 floats, row by row."""
+def _as_transform(X, name: str = "X") -> tuple[np.ndarray, tuple, tuple]:
+    """Checks one transform; returns it as an array, and as the rows of its rotation and its
+    translation in floats."""
     array = _as_float_array(X, name)
     if array.shape != (4, 4):
         raise ValueError(f"{name} must have shape (4, 4), got {array.shape}")
     entries = array.ravel().tolist()
     if not _all_finite(entries):
         raise ValueError(f"{name} must be finite, got {array.tolist()}")
-    _check_transforms(entries, name)
-    return array, entries
+    r00, r01, r02, x, r10, r11, r12, y, r20, r21, r22, z, *last_row = entries
+    R = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+    _check_transforms(R, last_row, name)
+    return array, R, (x, y, z)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,18 +333,28 @@ class _ScalarMath:
     def wrap(q: float, near: float, joint: int) -> tuple[float, bool]:
         """See `_ArrayMath.wrap`: the same arithmetic, with a shortcut for the common case."""
         lower, upper = _LOWER[joint], _UPPER[joint]
-        if lower <= q <= upper and -3.0 < near - q < 3.0:
-            # Shift 0: q itself is the representative nearest to near. (Clamping near would
-            # not change this: a near it moves is more than pi from every q within the limits.)
-            return q, True
+        if lower <= q <= upper:
+            difference = near - q
+            if -3.0 < difference < 3.0:
+                # Shift 0: q itself is the representative nearest to near. (Clamping near would
+                # not change this: a near it moves is more than pi from every q within the
+                # limits.)
+                return q, True
+            if -9.0 < difference < 9.0 and q + TWO_PI > upper and q - TWO_PI < lower:
+                # q is the only representative within the limits; near (clamped, no farther)
+                # is less than 1.5 turns away, so below the shift is -1, 0 or 1 and then 0.
+                return q + 0.0, True
         near_lower, near_upper = _NEAR_LOWER[joint], _NEAR_UPPER[joint]
         near = near_lower if near < near_lower else near_upper if near > near_upper else near
         shift = round((near - q) * INV_TWO_PI)
         wrapped = q + TWO_PI * shift
-        if wrapped < lower or wrapped > upper:
-            shift += 1 if wrapped < lower else -1
+        if wrapped < lower:
+            shift += 1
             wrapped = q + TWO_PI * shift
-        if lower <= wrapped <= upper and abs(shift) <= 2:
+        elif wrapped > upper:
+            shift -= 1
+            wrapped = q + TWO_PI * shift
+        if lower <= wrapped <= upper and -2 <= shift <= 2:
             return wrapped, True
         middle = _MIDDLE[joint]
         return middle + math.remainder(q - middle, TWO_PI), False
@@ -396,14 +408,14 @@ class _ArrayMath:
         """Moves joint angles by multiples of 2 pi into the joint's limits, nearest to `near`.
 
         Of the representatives q + 2 pi k, k = -2 ... 2, within the limits (with
-        LIMIT_TOLERANCE) the one nearest to `near` (a float, clamped here to within pi of the
-        limits); where there is none, the one nearest the limits' middle, flagged false.
+        LIMIT_TOLERANCE) the one nearest to `near` (clamped here to within pi of the limits);
+        where there is none, the one nearest the limits' middle, flagged false.
 
         Returns:
             (wrapped angles, within limits: an array, or True when all are).
         """
         lower, upper = _LOWER[joint], _UPPER[joint]
-        near = min(max(near, _NEAR_LOWER[joint]), _NEAR_UPPER[joint])
+        near = _ArrayMath.clip(near, _NEAR_LOWER[joint], _NEAR_UPPER[joint])
         shift = np.rint((near - q) * INV_TWO_PI)
         # (The tests below skip the work that most calls do not need.)
         wrapped = q + TWO_PI * shift if shift.any() else q
@@ -638,11 +650,10 @@ def _solve_arms(R, p, q_near, math_):
     nonzero_length = length > 0.0
     safe_length = where(nonzero_length, length, 1.0)
     sin_delta = (_A2 * sine3 + _D4) / safe_length
-    elbows = [
-        (wrap(atan2(sine3, cos3), q3_near, 2), atan2(elbow_py, px),
-         where(nonzero_length, _A2 * cos3 / safe_length, 1.0))
-        for cos3, elbow_py in ((cosine3, py), (-cosine3, -py))
-    ]
+    elbows = []
+    for cos3, elbow_py in ((cosine3, py), (-cosine3, -py)):
+        elbows.append((wrap(atan2(sine3, cos3), q3_near, 2), atan2(elbow_py, px),
+                       where(nonzero_length, _A2 * cos3 / safe_length, 1.0)))
 
     # The wrist's rotation in DH frame 3 is M = R_03^T R_BE. With R_03 = Rz(theta1) Rx(pi/2)
     # Rz(theta23), rows 0 and 1 of M turn a_j = c1 R_0j + s1 R_1j and R_2j by theta23; row 2
@@ -688,8 +699,8 @@ def _solve_branches(R, p, q_near, math_):
 
 
 def _solve_wrist(arm, R, reference, math_):
-    """The two wrist branches of one arm branch (an entry of `_solve_arms`'s arms), from
-    M = R_03^T R_BE = Ry(a) Rz(b) Ry(c) with theta4 = -a, theta5 = b, theta6 = -c.
+    """The two wrist branches of one arm branch (an entry of `_solve_arms`'s arms): b and -b,
+    with a and c turned by pi (see `_wrist_pair`).
 
     Args:
         reference: q_near's part (`_solve_arms`): a = -q4_near, its cosine and sine, and the
@@ -698,8 +709,35 @@ def _solve_wrist(arm, R, reference, math_):
     Returns:
         Two (six wrapped angles, six within-limits flags).
     """
-    sqrt, atan2, where, wrap = math_.sqrt, math_.atan2, math_.where, math_.wrap
-    angles, c23, s23, (a0, a1, a2), (m20, m21, m22) = arm
+    wrap = math_.wrap
+    theta5, a_terms, c_terms = _wrist_pair(arm, R, math_)
+    (q1, inside1), (q2, inside2), (q3, inside3) = arm[0]
+    near4, near5, near6 = reference[3:]
+    branches = []
+    for flip in (0, 1):
+        angle_a, cos_a, sin_a = _wrist_a(a_terms, flip, reference, math_)
+        q4, inside4 = wrap(-angle_a, near4, 3)
+        q5, inside5 = wrap(theta5[flip] - _Q5_OFFSET, near5, 4)
+        q6, inside6 = wrap(-_wrist_c(c_terms, flip, cos_a, sin_a, math_), near6, 5)
+        branches.append(((q1, q2, q3, q4, q5, q6),
+                         (inside1, inside2, inside3, inside4, inside5, inside6)))
+    return branches
+
+
+# The wrist in three steps, so that ik_nearest can stop after any of them: `_wrist_pair` gives
+# theta5 of both wrist branches, `_wrist_a` then theta4 of one, `_wrist_c` its theta6.
+
+
+def _wrist_pair(arm, R, math_):
+    """The wrist's rotation of one arm branch, M = R_03^T R_BE = Ry(a) Rz(b) Ry(c) with
+    theta4 = -a, theta5 = b, theta6 = -c, and b of its two wrist branches.
+
+    Returns:
+        ((theta5 of wrist branch 0, of branch 1), the terms of M `_wrist_a` needs, those
+        `_wrist_c` needs).
+    """
+    sqrt, atan2, where = math_.sqrt, math_.atan2, math_.where
+    _, c23, s23, (a0, a1, a2), (m20, m21, m22) = arm
     r20, r21, r22 = R[2]
     m00, m01, m02 = c23 * a0 + s23 * r20, c23 * a1 + s23 * r21, c23 * a2 + s23 * r22
     m10, m11, m12 = c23 * r20 - s23 * a0, c23 * r21 - s23 * a1, c23 * r22 - s23 * a2
@@ -713,32 +751,32 @@ def _solve_wrist(arm, R, reference, math_):
     # Ry(a) Rz(b) Ry(c) has M[2,1] = sin a sin b and M[0,1] = -cos a sin b.
     norm_a = sqrt(m21 * m21 + m01 * m01)
     safe_norm_a = where(norm_a > 0.0, norm_a, 1.0)
-    (q1, inside1), (q2, inside2), (q3, inside3) = angles
-    near_a, cos_near_a, sin_near_a, near4, near5, near6 = reference
-    branches = []
-    for y5, y_a, x_a in ((sine5, m21, -m01), (-sine5, -m21, m01)):
-        # The two wrist branches: b and -b, with a (and c) turned by pi.
-        theta5 = atan2(y5, cosine5)
-        sin5 = y5 / safe_norm5
-        regular_a = atan2(y_a, x_a)
-        # Near the wrist singularity (joints 4 and 6 aligned) only a + c or a - c is defined:
-        # keep joint 4 at q_near where that changes the pose by less than
-        # WRIST_SPLIT_TOLERANCE (the error of doing so is |sin b| |a_near - a|).
-        use_near = sine5 * math_.abs_angle(near_a - regular_a) < WRIST_SPLIT_TOLERANCE
-        angle_a, cos_a, sin_a = math_.where_each(
-            use_near, (near_a, cos_near_a, sin_near_a),
-            (regular_a, x_a / safe_norm_a, y_a / safe_norm_a),
-        )
-        # Given a, c follows exactly from Ry(c) = Rz(-b) Ry(-a) M (its row 0).
-        n00 = cos5 * (cos_a * m00 - sin_a * m20) + sin5 * m10
-        n02 = cos5 * (cos_a * m02 - sin_a * m22) + sin5 * m12
-        angle_c = atan2(n02, n00)
-        q4, inside4 = wrap(-angle_a, near4, 3)
-        q5, inside5 = wrap(theta5 - _Q5_OFFSET, near5, 4)
-        q6, inside6 = wrap(-angle_c, near6, 5)
-        branches.append(((q1, q2, q3, q4, q5, q6),
-                         (inside1, inside2, inside3, inside4, inside5, inside6)))
-    return branches
+    return ((atan2(sine5, cosine5), atan2(-sine5, cosine5)), (m01, m21, sine5, safe_norm_a),
+            (m00, m02, m10, m12, m20, m22, sine5, safe_norm5, cos5))
+
+
+def _wrist_a(a_terms, flip, reference, math_):
+    """(a, cos a, sin a) of wrist branch `flip` (0 or 1) from `_wrist_pair`'s a-terms."""
+    m01, m21, sine5, safe_norm_a = a_terms
+    near_a, cos_near_a, sin_near_a = reference[:3]
+    y_a, x_a = (m21, -m01) if flip == 0 else (-m21, m01)
+    regular_a = math_.atan2(y_a, x_a)
+    # Near the wrist singularity (joints 4 and 6 aligned) only a + c or a - c is defined: keep
+    # joint 4 at q_near where that changes the pose by less than WRIST_SPLIT_TOLERANCE (the
+    # error of doing so is |sin b| |a_near - a|).
+    use_near = sine5 * math_.abs_angle(near_a - regular_a) < WRIST_SPLIT_TOLERANCE
+    return math_.where_each(use_near, (near_a, cos_near_a, sin_near_a),
+                            (regular_a, x_a / safe_norm_a, y_a / safe_norm_a))
+
+
+def _wrist_c(c_terms, flip, cos_a, sin_a, math_):
+    """c of wrist branch `flip` given its a (cosine and sine), from `_wrist_pair`'s c-terms:
+    exactly, from Ry(c) = Rz(-b) Ry(-a) M (its row 0)."""
+    m00, m02, m10, m12, m20, m22, sine5, safe_norm5, cos5 = c_terms
+    sin5 = (sine5 if flip == 0 else -sine5) / safe_norm5
+    n00 = cos5 * (cos_a * m00 - sin_a * m20) + sin5 * m10
+    n02 = cos5 * (cos_a * m02 - sin_a * m22) + sin5 * m12
+    return math_.atan2(n02, n00)
 
 
 # The check of a solution is its forward kinematics, evaluated in DH frame 3 so that a wrist
@@ -814,9 +852,9 @@ def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
         stop = min(start + _BATCH_CHUNK, count)
         # One contiguous array per matrix entry: every operation below runs along the poses.
         entries = np.ascontiguousarray(X[start:stop].reshape(-1, 16).T)
-        _check_transforms(entries, "X", start)
         R = (entries[0:3], entries[4:7], entries[8:11])
         p = (entries[3], entries[7], entries[11])
+        _check_transforms(R, entries[12:16], "X", start)
         reachable, _, branches = _solve_branches(R, p, q_near, _ArrayMath)
         columns = np.empty((NUM_BRANCHES * NUM_JOINTS, stop - start))
         cos_sin = _ArrayMath.cos_sin
@@ -837,10 +875,9 @@ def _check_one(X, q_near):
     Returns:
         (rows of R_BE, p_BE, q_near as floats; q = 0 for None).
     """
-    entries = _as_transform(X, "X")[1]
+    _, R, p = _as_transform(X, "X")
     q_near = [0.0] * NUM_JOINTS if q_near is None else _as_vector(q_near, "q_near")
-    R = (entries[0:3], entries[4:7], entries[8:11])
-    return R, (entries[3], entries[7], entries[11]), q_near
+    return R, p, q_near
 
 
 def _distance(q, q_near) -> float:
@@ -903,43 +940,74 @@ def ik_nearest(X, q_near) -> np.ndarray:
         raise ValueError("q_near must be six joint positions, got None")
     R, p, q_near = _check_one(X, q_near)
     reachable, reach_excess, arms, reference = _solve_arms(R, p, q_near, _ScalarMath)
-    if reachable:
-        q = _nearest_confirmed(arms, R, p, q_near, reference)
-        if q is not None:
-            return np.array(q)
+    q = _nearest_within_limits(arms, q_near, R, reference) if reachable else None
+    if q is not None and _reproduces(q, R, p):
+        return np.array(q)
     branches = [branch for arm in arms for branch in _solve_wrist(arm, R, reference, _ScalarMath)]
+    if q is not None:
+        # The forward kinematics does not confirm the nearest branch (R is a rotation only to
+        # 1e-6, or the pose is at the edge of the workspace): the nearest it confirms, as ik_all.
+        for index in _by_distance(branches, q_near):
+            if _reproduces(branches[index][0], R, p):
+                return np.array(branches[index][0])
     raise UnreachablePoseError(_explain_failure(R, p, reachable, reach_excess, branches))
 
 
-def _nearest_confirmed(arms, R, p, q_near, reference):
-    """The branch within the limits nearest to q_near (ties: the lower branch index) that the
-    forward kinematics confirms, or None.
+def _nearest_within_limits(arms, q_near, R, reference):
+    """The branch within the limits nearest to q_near (Euclidean; ties: the lower branch
+    index, as `_by_distance`), or None; not checked by the forward kinematics.
 
-    A wrist pair is solved only while its arm angles alone are no farther from q_near than the
-    best branch found so far, and a branch is checked only when it is the nearest left.
+    The arm branches are taken nearest first and the wrist's angles one at a time (theta5,
+    theta4, theta6), each branch dropped as soon as the angles so far put it farther from q_near
+    than the best one yet: the squares summed so far, in `_distance`'s order, never exceed its
+    sum.
     """
-    n1, n2, n3 = q_near[0], q_near[1], q_near[2]
+    wrap = _ScalarMath.wrap
+    sqrt = math.sqrt
+    n1, n2, n3, n4, n5, n6 = q_near
     arm_order = []
     for k, arm in enumerate(arms):
         (q1, inside1), (q2, inside2), (q3, inside3) = arm[0]
         if inside1 and inside2 and inside3:
             d1, d2, d3 = q1 - n1, q2 - n2, q3 - n3
-            arm_order.append((math.sqrt(d1 * d1 + d2 * d2 + d3 * d3), k))
+            squares = d1 * d1 + d2 * d2 + d3 * d3
+            arm_order.append((sqrt(squares), k, squares))
     arm_order.sort()
-    arm_order.append((math.inf, None))
-    candidates = []  # heap of (distance, branch index, angles)
-    for arm_distance, k in arm_order:
-        # Every branch of this arm and the ones after is at least arm_distance away: the
-        # candidates nearer than that are checked first.
-        while candidates and candidates[0][0] < arm_distance:
-            q = heapq.heappop(candidates)[2]
-            if _reproduces(q, R, p):
-                return q
-        if k is None:
-            return None
-        for flip, (q, inside) in enumerate(_solve_wrist(arms[k], R, reference, _ScalarMath)):
-            if inside[3] and inside[4] and inside[5]:
-                heapq.heappush(candidates, (_distance(q, q_near), 2 * k + flip, q))
+    best = None
+    best_distance = math.inf
+    for arm_distance, k, arm_squares in arm_order:
+        if arm_distance > best_distance:
+            break  # so are the arm branches after this one
+        theta5, a_terms, c_terms = _wrist_pair(arms[k], R, _ScalarMath)
+        flips = []
+        for flip in (0, 1):
+            q5, inside5 = wrap(theta5[flip] - _Q5_OFFSET, n5, 4)
+            if inside5:
+                d5 = q5 - n5
+                flips.append((arm_squares + d5 * d5, flip, q5, d5))
+        if len(flips) == 2 and flips[1][0] < flips[0][0]:
+            flips.reverse()  # the nearer first: it may rule the other out
+        for bound, flip, q5, d5 in flips:
+            if sqrt(bound) > best_distance:
+                continue
+            angle_a, cos_a, sin_a = _wrist_a(a_terms, flip, reference, _ScalarMath)
+            q4, inside4 = wrap(-angle_a, n4, 3)
+            if not inside4:
+                continue
+            d4 = q4 - n4
+            squares = arm_squares + d4 * d4 + d5 * d5
+            if sqrt(squares) > best_distance:
+                continue
+            q6, inside6 = wrap(-_wrist_c(c_terms, flip, cos_a, sin_a, _ScalarMath), n6, 5)
+            if not inside6:
+                continue
+            d6 = q6 - n6
+            distance = sqrt(squares + d6 * d6)  # = _distance(q, q_near)
+            index = 2 * k + flip
+            if best is None or (distance, index) < (best_distance, best[0]):
+                (q1, _), (q2, _), (q3, _) = arms[k][0]
+                best, best_distance = (index, (q1, q2, q3, q4, q5, q6)), distance
+    return None if best is None else best[1]
 
 
 def _explain_failure(R, p, reachable, reach_excess, branches) -> str:

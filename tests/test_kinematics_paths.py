@@ -1,13 +1,14 @@
 """The two evaluation paths of `anno_drake.kinematics` against each other and against a
 candidate search: one pose on Python floats (`ik_all`, `ik_nearest`), many on numpy arrays
-(`ik_batch`), processed in chunks; `ik_nearest` solves only the branches that can be nearest.
+(`ik_batch`), processed in chunks; `ik_nearest` solves only the branches that can be nearest,
+a wrist angle at a time, and confirms only the nearest by the forward kinematics.
 """
 
 import numpy as np
 import pytest
 
 from anno_drake import kinematics
-from anno_drake.kinematics import fk_batch, ik_all, ik_batch, ik_nearest
+from anno_drake.kinematics import UnreachablePoseError, fk_batch, ik_all, ik_batch, ik_nearest
 from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
 
 PI = np.pi
@@ -45,7 +46,7 @@ def test_wrap_matches_a_candidate_search(joint):
         assert inside == expected_inside == array_inside[i]
         if inside:
             assert wrapped == pytest.approx(expected, abs=1e-14)
-            assert array_wrapped[i] == pytest.approx(expected, abs=1e-14)
+            assert wrapped == array_wrapped[i]  # the same arithmetic
         else:  # the representative nearest the limits' middle
             middle = 0.5 * (POSITION_LOWER[joint] + POSITION_UPPER[joint])
             assert abs(wrapped - middle) <= PI + 1e-12
@@ -93,6 +94,106 @@ def test_ik_nearest_is_the_first_of_ik_all_for_any_reference():
     ])
     for q, q_near in zip(q_all, q_near_all, strict=True):
         X = kinematics.fk(q)
+        np.testing.assert_array_equal(ik_nearest(X, q_near), ik_all(X, q_near=q_near)[0])
+
+
+def _edge_transforms(rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(joint vectors, shape (count, 6); ee transforms, fk of them): a sixth of them as
+    `_hard_joint_vectors`, a sixth at joint limits, a sixth with the wrist centre on or next to
+    the base axis, a sixth moved radially to or past the edge of the workspace, and a sixth
+    with a rotation that is one only to 3e-9 or 1e-8 (accepted as one; then some branches or
+    none reproduce the pose to 1e-9, so that the nearest branch may not be the answer)."""
+    sixth = count // 6
+    q = rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(count, 6))
+    q[:sixth] = _hard_joint_vectors(rng, sixth)
+    at_limit = rng.random((sixth, 6)) < 0.5
+    q[sixth:2 * sixth] = np.where(
+        at_limit, np.where(rng.random((sixth, 6)) < 0.5, POSITION_LOWER, POSITION_UPPER),
+        q[sixth:2 * sixth],
+    ) + rng.choice([0.0, 1e-13, -1e-13, 1e-9], (sixth, 6))
+    # q2 = 0 and q3 = pi/2: the arm straight up, the wrist centre on joint 1's axis.
+    q[2 * sixth:3 * sixth, 1] = rng.choice([0.0, 1e-13, -1e-10, 1e-7], sixth)
+    q[2 * sixth:3 * sixth, 2] = PI / 2
+    X = fk_batch(q)
+    moved = X[3 * sixth:4 * sixth]
+    wrist = moved[:, :3, 3] + kinematics._D6 * moved[:, :3, 1] - [0.0, 0.0, kinematics._H1]
+    scale = (kinematics._A2 + kinematics._D4) / np.linalg.norm(wrist, axis=1) * rng.choice(
+        [1.0 - 1e-9, 1.0 - 1e-13, 1.0, 1.0 + 1e-13, 1.0 + 1e-6, 1.3], sixth
+    )
+    moved[:, :3, 3] += (scale[:, None] - 1.0) * wrist
+    rows, columns = rng.integers(0, 3, (2, sixth))
+    X[np.arange(4 * sixth, 5 * sixth), rows, columns] += rng.choice(
+        [-1e-8, -3e-9, 3e-9, 3e-9, 1e-8], sixth
+    )
+    return q, X
+
+
+def test_ik_nearest_is_the_first_of_ik_all_and_reproduces_the_pose():
+    # On 3000 poses and a reference each: near the joint vector of the pose (or of the pose
+    # before it was moved), anywhere within the limits, or far outside them. Equal bit for
+    # bit: the same branch, the same angles.
+    rng = np.random.default_rng(14)
+    count = 3000
+    q_all, X_all = _edge_transforms(rng, count)
+    q_near_all = rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(count, 6))
+    q_near_all[::3] = rng.uniform(-20.0, 20.0, size=q_near_all[::3].shape)
+    q_near_all[1::3] = q_all[1::3] + rng.normal(scale=0.01, size=q_near_all[1::3].shape)
+    solutions = []
+    for X, q_near in zip(X_all, q_near_all, strict=True):
+        expected = ik_all(X, q_near=q_near)
+        if len(expected):
+            q = ik_nearest(X, q_near)
+            np.testing.assert_array_equal(q, expected[0])
+            solutions.append((q, X))
+        else:
+            with pytest.raises(UnreachablePoseError):
+                ik_nearest(X, q_near)
+    assert count // 2 < len(solutions) < count  # both kinds, in numbers
+    q, X = map(np.array, zip(*solutions))
+    assert np.all(q >= POSITION_LOWER - LIMIT_TOLERANCE)
+    assert np.all(q <= POSITION_UPPER + LIMIT_TOLERANCE)
+    X_q = fk_batch(q)
+    assert np.linalg.norm(X_q[:, :3, 3] - X[:, :3, 3], axis=1).max() <= 1e-9 + 1e-15
+    R = np.swapaxes(X_q[:, :3, :3], 1, 2) @ X[:, :3, :3]
+    skew = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]])
+    trace = np.trace(R, axis1=1, axis2=2)
+    angle = np.arctan2(0.5 * np.linalg.norm(skew, axis=0), 0.5 * (trace - 1.0))
+    assert angle.max() <= 1e-9 + 1e-15
+
+
+def test_ik_nearest_falls_back_to_the_nearest_confirmed_branch(monkeypatch):
+    # The forward kinematics rejects a branch within the limits only at the edges (a rotation
+    # to 1e-6, the reach clipped); here it is made to reject ik_nearest's own answer, and the
+    # next one must again be ik_all's first (or none, ik_nearest raising).
+    rng = np.random.default_rng(15)
+    _, X_all = _edge_transforms(rng, 300)
+    q_near_all = rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(300, 6))
+    reproduces = kinematics._reproduces
+    rejected = set()
+    monkeypatch.setattr(kinematics, "_reproduces",
+                        lambda q, R, p: tuple(q) not in rejected and reproduces(q, R, p))
+    fallbacks = 0
+    for X, q_near in zip(X_all, q_near_all, strict=True):
+        rejected.clear()
+        try:
+            rejected.add(tuple(ik_nearest(X, q_near).tolist()))
+        except UnreachablePoseError:
+            continue
+        expected = ik_all(X, q_near=q_near)
+        if len(expected):
+            np.testing.assert_array_equal(ik_nearest(X, q_near), expected[0])
+            fallbacks += 1
+        else:
+            with pytest.raises(UnreachablePoseError, match="joint limit|no branch"):
+                ik_nearest(X, q_near)
+    assert fallbacks > 100
+
+
+def test_ik_nearest_with_a_reference_too_far_for_the_distances():
+    # Squares of 1e200 overflow: every branch is infinitely far, and the tie goes to the lower
+    # branch index, as in ik_all.
+    X = kinematics.fk([0.3, -0.2, 0.5, 0.4, 1.0, 0.2])
+    for q_near in ([1e200] * 6, [1e200, -1e200, 0.0, 0.0, 0.0, 1e200]):
         np.testing.assert_array_equal(ik_nearest(X, q_near), ik_all(X, q_near=q_near)[0])
 
 
