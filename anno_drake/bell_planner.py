@@ -15,6 +15,7 @@ far side, over its top and past its near side. The fastest one that passes a den
 check wins.
 """
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -55,37 +56,67 @@ class PlanningError(RuntimeError):
 
 
 class Segment:
-    """A joint trajectory over [0, duration], possibly a time-reversed B-spline."""
+    """A joint trajectory over [0, duration]: a B-spline, possibly time-reversed, possibly
+    after a rest at its first point.
 
-    def __init__(self, spline: BsplineTrajectory, reverse: bool = False):
+    Args:
+        spline: the motion, over [spline.start_time(), spline.end_time()].
+        reverse: run it backwards.
+        rest: seconds at rest at the spline's first point before it starts (in forward time;
+            reversed, the rest comes last).
+    """
+
+    def __init__(self, spline: BsplineTrajectory, reverse: bool = False, rest: float = 0.0):
+        if not (math.isfinite(rest) and rest >= 0.0):
+            raise ValueError(f"rest must be a non-negative time, got {rest!r}")
         self._spline = spline
         self._velocity = spline.MakeDerivative(1)
         self._acceleration = spline.MakeDerivative(2)
         self._reverse = reverse
-        self.duration = spline.end_time() - spline.start_time()
+        self._rest = float(rest)
+        self._moving = spline.end_time() - spline.start_time()
+        self.duration = self._rest + self._moving
 
     def Reversed(self) -> "Segment":
-        return Segment(self._spline, not self._reverse)
+        return Segment(self._spline, not self._reverse, self._rest)
 
-    def _time(self, t: float) -> float:
+    def Stretched(self, factor: float, rest: float = 0.0) -> "Segment":
+        """The same path `factor` times slower (velocities / factor, accelerations /
+        factor^2, a rest factor times longer), after `rest` more seconds at rest."""
+        if not (math.isfinite(factor) and factor > 0.0):
+            raise ValueError(f"factor must be positive, got {factor!r}")
+        start = self._spline.start_time()
+        basis = self._spline.basis()
+        knots = [start + factor * (knot - start) for knot in basis.knots()]
+        spline = BsplineTrajectory(BsplineBasis(basis.order(), knots),
+                                   self._spline.control_points())
+        return Segment(spline, self._reverse, factor * self._rest + rest)
+
+    def _forward(self, t: float) -> float:
+        """Forward time since the segment's start (the rest included), clamped to it."""
         t = min(max(t, 0.0), self.duration)
         return self.duration - t if self._reverse else t
 
+    def _spline_time(self, forward: float) -> float:
+        return self._spline.start_time() + min(max(forward - self._rest, 0.0), self._moving)
+
     def value(self, t: float) -> np.ndarray:
-        return self._spline.value(self._time(t)).ravel()
+        return self._spline.value(self._spline_time(self._forward(t))).ravel()
 
     def velocity(self, t: float) -> np.ndarray:
         """Joint velocities; zero outside [0, duration], where the segment holds its ends."""
-        if not 0.0 <= t <= self.duration:
+        forward = self._forward(t)
+        if not 0.0 <= t <= self.duration or forward < self._rest:
             return np.zeros(NUM_JOINTS)
-        v = self._velocity.value(self._time(t)).ravel()
+        v = self._velocity.value(self._spline_time(forward)).ravel()
         return -v if self._reverse else v
 
     def acceleration(self, t: float) -> np.ndarray:
         """Joint accelerations; zero outside [0, duration]."""
-        if not 0.0 <= t <= self.duration:
+        forward = self._forward(t)
+        if not 0.0 <= t <= self.duration or forward < self._rest:
             return np.zeros(NUM_JOINTS)
-        return self._acceleration.value(self._time(t)).ravel()
+        return self._acceleration.value(self._spline_time(forward)).ravel()
 
     def pieces(self) -> tuple[list[float], int]:
         """Where the segment's polynomial pieces meet and their degree.
@@ -95,8 +126,10 @@ class Segment:
             a piecewise polynomial of that degree with these breaks reproduces the segment.
         """
         start = self._spline.start_time()
-        times = sorted({knot - start for knot in self._spline.basis().knots()})
-        times = [min(max(t, 0.0), self.duration) for t in times]
+        times = sorted({self._rest + min(max(knot - start, 0.0), self._moving)
+                        for knot in self._spline.basis().knots()})
+        if self._rest > 0.0:
+            times = [0.0, *times]
         if self._reverse:
             times = [self.duration - t for t in reversed(times)]
         return times, self._spline.basis().order() - 1
@@ -150,6 +183,43 @@ class BellPlan:
             return np.zeros(0)
         count = int(math.floor((duration - first) / self.cycle_time + 1e-9)) + 1
         return first + self.cycle_time * np.arange(count)
+
+
+def AlignPlanToSteps(plan: BellPlan, step: float) -> BellPlan:
+    """The plan on a simulation's time grid: every segment a whole number of steps long.
+
+    The arm is then at B and at the bell exactly at a step of a simulation with that step (a
+    swing ending between steps is seen a fraction of a step early or late, about 5e-8 m away
+    at 2 ms). The swing and the approach are stretched by the same factor (the swing's
+    duration rounded up to whole steps over its duration, at most one step per swing), which
+    keeps the two C2 where they meet at B, and the approach starts with a rest at A (less than
+    a step) so that it too ends on a step. Peak velocity and acceleration only go down.
+
+    Args:
+        plan: a plan from `PlanBellRinging`.
+        step: the simulation's step (s).
+    """
+    if not (math.isfinite(step) and step > 0.0):
+        raise ValueError(f"step must be a positive time, got {step!r}")
+
+    def steps(duration: float) -> int:
+        return max(1, math.ceil(duration / step - 1e-9))
+
+    factor = steps(plan.swing.duration) * step / plan.swing.duration
+    moving = factor * plan.approach.duration
+    rest = max(0.0, steps(moving) * step - moving)
+    start_speed = max(np.abs(plan.approach.velocity(0.0)).max(),
+                      np.abs(plan.approach.acceleration(0.0)).max())
+    if rest > 0.0 and start_speed > 1e-9:
+        raise ValueError(
+            "the approach must start at rest (zero velocity and acceleration) to wait at A, "
+            f"its largest is {start_speed:.3g}"
+        )
+    return dataclasses.replace(
+        plan, approach=plan.approach.Stretched(factor, rest), swing=plan.swing.Stretched(factor),
+        velocity_ratio=plan.velocity_ratio / factor,
+        acceleration_ratio=plan.acceleration_ratio / factor**2,
+    )
 
 
 def _rest_to_rest_bound(q_from, q_to, acceleration_limit) -> float:

@@ -3,7 +3,7 @@
 import bisect
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -18,6 +18,7 @@ from pydrake.systems.framework import (
     InputPortIndex,
     LeafSystem,
     State,
+    ValueProducer,
 )
 from pydrake.systems.primitives import Adder, MatrixGain, PortSwitch, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
@@ -25,14 +26,14 @@ from pydrake.trajectories import PiecewisePolynomial
 from anno_drake.bell_planner import BellPlan, Segment
 from anno_drake.limits import NUM_JOINTS
 
-# The state machine needs far less than the plant's 1 kHz: the ee stays within the strike
-# tolerance of B and of the bell for hundreds of milliseconds at every visit, and the velocity
-# command, evaluated at every step, already runs on into the next segment when an update comes
-# after a segment's end (see `_CalcVelocityCommand` and `MakeBellRinger`).
-DEFAULT_RINGER_PERIOD = 0.02
-# Distances change smoothly: sampling them every 5 ms instead of 2 ms moves Lab 5's least
-# clearance by less than 1e-6 m.
-DEFAULT_MONITOR_PERIOD = 5e-3
+# The state machine needs far less than the plant's rate: in Lab 5 the ee stays within the
+# strike tolerance of B for about 0.44 s and of the bell for about 0.56 s at every visit, and
+# the motion does not wait for it: the command runs on into the next segment at its planned
+# time (see `_CalcVelocityCommand` and `MakeBellRinger`).
+DEFAULT_RINGER_PERIOD = 0.05
+# Distances change smoothly (the ee moves at most 0.26 m/s in Lab 5, 2.6 mm in 10 ms):
+# sampling them every 10 ms instead of 5 ms moves Lab 5's least clearance by about 1e-6 m.
+DEFAULT_MONITOR_PERIOD = 0.01
 # Position feedback (1/s) on the planned q, added to the planned joint velocity.
 DEFAULT_POSITION_GAIN = 20.0
 
@@ -78,19 +79,21 @@ def _distance(p, point) -> float:
 
 
 class _SegmentCommand:
-    """A planned segment's share of the velocity command, qdot + (h/2) qddot + K q_plan, as a
-    function of the time since the segment's start.
+    """A planned segment's share of the velocity command as a function of the time t since the
+    segment's start: the plan's mean velocity over the step h the command is held for,
+    (q_plan(t + h) - q_plan(t)) / h, plus K q_plan(t).
 
     For the planner's cubic (and any C1 piecewise polynomial of degree <= 3) this is one cubic
-    per piece, rebuilt from the plan's values and velocities at the breaks (cubic Hermite
-    interpolation reproduces each piece) and evaluated by Horner's rule, instead of three
-    B-spline evaluations through Drake a step. Other segments are evaluated term by term.
+    per piece, qdot + (h/2) qddot + (h^2/6) qdddot + K q_plan, rebuilt from the plan's values
+    and velocities at the breaks (cubic Hermite interpolation reproduces each piece) and
+    evaluated by Horner's rule, instead of B-spline evaluations through Drake a step; in the
+    last step of a piece it runs the piece on. Other segments are evaluated as written above.
     """
 
-    def __init__(self, segment: Segment, half_step: float, gain: float):
+    def __init__(self, segment: Segment, step: float, gain: float):
         self.segment = segment
         self.duration = segment.duration
-        self._half_step, self._gain = half_step, gain
+        self._step, self._gain = float(step), float(gain)
         # After its end the segment holds its last point at rest.
         self.held = (gain * segment.value(segment.duration)).tolist()
         self._breaks, self._coefficients = self._Cubics()
@@ -101,9 +104,15 @@ class _SegmentCommand:
                             for piece in self._coefficients]
 
     def _Direct(self, t: float) -> np.ndarray:
-        segment = self.segment
-        return (segment.velocity(t) + self._half_step * segment.acceleration(t)
-                + self._gain * segment.value(t))
+        segment, h = self.segment, self._step
+        value = segment.value(t)
+        if t + h <= self.duration:
+            mean_velocity = (segment.value(t + h) - value) / h
+        else:
+            # The last step runs on past the end (into the next segment, or a hold): to second
+            # order, as the segment would go on.
+            mean_velocity = segment.velocity(t) + 0.5 * h * segment.acceleration(t)
+        return mean_velocity + self._gain * value
 
     def _Cubics(self):
         """(the breaks, the command's coefficients per piece (pieces, 6, 4), lowest power
@@ -111,7 +120,7 @@ class _SegmentCommand:
         breaks, degree = self.segment.pieces()
         if degree > 3 or len(breaks) < 2:
             return None, None
-        h, K = 2.0 * self._half_step, self._gain
+        h, K = self._step, self._gain
         coefficients = []
         for t0, t1 in zip(breaks[:-1], breaks[1:]):
             span = t1 - t0
@@ -121,20 +130,19 @@ class _SegmentCommand:
             a0, a1 = p0, m0
             a2 = (3.0 * (p1 - p0) / span - 2.0 * m0 - m1) / span
             a3 = (2.0 * (p0 - p1) / span + m0 + m1) / span**2
-            coefficients.append(np.column_stack([
-                a1 + h * a2 + K * a0, 2.0 * a2 + 3.0 * h * a3 + K * a1, 3.0 * a3 + K * a2, K * a3,
-            ]))
-        coefficients = np.array(coefficients)
-        # A piece may not be C1 at a break (a linear spline's corners): check the rebuilt
-        # command against the segment inside every piece.
-        for index, (t0, t1) in enumerate(zip(breaks[:-1], breaks[1:])):
+            # A piece may not be C1 at a break (a linear spline's corners): check that the cubic
+            # reproduces the segment inside the piece.
             for fraction in (0.3, 0.7):
-                s = fraction * (t1 - t0)
-                expected = self._Direct(t0 + s)
-                rebuilt = coefficients[index] @ np.array([1.0, s, s * s, s**3])
+                s = fraction * span
+                rebuilt = a0 + s * (a1 + s * (a2 + s * a3))
+                expected = self.segment.value(t0 + s)
                 if np.abs(rebuilt - expected).max() > 1e-12 * (1.0 + np.abs(expected).max()):
                     return None, None
-        return breaks, coefficients
+            coefficients.append(np.column_stack([
+                a1 + h * a2 + h * h * a3 + K * a0, 2.0 * a2 + 3.0 * h * a3 + K * a1,
+                3.0 * a3 + K * a2, K * a3,
+            ]))
+        return breaks, np.array(coefficients)
 
     def Polynomials(self, start: float) -> tuple[list, list] | None:
         """The command's pieces shifted to start at `start`: (breaks, per piece a (6, 1) array of
@@ -168,8 +176,9 @@ class BellRinger(LeafSystem):
     Ports:
         input `ee_pose`: measured ee pose `[x, y, z, roll, pitch, yaw]` (m, rad).
         input `arm_state`: measured `[q; v]` (12).
-        output `velocity_command`: planned qdot + (h/2) planned qddot + K (planned q -
-            measured q) (rad/s), h being how long the arm holds a command (its step).
+        output `velocity_command`: the plan's mean velocity over the next step,
+            (q_plan(t + h) - q_plan(t)) / h, plus K (q_plan(t) - measured q) (rad/s), h being
+            how long the arm holds a command (its step).
         output `mode`: the `Mode` as a number.
         output `strike_count`: strikes so far.
 
@@ -203,10 +212,9 @@ class BellRinger(LeafSystem):
         command_source_ports: tuple | None = None,
     ):
         super().__init__()
-        half_step = 0.5 * float(command_hold)
         self._gain = float(position_gain)
         # The approach, the swing to the bell and the swing back.
-        self._segments = tuple(_SegmentCommand(segment, half_step, self._gain) for segment in
+        self._segments = tuple(_SegmentCommand(segment, command_hold, self._gain) for segment in
                                (plan.approach, plan.swing, plan.swing.Reversed()))
         self._bell = np.asarray(bell_center, dtype=float).tolist()
         self._b = np.asarray(waypoint_b, dtype=float).tolist()
@@ -243,8 +251,8 @@ class BellRinger(LeafSystem):
         return self._bell if index % 2 == 1 else self._b
 
     def NominalPlannedCommand(self) -> PiecewisePolynomial | None:
-        """The planned part of the command (qdot + (h/2) qddot + K q_plan) over the whole run when
-        every segment starts at its planned time: the approach at 0, then swings one after the
+        """The planned part of the command (mean velocity over the step + K q_plan) over the run
+        when every segment starts at its planned time: the approach at 0, then swings one after the
         other while they start before the end time, then holding the last point. None where a
         segment is not a piecewise cubic."""
         breaks, pieces, start, index = [], [], 0.0, 0
@@ -318,7 +326,7 @@ class BellRinger(LeafSystem):
             if _distance(p, self._goal(index)) <= self._tolerance:
                 elapsed -= segment.duration
                 segment = self._segment(index + 1)
-        # qdot + (h/2) qddot is the plan's mean velocity over the step the command is held for.
+        # The plan's mean velocity over the step the command is held for, and feedback.
         K = self._gain
         q = self._state_port.Eval(context)[:NUM_JOINTS].tolist()
         output.SetFromVector([planned - K * measured
@@ -334,7 +342,7 @@ class BellRinger(LeafSystem):
 def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, end_time: float,
                    period: float = DEFAULT_RINGER_PERIOD,
                    position_gain: float = DEFAULT_POSITION_GAIN,
-                   command_hold: float = 1e-3) -> tuple[Diagram, BellRinger]:
+                   command_hold: float = 1e-3) -> Diagram:
     """The bell_ringer role as Lab 5 runs it: a `BellRinger` whose command, while on schedule,
     is evaluated by Drake's C++ systems instead of Python at every step.
 
@@ -347,8 +355,9 @@ def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, en
     into the next segment until the ringer's next update notices, at most one `period`.
 
     Returns:
-        (the diagram, named "bell_ringer", with inputs `ee_pose`, `arm_state` and outputs
-        `velocity_command`, `mode`, `strike_count`; the BellRinger in it, for its `Status`).
+        The diagram, named "bell_ringer", with inputs `ee_pose`, `arm_state` and outputs
+        `velocity_command`, `mode`, `strike_count`; its BellRinger (for `Status`) is its
+        subsystem "state_machine". As a factory for `--use bell_ringer=...` it is the built-in.
     """
     builder = DiagramBuilder()
     switch = builder.AddNamedSystem("command_switch", PortSwitch(NUM_JOINTS))
@@ -382,12 +391,12 @@ def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, en
     builder.ExportOutput(ringer.GetOutputPort("strike_count"), "strike_count")
     diagram = builder.Build()
     diagram.set_name("bell_ringer")
-    return diagram, ringer
+    return diagram
 
 
 @dataclass(frozen=True)
 class MonitorStatus:
-    """What the collision monitor has seen (immutable, like `RingerStatus`).
+    """What the collision monitor has seen (a snapshot of its record).
 
     Attributes:
         min_clearance: least signed distance arm-obstacle (m).
@@ -401,12 +410,24 @@ class MonitorStatus:
     penetrations: tuple = ()
     samples: int = 0
 
-    def __deepcopy__(self, memo):
-        return self
+
+@dataclass
+class _MonitorRecord:
+    """The monitor's running record, kept in its context (see `CollisionMonitor`)."""
+
+    min_clearance: float = math.inf
+    min_table_clearance: float = math.inf
+    penetrations: list = field(default_factory=list)
+    samples: int = 0
 
 
 class CollisionMonitor(LeafSystem):
     """Watches SceneGraph's signed distances between the arm and the scene during a simulation.
+
+    The monitor only observes: its samples are publish events, and its record lives in a cache
+    entry of its context that nothing invalidates, written by those events (the way Drake's
+    VectorLogSink keeps its log). An update event would do the same at about twice the cost
+    per sample (Drake copies and re-validates state around every update).
 
     Ports:
         input `query_object`: SceneGraph's query port.
@@ -426,18 +447,27 @@ class CollisionMonitor(LeafSystem):
         self._query_port = self.DeclareAbstractInputPort(
             "query_object", AbstractValue.Make(QueryObject())
         )
-        self._status_index = self.DeclareAbstractState(AbstractValue.Make(MonitorStatus()))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Update)
+        self._record = self.DeclareCacheEntry(
+            "record",
+            ValueProducer(allocate=lambda: AbstractValue.Make(_MonitorRecord()),
+                          calc=lambda context, value: None),
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._Sample)
+
+    def _Record(self, context: Context) -> _MonitorRecord:
+        return self._record.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
 
     def Status(self, context: Context) -> MonitorStatus:
-        """The monitor's record in a context."""
-        return context.get_abstract_state(self._status_index).get_value()
+        """What the monitor has recorded in a context."""
+        record = self._Record(context)
+        return MonitorStatus(record.min_clearance, record.min_table_clearance,
+                             tuple(record.penetrations), record.samples)
 
-    def _Update(self, context: Context, state: State) -> None:
-        status = self.Status(context)
+    def _Sample(self, context: Context) -> None:
+        record = self._Record(context)
         query: QueryObject = self._query_port.Eval(context)
         obstacle, table = self._max_distance, self._max_distance
-        penetrations = status.penetrations
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(self._max_distance):
             distance = pair.distance
             if pair.id_A == self._obstacle_id or pair.id_B == self._obstacle_id:
@@ -447,8 +477,7 @@ class CollisionMonitor(LeafSystem):
             if distance < 0:
                 inspector = query.inspector()
                 names = (inspector.GetName(pair.id_A), inspector.GetName(pair.id_B))
-                penetrations = (*penetrations, (context.get_time(), names, -distance))
-        state.get_mutable_abstract_state(self._status_index).set_value(MonitorStatus(
-            min(status.min_clearance, obstacle), min(status.min_table_clearance, table),
-            penetrations, status.samples + 1,
-        ))
+                record.penetrations.append((context.get_time(), names, -distance))
+        record.min_clearance = min(record.min_clearance, obstacle)
+        record.min_table_clearance = min(record.min_table_clearance, table)
+        record.samples += 1

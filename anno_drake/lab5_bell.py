@@ -14,7 +14,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.bell_planner import BellPlan, PlanBellRinging
+from anno_drake.bell_planner import AlignPlanToSteps, BellPlan, PlanBellRinging
 from anno_drake.bell_ringer import (
     DEFAULT_MONITOR_PERIOD,
     BellRinger,
@@ -33,8 +33,10 @@ from anno_drake.scenario import Lab5Scenario
 SEED_STRIKES = 10
 OTHER_REPORT_STRIKES = 9
 STRIKE_BOUND = 13
-# The plant's step (s) for Lab 5.
-DEFAULT_TIME_STEP = 1e-3
+# The plant's step (s) for Lab 5: 2 ms, where its figures are those of 1 ms (strikes,
+# clearance, peak ratios; the strike distance 4e-11 m instead of 2e-12 m; each swing 1 ms
+# longer to land on whole steps), at twice the speed. `diagrams/lab5_bell.py --time-step`.
+DEFAULT_TIME_STEP = 2e-3
 
 
 @dataclass
@@ -59,7 +61,8 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
 
     Args:
         scenario: a checked scenario.
-        plan: the planned motion; default `PlanBellRinging(scenario)`.
+        plan: the planned motion; default `PlanBellRinging(scenario)`. Either is run aligned to
+            the plant's steps (`AlignPlanToSteps`); the diagram's `plan` is that one.
         meshcat: optional Meshcat instance.
         duration: simulated time; default the scenario's.
         ringer: a system (or a factory of one) for the bell_ringer role, see
@@ -71,7 +74,8 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
     """
-    plan = plan or PlanBellRinging(scenario)
+    # On the plant's step grid, so that the arm is at B and at the bell exactly at a step.
+    plan = AlignPlanToSteps(plan or PlanBellRinging(scenario), time_step)
     duration = scenario.duration if duration is None else duration
     builder = DiagramBuilder()
     obstacle_ids = []
@@ -85,18 +89,22 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
                        add_scene=add_scene, meshcat=meshcat),
     )
     if ringer is None:
-        role, ringer = MakeBellRinger(
+        role = MakeBellRinger(
             plan, scenario.bell.center, scenario.waypoint_b, scenario.strike_tolerance,
             end_time=duration, command_hold=station.GetSubsystemByName("plant").time_step(),
         )
     else:
-        ringer = role = BuildReplacement(
+        role = BuildReplacement(
             ringer, "bell_ringer", plan=plan, scenario=scenario,
             bell_center=scenario.bell.center, waypoint_b=scenario.waypoint_b,
             tolerance=scenario.strike_tolerance, end_time=duration,
             command_hold=station.GetSubsystemByName("plant").time_step(),
         )
     role = builder.AddNamedSystem("bell_ringer", role)
+    # The state machine, for its status: MakeBellRinger's is inside its diagram.
+    ringer = role
+    if isinstance(role, Diagram) and role.HasSubsystemNamed("state_machine"):
+        ringer = role.GetSubsystemByName("state_machine")
     builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), role.GetInputPort("ee_pose"))
     builder.Connect(station.GetOutputPort("arm.state"), role.GetInputPort("arm_state"))
     builder.Connect(role.GetOutputPort("velocity_command"), station.GetInputPort("arm.velocity"))
@@ -111,7 +119,7 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     state_logger.set_name("log_state")
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)
     watches = [WatchRoleOutput(builder, role, "bell_ringer", "velocity_command", -limit, limit,
-                               "the arm's velocity limit")]
+                               "the arm's velocity limit", period=time_step)]
     diagram = builder.Build()
     diagram.set_name("lab5")
     return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger, watches)
@@ -182,6 +190,7 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
     lab = MakeLab5Diagram(scenario, plan, meshcat=meshcat, duration=duration, ringer=ringer,
                           time_step=time_step, monitor_period=monitor_period)
     context = lab.diagram.CreateDefaultContext()
+    plan = lab.plan  # as run: aligned to the plant's steps
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context),
                     plan.targets["A"])
     simulator = Simulator(lab.diagram, context)
@@ -227,6 +236,7 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
         "route": plan.route,
         "simulation_wall_time": simulation_time,
         "duration": duration,
+        "time_step": time_step,
         "plan": plan,
         "times": log.sample_times(),
         "q": log.data()[:NUM_JOINTS].T,

@@ -127,7 +127,10 @@ ROLES = {
                          "joint velocities for the arm's velocity interface (rad/s)"),
             PortContract("strike_count", "output", 1, "strikes counted so far", optional=True),
         ),
-        rate="its output is read at every 1 ms plant step; strikes are counted by the lab",
+        rate="its output is read at every plant step (2 ms in Lab 5); strikes are counted by "
+             "the lab",
+        # (The built-in is MakeBellRinger: this state machine, its command passed through
+        # Drake's C++ systems while on schedule.)
         reference="anno_drake.bell_ringer:BellRinger",
         factory_arguments={
             "plan": "the planner's BellPlan (approach, swing, targets)",

@@ -5,6 +5,7 @@ For each lab: the simulated seconds (all of its simulations: Lab 1 has six, Labs
 closed- and an open-loop run), the wall seconds spent advancing them (building the diagrams
 and computing the figures are not counted), and the real-time factor, their ratio; for Lab 5
 also the planning time, which comes before its simulation. The median of several runs.
+Lab 5 is measured at its own plant step (2 ms) and, as "lab5_1ms", at the other labs' 1 ms.
 """
 
 import argparse
@@ -16,7 +17,7 @@ from anno_drake.lab1_kinematics import RunLab1
 from anno_drake.lab2_velocity import RunLab2
 from anno_drake.lab3_trajectory import RunLab3
 from anno_drake.lab4_fixed_point import RunLab4
-from anno_drake.lab5_bell import RunLab5
+from anno_drake.lab5_bell import DEFAULT_TIME_STEP, RunLab5
 from anno_drake.progress import SimulationObserver, SimulationProgress
 from anno_drake.scenario import LoadLab5Scenario
 
@@ -52,48 +53,52 @@ class SimulationTimer(SimulationObserver):
         return self.simulated, self.wall
 
 
+# name: (run it with a progress, its plant step in s)
 LABS = {
-    "lab1": lambda progress: RunLab1(progress=progress),
-    "lab2": lambda progress: RunLab2(progress=progress),
-    "lab3": lambda progress: RunLab3(progress=progress),
-    "lab4": lambda progress: RunLab4(progress=progress),
-    "lab5": lambda progress: RunLab5(LoadLab5Scenario(), progress=progress),
+    "lab1": (lambda progress: RunLab1(progress=progress), 1e-3),
+    "lab2": (lambda progress: RunLab2(progress=progress), 1e-3),
+    "lab3": (lambda progress: RunLab3(progress=progress), 1e-3),
+    "lab4": (lambda progress: RunLab4(progress=progress), 1e-3),
+    "lab5": (lambda progress: RunLab5(LoadLab5Scenario(), progress=progress), DEFAULT_TIME_STEP),
+    "lab5_1ms": (lambda progress: RunLab5(LoadLab5Scenario(), progress=progress,
+                                          time_step=1e-3), 1e-3),
 }
 
 
 def MeasureLab(name: str) -> dict:
-    """One run of a lab: {"sim_s", "wall_s", "rtf"} (and "planning_s" for Lab 5)."""
+    """One run of a lab: {"sim_s", "wall_s", "rtf", "step_s"} (and "planning_s" for Lab 5)."""
     timer = SimulationTimer()
-    results = LABS[name](SimulationProgress(enabled=False, observers=[timer]))
+    run, step = LABS[name]
+    results = run(SimulationProgress(enabled=False, observers=[timer]))
     simulated, wall = timer.Totals()
-    figures = {"sim_s": simulated, "wall_s": wall, "rtf": simulated / wall}
-    if name == "lab5":
+    figures = {"sim_s": simulated, "wall_s": wall, "rtf": simulated / wall, "step_s": step}
+    if name.startswith("lab5"):
         figures["planning_s"] = results["planning_time"]
     return figures
 
 
 def Measure(runs: int = DEFAULT_RUNS, labs=tuple(LABS)) -> dict:
-    """{"lab1": {"sim_s", "wall_s", "rtf"}, ..., "lab5": {..., "planning_s"}}, each figure the
-    median of `runs` runs (the real-time factor from the median wall time)."""
+    """{"lab1": {"sim_s", "wall_s", "rtf", "step_s"}, ..., "lab5": {..., "planning_s"}}, each
+    figure the median of `runs` runs (the real-time factor from the median wall time)."""
     figures = {}
     for name in labs:
         samples = [MeasureLab(name) for _ in range(runs)]
         wall = statistics.median(sample["wall_s"] for sample in samples)
         figures[name] = {"sim_s": samples[0]["sim_s"], "wall_s": wall,
-                         "rtf": samples[0]["sim_s"] / wall}
-        if name == "lab5":
+                         "rtf": samples[0]["sim_s"] / wall, "step_s": samples[0]["step_s"]}
+        if name.startswith("lab5"):
             figures[name]["planning_s"] = statistics.median(s["planning_s"] for s in samples)
     return figures
 
 
 def Rows(figures: dict) -> list[list[str]]:
-    """Table rows: lab, simulated s, wall s, real-time factor, planning s."""
-    return [[name, f"{lab['sim_s']:.1f}", f"{lab['wall_s']:.2f}", f"{lab['rtf']:.1f}",
-             f"{lab['planning_s']:.2f}" if "planning_s" in lab else "-"]
+    """Table rows: lab, plant step ms, simulated s, wall s, real-time factor, planning s."""
+    return [[name, f"{1e3 * lab['step_s']:g}", f"{lab['sim_s']:.1f}", f"{lab['wall_s']:.2f}",
+             f"{lab['rtf']:.1f}", f"{lab['planning_s']:.2f}" if "planning_s" in lab else "-"]
             for name, lab in figures.items()]
 
 
-HEADER = ["lab", "simulated (s)", "wall (s)", "real-time factor", "planning (s)"]
+HEADER = ["lab", "step (ms)", "simulated (s)", "wall (s)", "real-time factor", "planning (s)"]
 
 
 def main() -> None:

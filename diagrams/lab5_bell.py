@@ -11,10 +11,14 @@ tolerance (5 mm) of the bell centre and only after a return within it of B; a Co
 reads SceneGraph's distances during the simulation. Under the course limits at most 13 strikes
 fit in 100 s (SPEC.md); the seed reached 10.
 
+The plant steps at 2 ms here (--time-step; the other labs at 1 ms): Lab 5's figures are the
+same at 1 ms, the simulation twice as fast. The planned segments are stretched to whole steps
+(at most one step per swing), so that the arm is at B and at the bell exactly at a step.
+
 JSON (--json FILE): {"strikes", "strike_times", "strike_errors", "min_clearance",
 "collisions", "cycle_time", "planning_time", "max_velocity_ratio", "max_acceleration_ratio",
-"duration"} (s, m; ratios are the simulated peak |qdot| and |qddot| over the limits, all
-joints; duration is the simulated time).
+"duration", "time_step"} (s, m; ratios are the simulated peak |qdot| and |qddot| over the
+limits, all joints; duration is the simulated time, time_step the plant's).
 
 Viewing: --meshcat and --record FILE.html show the run with the obstacle, the bell, B, the
 planned ee path and the ee's trail; --plots DIR writes lab5_joints.png (q, qdot, qddot against
@@ -28,14 +32,21 @@ terminal.
 import sys
 from pathlib import Path
 
+from anno_drake.arm import StationConfig
 from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
-from anno_drake.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, STRIKE_BOUND, RunLab5
+from anno_drake.lab5_bell import (
+    DEFAULT_TIME_STEP,
+    OTHER_REPORT_STRIKES,
+    SEED_STRIKES,
+    STRIKE_BOUND,
+    RunLab5,
+)
 from anno_drake.lab_visuals import Lab5Visuals
 from anno_drake.scenario import DEFAULT_SCENARIO_PATH, LoadLab5Scenario, ScenarioError
 
 JSON_KEYS = ("strikes", "strike_times", "strike_errors", "min_clearance", "collisions",
              "cycle_time", "planning_time", "max_velocity_ratio", "max_acceleration_ratio",
-             "duration")
+             "duration", "time_step")
 
 
 def _at_least(distance: float, monitor_range: float) -> str:
@@ -81,16 +92,23 @@ def main(argv=None) -> int:
                         help="scenario YAML (default: SPEC.md's scene, %(default)s)")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="simulated seconds (default: the scenario's, 100)")
+    parser.add_argument("--time-step", type=float, default=DEFAULT_TIME_STEP, metavar="S",
+                        help="the plant's step (default %(default)g s; 0.001 is the other "
+                             "labs')")
     args = parser.parse_args(argv)
     if args.duration is not None and not args.duration > 0:
         parser.error(f"--duration must be positive, got {args.duration}")
+    try:
+        StationConfig(interface="velocity", time_step=args.time_step).check()
+    except ValueError as error:
+        parser.error(f"--time-step {args.time_step:g}: {error}")
     try:
         scenario = LoadLab5Scenario(args.scenario)
     except ScenarioError as error:
         print(f"error: {args.scenario}: {error}", file=sys.stderr)
         return 2
     session = LabSession(args)
-    results = session.Run(RunLab5, scenario, duration=args.duration,
+    results = session.Run(RunLab5, scenario, duration=args.duration, time_step=args.time_step,
                           role_arguments={"bell_ringer": "ringer"})
     if results is None:
         return session.status

@@ -5,6 +5,7 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -27,7 +28,8 @@ def _run_json(script, tmp_path, *arguments):
     ("lab3_trajectory.py", "trajectory", "anno_drake.quintic_source:QuinticTrajectorySource",
      []),
     # Shortened to 10 s (one strike): identical figures show the same system ran.
-    ("lab5_bell.py", "bell_ringer", "anno_drake.bell_ringer:BellRinger", ["--duration", "10"]),
+    ("lab5_bell.py", "bell_ringer", "anno_drake.bell_ringer:MakeBellRinger",
+     ["--duration", "10"]),
     # Lab 1 with its settling cut to 1.5 s: the figures, not the accuracy, are compared.
     ("lab1_kinematics.py", "ik", "anno_drake.ik_system:IkSystem", ["--settle-time", "1.5"]),
 ])
@@ -37,6 +39,20 @@ def test_built_in_through_use_gives_identical_figures(tmp_path, script, role, sp
     default.pop("planning_time", None)
     replaced.pop("planning_time", None)
     assert replaced == default
+
+
+def test_the_python_state_machine_alone_rings_the_same(tmp_path):
+    # The BellRinger LeafSystem alone computes its command in Python at every step; the
+    # built-in passes the same command through C++ while on schedule. Shortened to 10 s.
+    default = _run_json("lab5_bell.py", tmp_path, "--duration", "10")
+    alone = _run_json("lab5_bell.py", tmp_path, "--duration", "10",
+                      "--use", "bell_ringer=anno_drake.bell_ringer:BellRinger")
+    assert alone["strikes"] == default["strikes"] == 1
+    np.testing.assert_allclose(alone["strike_times"], default["strike_times"], atol=1e-12)
+    for key in ("min_clearance", "max_velocity_ratio", "max_acceleration_ratio"):
+        # (acceleration from differences of velocities: 1e-5 of the limit at most)
+        assert alone[key] == pytest.approx(default[key], rel=1e-5), key
+    assert max(alone["strike_errors"]) < 1e-9
 
 
 WRONG_SIZE = '''
