@@ -10,8 +10,8 @@ controllers:
   integrated into a position reference; a constant command gives a constant joint speed and a
   zero command holds still without drift.
 - "position": input `arm.position` (6 joint positions). The reference approaches the command
-  at no more than the velocity limit (a first-order slew, clipped), through the same
-  integrator, and settles on it exactly.
+  at no more than the velocity limit (a first-order slew, clipped, its acceleration limited at
+  the start of a move), through the same integrator, and settles on it exactly.
 
 Outputs (both interfaces): `arm.state` [q; v], `arm.position_measured`, `arm.velocity_measured`,
 `arm.ee_pose_measured` (the ee pose read from the plant, `[x, y, z, roll, pitch, yaw]`),
@@ -45,6 +45,7 @@ from pydrake.multibody.plant import (
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
+    Adder,
     Demultiplexer,
     LinearSystem,
     MatrixGain,
@@ -226,40 +227,30 @@ def MakeArmStation(
     clip = builder.AddNamedSystem("velocity_clip", Saturation(-limit, limit))
     reference, acceleration = _ServoReference(config)
     reference = builder.AddNamedSystem("servo_reference", reference)
-    builder.Connect(clip.get_output_port(), reference.get_input_port())
+    desired_state = reference.get_output_port()
+    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
+    if config.interface == "velocity":
+        builder.ExportInput(clip.get_input_port(), "arm.velocity")
+        command = clip.get_output_port()
+    else:
+        command = _AddPositionSlew(builder, config, clip, desired_state)
+    builder.Connect(command, reference.get_input_port())
     acceleration = builder.AddNamedSystem("servo_acceleration", acceleration)
     acceleration_input = builder.AddNamedSystem(
         "servo_acceleration_input", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS, 2 * NUM_JOINTS])
     )
-    builder.Connect(clip.get_output_port(), acceleration_input.get_input_port(0))
-    builder.Connect(reference.get_output_port(), acceleration_input.get_input_port(1))
+    builder.Connect(command, acceleration_input.get_input_port(0))
+    builder.Connect(desired_state, acceleration_input.get_input_port(1))
     builder.Connect(plant.get_state_output_port(arm), acceleration_input.get_input_port(2))
     builder.Connect(acceleration_input.get_output_port(), acceleration.get_input_port())
     builder.Connect(acceleration.get_output_port(), servo.get_input_port_desired_acceleration())
-    desired_state = reference.get_output_port()
     builder.ExportOutput(desired_state, "arm.desired_state")
-    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
     position_reference = builder.AddNamedSystem(
         "position_reference", MatrixGain(np.hstack([identity, zeros]))
     )
     builder.Connect(desired_state, position_reference.get_input_port())
     builder.ExportOutput(position_reference.get_output_port(), "arm.position_commanded")
-    builder.ExportOutput(clip.get_output_port(), "arm.velocity_commanded")
-    if config.interface == "velocity":
-        builder.ExportInput(clip.get_input_port(), "arm.velocity")
-    else:
-        # A position command is approached at no more than the velocity limit: the reference's
-        # speed is k (q_command - q_reference), clipped. (A step fed straight to the servos
-        # would swing the arm at tens of rad/s.)
-        error_mux = builder.AddNamedSystem(
-            "position_error_mux", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS])
-        )
-        slew_gain = config.position_slew_rate * np.hstack([identity, -identity, zeros])
-        slew = builder.AddNamedSystem("position_slew", MatrixGain(slew_gain))
-        builder.Connect(desired_state, error_mux.get_input_port(1))
-        builder.Connect(error_mux.get_output_port(), slew.get_input_port())
-        builder.Connect(slew.get_output_port(), clip.get_input_port())
-        builder.ExportInput(error_mux.get_input_port(0), "arm.position")
+    builder.ExportOutput(command, "arm.velocity_commanded")
 
     demux = builder.AddNamedSystem("state_demux", Demultiplexer([NUM_JOINTS, NUM_JOINTS]))
     builder.Connect(plant.get_state_output_port(arm), demux.get_input_port())
@@ -284,6 +275,52 @@ def MakeArmStation(
     diagram = builder.Build()
     diagram.set_name("station")
     return diagram
+
+
+def _AddPositionSlew(builder: DiagramBuilder, config: StationConfig, clip: Saturation,
+                     desired_state):
+    """The position interface: exports `arm.position` and returns the velocity command port.
+
+    The reference's speed is k (q_command - q_reference), clipped to the velocity limit (a step
+    fed straight to the servos would swing the arm at tens of rad/s), and its change per step
+    is clipped to k v_max h: an acceleration limit the slew's own exponential approach never
+    reaches, so it only shapes the start of a move (the servos' torque then stays within the
+    joints' effort limits, and the arm does not overshoot the speed limit catching up).
+    """
+    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
+    k, h = config.position_slew_rate, config.time_step
+    limit = np.asarray(config.velocity_limit, dtype=float)
+    error_mux = builder.AddNamedSystem(
+        "position_error_mux", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS])
+    )
+    builder.ExportInput(error_mux.get_input_port(0), "arm.position")
+    builder.Connect(desired_state, error_mux.get_input_port(1))
+    slew = builder.AddNamedSystem(
+        "position_slew", MatrixGain(k * np.hstack([identity, -identity, zeros]))
+    )
+    builder.Connect(error_mux.get_output_port(), slew.get_input_port())
+    builder.Connect(slew.get_output_port(), clip.get_input_port())
+    # command = u_prev + clip(speed - u_prev, +-k v_max h)
+    change_mux = builder.AddNamedSystem(
+        "position_change_mux", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS])
+    )
+    builder.Connect(clip.get_output_port(), change_mux.get_input_port(0))
+    builder.Connect(desired_state, change_mux.get_input_port(1))
+    change = builder.AddNamedSystem(
+        "position_change", MatrixGain(np.hstack([identity, zeros, -identity]))
+    )
+    builder.Connect(change_mux.get_output_port(), change.get_input_port())
+    change_limit = k * limit * h
+    change_clip = builder.AddNamedSystem(
+        "position_change_clip", Saturation(-change_limit, change_limit)
+    )
+    builder.Connect(change.get_output_port(), change_clip.get_input_port())
+    previous = builder.AddNamedSystem("previous_command", MatrixGain(np.hstack([zeros, identity])))
+    builder.Connect(desired_state, previous.get_input_port())
+    command = builder.AddNamedSystem("position_command", Adder(2, NUM_JOINTS))
+    builder.Connect(change_clip.get_output_port(), command.get_input_port(0))
+    builder.Connect(previous.get_output_port(), command.get_input_port(1))
+    return command.get_output_port()
 
 
 def _ServoReference(config: StationConfig) -> tuple[LinearSystem, MatrixGain]:

@@ -42,12 +42,17 @@ def test_position_interface_respects_velocity_limit():
     context = station.CreateDefaultContext()
     station.GetInputPort("arm.position").FixValue(context, Q_TEST)
     simulator = Simulator(station, context)
-    peak_reference = np.zeros(6)
-    for step in range(1, 101):
-        simulator.AdvanceTo(0.01 * step)
+    peak_reference, peak_measured = np.zeros(6), np.zeros(6)
+    for step in range(1, 1001):
+        simulator.AdvanceTo(0.001 * step)
         commanded = station.GetOutputPort("arm.velocity_commanded").Eval(context)
         peak_reference = np.maximum(peak_reference, np.abs(commanded))
+        measured = station.GetOutputPort("arm.velocity_measured").Eval(context)
+        peak_measured = np.maximum(peak_measured, np.abs(measured))
     assert np.all(peak_reference <= HARDWARE_VELOCITY_LIMIT + 1e-12)
+    # The reference's acceleration is limited too, so the servos' torque stays within the
+    # effort limits and the arm follows it without overshooting the speed limit.
+    assert np.all(peak_measured <= HARDWARE_VELOCITY_LIMIT + 1e-9)
     # The largest move (joint 5, 0.877 rad) is limited, so the reference reaches the limit.
     assert peak_reference[4] == pytest.approx(HARDWARE_VELOCITY_LIMIT[4])
 
