@@ -6,12 +6,30 @@ closed- and an open-loop run), the wall seconds spent advancing them (building t
 and computing the figures are not counted), and the real-time factor, their ratio; for Lab 5
 also the planning time, which comes before its simulation. The median of several runs.
 Lab 5 is measured at its own plant step (2 ms) and, as "lab5_1ms", at the other labs' 1 ms.
+
+For scale on a machine whose speed varies, two references without any lab: the arm's plant
+alone with the plant's own PD servos (SAP, 1 ms, no Python in the loop: what the issue's
+reference figures measured), and the station alone (computed-torque servos, 1 ms).
 """
 
 import argparse
 import statistics
 import time
 
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import PdControllerGains
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from anno_drake.arm import (
+    AddAnnoArm,
+    ApplyArmCollisionFilters,
+    MakeArmStation,
+    SetArmPositions,
+    StationConfig,
+)
 from anno_drake.cli import FormatTable
 from anno_drake.lab1_kinematics import RunLab1
 from anno_drake.lab2_velocity import RunLab2
@@ -22,6 +40,9 @@ from anno_drake.progress import SimulationObserver, SimulationProgress
 from anno_drake.scenario import LoadLab5Scenario
 
 DEFAULT_RUNS = 3
+REFERENCE_SECONDS = 10.0
+# A pose away from the joint limits, held by the servos.
+REFERENCE_Q = np.array([0.3, -0.8, 0.4, 0.2, 0.6, 0.1])
 
 
 class SimulationTimer(SimulationObserver):
@@ -91,6 +112,69 @@ def Measure(runs: int = DEFAULT_RUNS, labs=tuple(LABS)) -> dict:
     return figures
 
 
+def _Rtf(diagram, set_state) -> float:
+    simulator = Simulator(diagram)
+    set_state(simulator.get_mutable_context())
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(REFERENCE_SECONDS)
+    return REFERENCE_SECONDS / (time.perf_counter() - start)
+
+
+def _PlantWithPdServos():
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=1e-3, discrete_contact_approximation="sap"), builder)
+    arm = AddAnnoArm(plant)
+    for index in plant.GetJointActuatorIndices():
+        plant.get_mutable_joint_actuator(index).set_controller_gains(
+            PdControllerGains(p=100.0, d=5.0))
+    plant.Finalize()
+    ApplyArmCollisionFilters(plant, scene_graph)
+    target = builder.AddSystem(ConstantVectorSource(np.concatenate([REFERENCE_Q, np.zeros(6)])))
+    builder.Connect(target.get_output_port(), plant.get_desired_state_input_port(arm))
+    zero = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
+    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(arm))
+    diagram = builder.Build()
+
+    def set_state(context):
+        plant.SetPositions(plant.GetMyMutableContextFromRoot(context), REFERENCE_Q)
+    return diagram, set_state
+
+
+def _StationAlone():
+    builder = DiagramBuilder()
+    station = builder.AddSystem(MakeArmStation(StationConfig(interface="velocity")))
+    zero = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
+    builder.Connect(zero.get_output_port(), station.GetInputPort("arm.velocity"))
+    diagram = builder.Build()
+
+    def set_state(context):
+        SetArmPositions(station, station.GetMyMutableContextFromRoot(context), REFERENCE_Q)
+    return diagram, set_state
+
+
+def MeasureReferences(runs: int = DEFAULT_RUNS) -> dict:
+    """{"plant_pd_servos_1ms_rtf", "station_1ms_rtf"}: medians of `runs` runs of 10 s."""
+    return {name: statistics.median(_Rtf(*make()) for _ in range(runs))
+            for name, make in (("plant_pd_servos_1ms_rtf", _PlantWithPdServos),
+                               ("station_1ms_rtf", _StationAlone))}
+
+
+REFERENCE_NAMES = {
+    "plant_pd_servos_1ms_rtf": "the arm's plant alone, its own PD servos (SAP, 1 ms)",
+    "station_1ms_rtf": "the station alone, computed-torque servos (1 ms)",
+}
+
+
+REFERENCE_HEADER = ["reference, no lab", "real-time factor"]
+
+
+def ReferenceRows(references: dict) -> list[list[str]]:
+    """Table rows: what was simulated, its real-time factor."""
+    return [[REFERENCE_NAMES[key], f"{value:.1f}"] for key, value in references.items()]
+
+
 def Rows(figures: dict) -> list[list[str]]:
     """Table rows: lab, plant step ms, simulated s, wall s, real-time factor, planning s."""
     return [[name, f"{1e3 * lab['step_s']:g}", f"{lab['sim_s']:.1f}", f"{lab['wall_s']:.2f}",
@@ -112,6 +196,7 @@ def main() -> None:
     if args.runs < 1:
         parser.error("--runs must be at least 1")
     print(FormatTable(HEADER, Rows(Measure(args.runs, args.labs))))
+    print(FormatTable(REFERENCE_HEADER, ReferenceRows(MeasureReferences(args.runs))))
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@
 
     {"ik_batch_poses_per_s", "ik_nearest_us", "drake_ik_ms", "drake_ik_success", "fk_us",
      "jacobian_us", "labs": {"lab1": {"sim_s", "wall_s", "rtf"}, ..., "lab5": {"sim_s",
-     "wall_s", "rtf", "planning_s"}}}
+     "wall_s", "rtf", "planning_s"}, "lab5_1ms": {...}}, "references": {
+     "plant_pd_servos_1ms_rtf", "station_1ms_rtf"}}
 
 (microseconds, milliseconds and seconds as the names say; successes as fractions). The
 machine's other load shows in every figure: the ratios are what carry over.
@@ -34,18 +35,22 @@ def main() -> int:
     kinematics = bench_kinematics.Measure()
     ik = bench_ik.Measure()
     labs = bench_simulation.Measure(args.runs)
+    references = bench_simulation.MeasureReferences(args.runs)
     print(FormatTable(["kinematics and IK", "measured"],
                       bench_kinematics.Rows(kinematics) + bench_ik.Rows(ik)))
     print()
     print(f"simulation, median of {args.runs} run(s) (wall: advancing the simulators only)")
     print(FormatTable(bench_simulation.HEADER, bench_simulation.Rows(labs)))
+    print(FormatTable(bench_simulation.REFERENCE_HEADER,
+                      bench_simulation.ReferenceRows(references)))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(Figures(kinematics, ik, labs), indent=2) + "\n")
+        args.json.write_text(
+            json.dumps(Figures(kinematics, ik, labs, references), indent=2) + "\n")
     return 0
 
 
-def Figures(kinematics: dict, ik: dict, labs: dict) -> dict:
+def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = None) -> dict:
     """The JSON figures from the three benchmarks' measurements."""
     return {
         "ik_batch_poses_per_s": ik["ik_batch_poses_per_s"],
@@ -55,6 +60,7 @@ def Figures(kinematics: dict, ik: dict, labs: dict) -> dict:
         "fk_us": kinematics["fk_us"],
         "jacobian_us": kinematics["jacobian_us"],
         "labs": {name: dict(figures) for name, figures in labs.items()},
+        **({"references": dict(references)} if references else {}),
     }
 
 
