@@ -148,17 +148,20 @@ def _check_transforms(R, last_row, name: str, first_index: int = 0) -> None:
             return
         last_row_error = max(abs(x), abs(y), abs(z), abs(w - 1.0))
     else:
-        orthogonality = np.maximum.reduce([np.abs(defect) for defect in defects])
-        bad = np.flatnonzero((orthogonality > 1e-6) | (determinant < 0))
-        if bad.size:
-            index = bad[0]
-            raise ValueError(
-                f"{name}[{first_index + index}] does not hold a rotation matrix "
-                f"(|R^T R - I| = {orthogonality[index]:.2e}, det = {determinant[index]:.3f})"
-            )
+        # The common case from the extremes alone; the measures of the message otherwise.
+        if not (all(-1e-6 <= defect.min() and defect.max() <= 1e-6 for defect in defects)
+                and determinant.min() >= 0):
+            orthogonality = np.maximum.reduce([np.abs(defect) for defect in defects])
+            bad = np.flatnonzero((orthogonality > 1e-6) | (determinant < 0))
+            if bad.size:  # (nan measures, of overflowing entries, pass as they did)
+                index = bad[0]
+                raise ValueError(
+                    f"{name}[{first_index + index}] does not hold a rotation matrix "
+                    f"(|R^T R - I| = {orthogonality[index]:.2e}, det = {determinant[index]:.3f})"
+                )
         x, y, z, w = last_row
-        last_row_error = max(np.abs(x).max(), np.abs(y).max(), np.abs(z).max(),
-                             np.abs(w - 1.0).max())
+        last_row_error = max(-x.min(), x.max(), -y.min(), y.max(), -z.min(), z.max(),
+                             1.0 - w.min(), w.max() - 1.0)
     if last_row_error > 1e-12:
         raise ValueError(f"{name} must have [0, 0, 0, 1] as its last row")
 
@@ -285,6 +288,11 @@ _MIDDLE = (0.5 * (POSITION_LOWER + POSITION_UPPER)).tolist()
 # beyond them the nearest representative within the limits is the same.
 _NEAR_LOWER = [lower - math.pi for lower in _LOWER]
 _NEAR_UPPER = [upper + math.pi for upper in _UPPER]
+# Joints whose limits span less than a turn (by a margin beyond rounding): at most one
+# representative of an angle lies within them.
+_NARROW = [upper - lower < TWO_PI - 1e-6 for lower, upper in zip(_LOWER, _UPPER)]
+# Below this distance from near (just under pi) an angle's shift towards near is 0.
+_NO_SHIFT = 3.1415926
 # The MDH constants as floats, so that the one-pose paths stay in Python arithmetic.
 _H1 = float(SHOULDER_HEIGHT)
 _A2 = float(UPPER_ARM_LENGTH)
@@ -315,14 +323,16 @@ class _ScalarMath:
         """`where` applied to tuples of values alike, entry by entry."""
         return if_true if condition else if_false
 
+    @staticmethod
+    def alternatives(*branch_points: tuple) -> tuple:
+        """For each branch point its two alternatives (values in like tuples), to solve one
+        after the other; `_ArrayMath.alternatives` stacks them instead."""
+        return branch_points
+
     # (Conditional expressions: min and max would cost a call each.)
     @staticmethod
     def clip(value, lower, upper):
         return lower if value < lower else upper if value > upper else value
-
-    @staticmethod
-    def maximum(a, b):
-        return b if b > a else a
 
     @staticmethod
     def abs_angle(angle: float) -> float:
@@ -367,32 +377,59 @@ class _ArrayMath:
     sqrt = staticmethod(np.sqrt)
     cos = staticmethod(np.cos)
     sin = staticmethod(np.sin)
-    maximum = staticmethod(np.maximum)
 
     @staticmethod
     def where(condition, if_true, if_false):
-        # Most conditions here (singularities, zero lengths) hold nowhere or everywhere.
-        if condition.any() and not condition.all():
-            return np.where(condition, if_true, if_false)
-        chosen = if_true if condition.any() else if_false
-        if np.shape(chosen) != condition.shape:
-            chosen = np.full(condition.shape, chosen)
-        return chosen
+        return _ArrayMath.where_each(condition, (if_true,), (if_false,))[0]
 
     @staticmethod
     def where_each(condition, if_true: tuple, if_false: tuple) -> tuple:
-        return tuple(_ArrayMath.where(condition, true_value, false_value)
-                     for true_value, false_value in zip(if_true, if_false))
+        # Most conditions here (singularities, zero lengths) hold nowhere or everywhere.
+        if condition.all():
+            chosen = if_true
+        elif condition.any():
+            return tuple(np.where(condition, true_value, false_value)
+                         for true_value, false_value in zip(if_true, if_false))
+        else:
+            chosen = if_false
+        values = []
+        for value, true_value, false_value in zip(chosen, if_true, if_false):
+            shape = np.broadcast(condition, true_value, false_value).shape
+            values.append(value if np.shape(value) == shape else np.full(shape, value))
+        return tuple(values)
+
+    @staticmethod
+    def alternatives(*branch_points: tuple) -> tuple:
+        """For branch point k, given as its two alternatives (first, second), the two as one:
+        each array of first stacked with its counterpart in second along a new leading axis,
+        k axes before the poses' (with k axes of length 1 between). The arithmetic then solves
+        both at once, and broadcasting combines the alternatives of different branch points
+        into every pair (arrays of the poses only broadcast against them alike)."""
+
+        def stack(one, other, axis):
+            if isinstance(one, tuple):
+                return tuple(stack(*pair, axis) for pair in zip(one, other))
+            pair = np.empty((2,) + (1,) * axis + np.broadcast(one, other).shape)
+            pair[0] = one
+            pair[1] = other
+            return pair
+
+        return tuple((stack(first, second, axis),)
+                     for axis, (first, second) in enumerate(branch_points))
 
     @staticmethod
     def cos_sin(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """cos and sin from the half-angle tangent, within a few ulp: numpy's float64 tan is
-        vectorised (SIMD) where its cos and sin are not, which makes this 3 to 4 times
-        faster than calling both."""
-        t = np.tan(0.5 * angle)
-        t_squared = t * t
-        scale = 1.0 / (1.0 + t_squared)
-        return (1.0 - t_squared) * scale, 2.0 * t * scale
+        """cos and sin from the half-angle tangent t, within a few ulp of 1: numpy's float64
+        tan is vectorised (SIMD) where its cos and sin are not, which makes this 3 to 4 times
+        faster than calling both. (cos = 2 / (1 + t^2) - 1, sin = t 2 / (1 + t^2).)"""
+        t = np.multiply(angle, 0.5)
+        np.tan(t, out=t)
+        double_scale = np.multiply(t, t)
+        double_scale += 1.0
+        np.divide(2.0, double_scale, out=double_scale)
+        t *= double_scale
+        double_scale -= 1.0
+        return double_scale, t
 
     @staticmethod
     def clip(value, lower, upper):
@@ -401,6 +438,9 @@ class _ArrayMath:
     @staticmethod
     def abs_angle(angle: np.ndarray) -> np.ndarray:
         """|angle| modulo 2 pi, in [0, pi]."""
+        magnitude = np.abs(angle)
+        if magnitude.max(initial=0.0) <= math.pi:
+            return magnitude  # (the same: the multiple of 2 pi below is 0)
         return np.abs(angle - TWO_PI * np.rint(angle * INV_TWO_PI))
 
     @staticmethod
@@ -414,8 +454,18 @@ class _ArrayMath:
         Returns:
             (wrapped angles, within limits: an array, or True when all are).
         """
+        if _NARROW[joint]:
+            return _ArrayMath._wrap_narrow(q, joint)
         lower, upper = _LOWER[joint], _UPPER[joint]
-        near = _ArrayMath.clip(near, _NEAR_LOWER[joint], _NEAR_UPPER[joint])
+        if np.ndim(near) == 0:
+            near = _ScalarMath.clip(float(near), _NEAR_LOWER[joint], _NEAR_UPPER[joint])
+            # Every q within the limits and less than pi from near: the shifts below are all
+            # 0 and q is its own answer (the common case, from two reductions).
+            if (q.min(initial=math.inf) >= max(lower, near - _NO_SHIFT)
+                    and q.max(initial=-math.inf) <= min(upper, near + _NO_SHIFT)):
+                return q, True
+        else:
+            near = _ArrayMath.clip(near, _NEAR_LOWER[joint], _NEAR_UPPER[joint])
         shift = np.rint((near - q) * INV_TWO_PI)
         # (The tests below skip the work that most calls do not need.)
         wrapped = q + TWO_PI * shift if shift.any() else q
@@ -436,6 +486,39 @@ class _ArrayMath:
                                middle + offset - TWO_PI * np.rint(offset * INV_TWO_PI))
         return wrapped, inside
 
+    @staticmethod
+    def _wrap_narrow(q: np.ndarray, joint: int):
+        """`wrap` for a joint whose limits span less than a turn: at most one representative
+        lies within them, whatever near, and it is the one within pi of the limits' middle.
+        The same shifts and sums as `wrap`'s (q + 2 pi k is q - 2 pi (-k) exactly), from the
+        middle's shift alone."""
+        lower, upper, middle = _LOWER[joint], _UPPER[joint], _MIDDLE[joint]
+        if (q.min(initial=math.inf) >= middle - _NO_SHIFT
+                and q.max(initial=-math.inf) <= middle + _NO_SHIFT):
+            # Every q less than pi from the middle: k = 0 everywhere (q - 0 is q).
+            inside = q >= lower
+            inside &= q <= upper
+            if inside.all():
+                return q, True
+            return np.where(inside, q, middle + (q - middle)), inside
+        offset = q - middle
+        turns = np.rint(offset * INV_TWO_PI)
+        turns *= TWO_PI
+        wrapped = q - turns
+        inside = wrapped >= lower
+        inside &= wrapped <= upper
+        if inside.all():
+            inside = True
+        else:
+            offset += middle
+            offset -= turns
+            wrapped = np.where(inside, wrapped, offset)
+        if turns.max(initial=0.0) > 2.5 * TWO_PI or turns.min(initial=0.0) < -2.5 * TWO_PI:
+            # (|k| > 2: the shift of wrap's candidates is at most 2.)
+            inside = inside & (np.abs(turns) <= 2.5 * TWO_PI)
+            wrapped = np.where(inside, wrapped, middle + (q - middle) - turns)
+        return wrapped, inside
+
 
 def _all_true(flags):
     result = flags[0]
@@ -448,15 +531,18 @@ def _all_true(flags):
 # Forward kinematics and the Jacobian.
 
 
-def _arm_terms(cos_sin_1, cos_sin_2, cos_sin_3):
-    """cos and sin of theta1 and theta23, theta2's, and the wrist centre, from (cos, sin) of
-    q1, q2, q3: R_03 = Rz(theta1) Rx(pi/2) Rz(theta23) with theta2 = q2 + pi/2."""
+def _arm_terms(cos_sin_1, cos_sin_2, cos_sin_3, wrist_centre=True):
+    """cos and sin of theta1 and theta23, theta2's, and the wrist centre (None unless
+    `wrist_centre`), from (cos, sin) of q1, q2, q3: R_03 = Rz(theta1) Rx(pi/2) Rz(theta23)
+    with theta2 = q2 + pi/2."""
     c1, s1 = cos_sin_1
     c2q, s2q = cos_sin_2
     c3, s3 = cos_sin_3
     c2, s2 = -s2q, c2q  # theta2 = q2 + pi/2, applied exactly
     c23 = c2 * c3 - s2 * s3
     s23 = s2 * c3 + c2 * s3
+    if not wrist_centre:
+        return c1, s1, c23, s23, c2, s2, None
     reach = _A2 * c2 + _D4 * s23  # the wrist centre's distance from the base axis
     wrist = (c1 * reach, s1 * reach, _H1 + _A2 * s2 - _D4 * c23)
     return c1, s1, c23, s23, c2, s2, wrist
@@ -602,10 +688,13 @@ def _solve_arms(R, p, q_near, math_):
         math_: `_ScalarMath` or `_ArrayMath`.
 
     Returns:
-        (reachable, reach_excess, arms, reference): reachable within REACH_TOLERANCE; metres
-        beyond the workspace (<= 0 inside); for arm branch k = 2 shoulder + elbow, arms[k] =
+        (reachable, distance, arms, reference): reachable within REACH_TOLERANCE; the
+        shoulder-to-wrist distance (see `_explain_failure`); for arm branch k = 2 shoulder +
+        elbow, arms[k] =
         (three (wrapped angle, within limits) pairs, cos and sin of theta23, a, b) (see M
-        below); what the wrist needs of q_near (see `_solve_wrist`).
+        below); what the wrist needs of q_near (see `_solve_wrist`). On arrays arms holds a
+        single entry that stands for all four: its arrays have the axes (shoulder, elbow) before
+        the poses' (see `_ArrayMath.alternatives`; length 1 where they do not depend on one).
     """
     sqrt, atan2, where, wrap = math_.sqrt, math_.atan2, math_.where, math_.wrap
     (r00, r01, r02), (r10, r11, r12), _ = R
@@ -636,7 +725,6 @@ def _solve_arms(R, p, q_near, math_):
     # Elbow: the shoulder-wrist distance decides sin(theta3).
     distance = sqrt(radius * radius + zw * zw)
     sine3 = (distance * distance - _A2_SQUARED - _D4_SQUARED) / _ARM_PRODUCT
-    reach_excess = math_.maximum(distance - _REACH_MAX, _REACH_MIN - distance)
     reachable = abs(sine3) <= _SINE3_LIMIT
     sine3 = math_.clip(sine3, -1.0, 1.0)
     cosine3 = sqrt(1.0 - sine3 * sine3)
@@ -650,10 +738,6 @@ def _solve_arms(R, p, q_near, math_):
     nonzero_length = length > 0.0
     safe_length = where(nonzero_length, length, 1.0)
     sin_delta = (_A2 * sine3 + _D4) / safe_length
-    elbows = []
-    for cos3, elbow_py in ((cosine3, py), (-cosine3, -py)):
-        elbows.append((wrap(atan2(sine3, cos3), q3_near, 2), atan2(elbow_py, px),
-                       where(nonzero_length, _A2 * cos3 / safe_length, 1.0)))
 
     # The wrist's rotation in DH frame 3 is M = R_03^T R_BE. With R_03 = Rz(theta1) Rx(pi/2)
     # Rz(theta23), rows 0 and 1 of M turn a_j = c1 R_0j + s1 R_1j and R_2j by theta23; row 2
@@ -661,12 +745,18 @@ def _solve_arms(R, p, q_near, math_):
     # and so of a, b and u.
     a = (c1 * r00 + s1 * r10, c1 * r01 + s1 * r11, c1 * r02 + s1 * r12)
     b = (s1 * r00 - c1 * r10, s1 * r01 - c1 * r11, s1 * r02 - c1 * r12)
+    elbow_sides, shoulder_sides = math_.alternatives(
+        ((cosine3, py), (-cosine3, -py)),
+        ((theta1, u, a, b), (theta1 + math.pi, -u, (-a[0], -a[1], -a[2]), (-b[0], -b[1], -b[2]))),
+    )
+    elbows = []
+    for cos3, elbow_py in elbow_sides:
+        elbows.append((wrap(atan2(sine3, cos3), q3_near, 2), atan2(elbow_py, px),
+                       where(nonzero_length, _A2 * cos3 / safe_length, 1.0)))
+
     sin_phi = zw / safe_rho
     arms = []
-    for theta1_side, u_side, a_side, b_side in (
-        (theta1, u, a, b),
-        (theta1 + math.pi, -u, (-a[0], -a[1], -a[2]), (-b[0], -b[1], -b[2])),
-    ):
+    for theta1_side, u_side, a_side, b_side in shoulder_sides:
         q1 = wrap(theta1_side, q1_near, 0)
         phi = atan2(zw, u_side)
         cos_phi = where(nonzero_rho, u_side / safe_rho, 1.0)
@@ -680,22 +770,23 @@ def _solve_arms(R, p, q_near, math_):
     # sine, and the references of joints 4 to 6.
     near_a = -q4_near
     reference = (near_a, math_.cos(near_a), math_.sin(near_a), q4_near, q5_near, q6_near)
-    return reachable, reach_excess, arms, reference
+    return reachable, distance, arms, reference
 
 
 def _solve_branches(R, p, q_near, math_):
     """All eight branches: `_solve_arms`, then `_solve_wrist` for each arm branch.
 
     Returns:
-        (reachable, reach_excess, branches): for branch b = 4 shoulder + 2 elbow + wrist,
+        (reachable, distance, branches): for branch b = 4 shoulder + 2 elbow + wrist,
         branches[b] = (six wrapped angles, six within-limits flags). Branches 2k and 2k + 1
-        share their first three angles (the same objects).
+        share their first three angles (the same objects). On arrays, branches[wrist] stands
+        for the four arm branches (see `_solve_arms`).
     """
-    reachable, reach_excess, arms, reference = _solve_arms(R, p, q_near, math_)
+    reachable, distance, arms, reference = _solve_arms(R, p, q_near, math_)
     branches = []
     for arm in arms:
         branches.extend(_solve_wrist(arm, R, reference, math_))
-    return reachable, reach_excess, branches
+    return reachable, distance, branches
 
 
 def _solve_wrist(arm, R, reference, math_):
@@ -739,19 +830,35 @@ def _wrist_pair(arm, R, math_):
     sqrt, atan2, where = math_.sqrt, math_.atan2, math_.where
     _, c23, s23, (a0, a1, a2), (m20, m21, m22) = arm
     r20, r21, r22 = R[2]
-    m00, m01, m02 = c23 * a0 + s23 * r20, c23 * a1 + s23 * r21, c23 * a2 + s23 * r22
-    m10, m11, m12 = c23 * r20 - s23 * a0, c23 * r21 - s23 * a1, c23 * r22 - s23 * a2
+    # (Sums accumulated in place, here and in the check: on arrays one new array a sum rather
+    # than one a term, which keeps more of them in the processor's cache. The same arithmetic
+    # on floats.)
+    m00, m01, m02 = c23 * a0, c23 * a1, c23 * a2
+    m00 += s23 * r20
+    m01 += s23 * r21
+    m02 += s23 * r22
+    m10, m11, m12 = c23 * r20, c23 * r21, c23 * r22
+    m10 -= s23 * a0
+    m11 -= s23 * a1
+    m12 -= s23 * a2
     cosine5 = math_.clip(m11, -1.0, 1.0)
     # |sin theta5| from the off-diagonal entries: sqrt(1 - cos^2) loses half the digits near 0.
-    sine5 = sqrt(m10 * m10 + m12 * m12)
-    norm5 = sqrt(cosine5 * cosine5 + sine5 * sine5)
+    squares = m10 * m10
+    squares += m12 * m12
+    sine5 = sqrt(squares)
+    squares = cosine5 * cosine5
+    squares += sine5 * sine5
+    norm5 = sqrt(squares)
     positive5 = norm5 > 0.0
     safe_norm5 = where(positive5, norm5, 1.0)
     cos5 = where(positive5, cosine5 / safe_norm5, 1.0)
     # Ry(a) Rz(b) Ry(c) has M[2,1] = sin a sin b and M[0,1] = -cos a sin b.
-    norm_a = sqrt(m21 * m21 + m01 * m01)
+    squares = m01 * m01  # (m01 has the arm branches' shape, m21 only the shoulder's)
+    squares += m21 * m21
+    norm_a = sqrt(squares)
     safe_norm_a = where(norm_a > 0.0, norm_a, 1.0)
-    return ((atan2(sine5, cosine5), atan2(-sine5, cosine5)), (m01, m21, sine5, safe_norm_a),
+    theta5 = atan2(sine5, cosine5)  # and -theta5 = atan2(-sine5, cosine5), atan2 being odd
+    return ((theta5, -theta5), (m01, m21, sine5, safe_norm_a),
             (m00, m02, m10, m12, m20, m22, sine5, safe_norm5, cos5))
 
 
@@ -774,8 +881,14 @@ def _wrist_c(c_terms, flip, cos_a, sin_a, math_):
     exactly, from Ry(c) = Rz(-b) Ry(-a) M (its row 0)."""
     m00, m02, m10, m12, m20, m22, sine5, safe_norm5, cos5 = c_terms
     sin5 = (sine5 if flip == 0 else -sine5) / safe_norm5
-    n00 = cos5 * (cos_a * m00 - sin_a * m20) + sin5 * m10
-    n02 = cos5 * (cos_a * m02 - sin_a * m22) + sin5 * m12
+    n00 = cos_a * m00
+    n00 -= sin_a * m20
+    n00 *= cos5
+    n00 += sin5 * m10
+    n02 = cos_a * m02
+    n02 -= sin_a * m22
+    n02 *= cos5
+    n02 += sin5 * m12
     return math_.atan2(n02, n00)
 
 
@@ -783,38 +896,108 @@ def _wrist_c(c_terms, flip, cos_a, sin_a, math_):
 # pair shares the arm's part: R_q^T R_BE = A^T T with A = R_36 Rx(-pi/2) and T = R_03^T R_BE,
 # and p_q - p_BE = R_03 (w + TOOL_LENGTH z6) with w = R_03^T (p_wrist - p_BE).
 
+# FK_CHECK_TOLERANCE squared, and its tangent, for the check's comparisons.
+_SQUARED_CHECK_TOLERANCE = FK_CHECK_TOLERANCE * FK_CHECK_TOLERANCE
+_CHECK_TANGENT = math.tan(FK_CHECK_TOLERANCE)
+
 
 def _arm_check_terms(cos_sin_1, cos_sin_2, cos_sin_3, R, p):
     """The columns of T = R_03^T R_BE and w = R_03^T (p_wrist - p_BE), from (cos, sin) of the
-    arm angles q1, q2, q3."""
-    c1, s1, c23, s23, _, _, wrist = _arm_terms(cos_sin_1, cos_sin_2, cos_sin_3)
+    arm angles q1, q2, q3.
+
+    R_03^T = Rz(-theta23) Rx(-pi/2) Rz(-theta1): theta1 turns the rows of R_BE, and p_BE from
+    the shoulder, once per shoulder branch; in DH frame 3 the wrist centre lies at
+    (A2 c3, -A2 s3 - D4, 0) from the shoulder.
+    """
+    c1, s1, c23, s23, _, _, _ = _arm_terms(cos_sin_1, cos_sin_2, cos_sin_3, wrist_centre=False)
+    c3, s3 = cos_sin_3
     T_columns = []
     for top, middle, bottom in zip(R[0], R[1], R[2]):  # column by column
-        a = c1 * top + s1 * middle
-        T_columns.append((c23 * a + s23 * bottom, c23 * bottom - s23 * a, s1 * top - c1 * middle))
-    gx, gy, gz = wrist[0] - p[0], wrist[1] - p[1], wrist[2] - p[2]
-    horizontal = c1 * gx + s1 * gy
-    w = (c23 * horizontal + s23 * gz, c23 * gz - s23 * horizontal, s1 * gx - c1 * gy)
-    return T_columns, w
+        a = c1 * top
+        a += s1 * middle
+        t0, t1, t2 = c23 * a, c23 * bottom, s1 * top
+        t0 += s23 * bottom
+        t1 -= s23 * a
+        t2 -= c1 * middle
+        T_columns.append((t0, t1, t2))
+    gz = p[2] - _H1
+    horizontal = c1 * p[0]
+    horizontal += s1 * p[1]
+    w0, w1, w2 = c23 * horizontal, c23 * gz, c1 * p[1]
+    w0 += s23 * gz
+    w1 -= s23 * horizontal
+    w2 -= s1 * p[0]
+    return T_columns, (_A2 * c3 - w0, (-_A2 * s3 - _D4) - w1, w2)
 
 
 def _wrist_check(cos_sin_4, cos_sin_5, cos_sin_6, T_columns, w, math_):
     """Whether the wrist angles complete the arm's part (T, w) to the pose, within
-    FK_CHECK_TOLERANCE (m and rad), from (cos, sin) of q4, q5, q6."""
-    (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = _wrist_columns(cos_sin_4, cos_sin_5, cos_sin_6)
-    ex, ey, ez = w[0] + _D6 * z0, w[1] + _D6 * z1, w[2] + _D6 * z2
-    position_error = math_.sqrt(ex * ex + ey * ey + ez * ez)
-    # P = A^T T, A's columns being x, -z, y (P_ij = A_i . T_j): the angle of P from its skew
-    # part (accurate near 0) and its trace (near pi).
+    FK_CHECK_TOLERANCE (m and rad), from (cos, sin) of q4, q5, q6.
+
+    The rotation's error is the angle of P = A^T T = Rx(pi/2) R_36^T T, where R_36^T =
+    Rz(-theta6) Rx(-pi/2) Rz(-theta5) Rx(pi/2) Rz(-theta4) Rx(-pi/2): T's rows turned by
+    theta4 and then theta5 (the quarter turns only rename rows and change signs), and the last
+    factor M = Rx(pi/2) Rz(-theta6) applied on the right instead (P' = Z M = M^T P M has the
+    angle of P: the same trace, the skew part turned), where only the trace and the skew
+    part are needed.
+    """
+    c4, s4 = cos_sin_4
+    c5q, s5q = cos_sin_5  # of q5: theta5 = q5 - pi/2 has cos s5q and sin -c5q
+    c6, s6 = cos_sin_6
+    # Position: p_q - p_BE = R_03 (w + TOOL_LENGTH z6), z6 = (-c4 c5q, -s5q, -s4 c5q) in DH
+    # frame 3.
+    tool_c5 = _D6 * c5q
+    ex, ey, ez = c4 * tool_c5, _D6 * s5q, s4 * tool_c5  # (their negatives)
+    ex -= w[0]
+    ey -= w[1]
+    ez -= w[2]
+    ex *= ex
+    ex += ey * ey
+    ex += ez * ez
+    position_ok = ex <= _SQUARED_CHECK_TOLERANCE  # |p_q - p_BE| <= FK_CHECK_TOLERANCE
+    # Rotation: Rz(-theta4) Rx(-pi/2) T has rows V0, V1, -T1; Rx(pi/2) of it (V0, T1, V1);
+    # Rz(-theta5) of that (Y0, Y1, V1); Z = Rx(-pi/2) of that (Y0, V1, -Y1).
     (t00, t10, t20), (t01, t11, t21), (t02, t12, t22) = T_columns
-    skew0 = y0 * t01 + y1 * t11 + y2 * t21 + z0 * t02 + z1 * t12 + z2 * t22
-    skew1 = x0 * t02 + x1 * t12 + x2 * t22 - y0 * t00 - y1 * t10 - y2 * t20
-    skew2 = z0 * t00 + z1 * t10 + z2 * t20 + x0 * t01 + x1 * t11 + x2 * t21
-    trace = (x0 * t00 + x1 * t10 + x2 * t20 - z0 * t01 - z1 * t11 - z2 * t21
-             + y0 * t02 + y1 * t12 + y2 * t22)
-    sine = 0.5 * math_.sqrt(skew0 * skew0 + skew1 * skew1 + skew2 * skew2)
-    angle_error = math_.atan2(sine, 0.5 * (trace - 1.0))
-    return (position_error <= FK_CHECK_TOLERANCE) & (angle_error <= FK_CHECK_TOLERANCE)
+    v00, v01, v02 = c4 * t00, c4 * t01, c4 * t02
+    v00 += s4 * t20
+    v01 += s4 * t21
+    v02 += s4 * t22
+    v10, v11, v12 = c4 * t20, c4 * t21, c4 * t22
+    v10 -= s4 * t00
+    v11 -= s4 * t01
+    v12 -= s4 * t02
+    y00, y01, y02 = s5q * v00, s5q * v01, s5q * v02
+    y00 -= c5q * t10
+    y01 -= c5q * t11
+    y02 -= c5q * t12
+    y10, y11, y12 = c5q * v00, c5q * v01, c5q * v02
+    y10 += s5q * t10
+    y11 += s5q * t11
+    y12 += s5q * t12
+    # P' = Z M, M = [[c6, s6, 0], [0, 0, -1], [-s6, c6, 0]]: its trace and skew part (the
+    # angle from the skew part is accurate near 0, from the trace near pi).
+    first, second = y00, v10  # (in place: y00 + v12, v10 - y02)
+    first += v12
+    second -= y02
+    trace = c6 * first
+    trace += s6 * second
+    trace += y11
+    skew2 = c6 * second
+    skew2 -= s6 * first
+    skew0, skew1 = v11, y01  # (in place, as first and second)
+    skew0 -= s6 * y10
+    skew0 -= c6 * y12
+    skew1 -= c6 * y10
+    skew1 += s6 * y12
+    # The angle's sine and cosine, both doubled: atan2(sine, cosine) <= FK_CHECK_TOLERANCE, as
+    # the cosine is >= 0 and the (finite) sine at most the cosine times the tolerance's tangent.
+    skew0 *= skew0
+    skew0 += skew1 * skew1
+    skew0 += skew2 * skew2
+    sine = math_.sqrt(skew0)
+    trace -= 1.0
+    return (position_ok & (trace >= 0.0) & (sine <= trace * _CHECK_TANGENT)
+            & (sine < math.inf))
 
 
 def _reproduces(q, R, p) -> bool:
@@ -828,7 +1011,7 @@ def _reproduces(q, R, p) -> bool:
 
 # ik_batch works through the poses in chunks of this many, so that its temporaries stay in the
 # processor's cache.
-_BATCH_CHUNK = 8192
+_BATCH_CHUNK = 5000
 
 
 def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
@@ -848,6 +1031,10 @@ def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
     solutions = np.empty((count, NUM_BRANCHES * NUM_JOINTS))
     valid = np.empty((count, NUM_BRANCHES), dtype=bool)
     q_near = [0.0] * NUM_JOINTS
+    # The chunks' solutions and valid flags, a row per angle and per branch (one buffer for
+    # all chunks: a new one each time would cost its page faults).
+    buffer = np.empty((NUM_BRANCHES * NUM_JOINTS, min(count, _BATCH_CHUNK)))
+    flag_buffer = np.empty((NUM_BRANCHES, min(count, _BATCH_CHUNK)), dtype=bool)
     for start in range(0, count, _BATCH_CHUNK):
         stop = min(start + _BATCH_CHUNK, count)
         # One contiguous array per matrix entry: every operation below runs along the poses.
@@ -856,16 +1043,28 @@ def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
         p = (entries[3], entries[7], entries[11])
         _check_transforms(R, entries[12:16], "X", start)
         reachable, _, branches = _solve_branches(R, p, q_near, _ArrayMath)
-        columns = np.empty((NUM_BRANCHES * NUM_JOINTS, stop - start))
+        # Axes (shoulder, elbow, wrist, joint, pose) and (shoulder, elbow, wrist, pose): branch
+        # b = 4 shoulder + 2 elbow + wrist, as the branches' arrays (shoulder, elbow, pose).
+        columns = buffer[:, :stop - start]
+        angle_rows = columns.reshape(2, 2, 2, NUM_JOINTS, stop - start)
+        flags = flag_buffer[:, :stop - start]
+        flag_rows = flags.reshape(2, 2, 2, stop - start)
         cos_sin = _ArrayMath.cos_sin
-        for index, (q, inside) in enumerate(branches):
-            columns[NUM_JOINTS * index:NUM_JOINTS * (index + 1)] = q
-            if index % 2 == 0:
-                T, w = _arm_check_terms(cos_sin(q[0]), cos_sin(q[1]), cos_sin(q[2]), R, p)
-            valid[start:stop, index] = reachable & _all_true(inside) & _wrist_check(
+        # The arm's part of the check and of the flags, once for both wrist branches (whose
+        # arm angles are the same arrays).
+        q, inside = branches[0]
+        T, w = _arm_check_terms(cos_sin(q[0]), cos_sin(q[1]), cos_sin(q[2]), R, p)
+        arm_valid = reachable & _all_true(inside[:3])
+        for wrist, (q, inside) in enumerate(branches):
+            for joint, angles in enumerate(q):
+                angle_rows[:, :, wrist, joint] = angles
+            flag_rows[:, :, wrist] = arm_valid & _all_true(inside[3:]) & _wrist_check(
                 cos_sin(q[3]), cos_sin(q[4]), cos_sin(q[5]), T, w, _ArrayMath
             )
-        solutions[start:stop] = columns.T
+        # (Pose by pose, branch by branch, joint by joint.)
+        np.copyto(solutions[start:stop].reshape(stop - start, NUM_BRANCHES, NUM_JOINTS),
+                  columns.reshape(NUM_BRANCHES, NUM_JOINTS, stop - start).transpose(2, 0, 1))
+        valid[start:stop] = flags.T
     return solutions.reshape(count, NUM_BRANCHES, NUM_JOINTS), valid
 
 
@@ -939,7 +1138,7 @@ def ik_nearest(X, q_near) -> np.ndarray:
     if q_near is None:
         raise ValueError("q_near must be six joint positions, got None")
     R, p, q_near = _check_one(X, q_near)
-    reachable, reach_excess, arms, reference = _solve_arms(R, p, q_near, _ScalarMath)
+    reachable, distance, arms, reference = _solve_arms(R, p, q_near, _ScalarMath)
     q = _nearest_within_limits(arms, q_near, R, reference) if reachable else None
     if q is not None and _reproduces(q, R, p):
         return np.array(q)
@@ -950,7 +1149,7 @@ def ik_nearest(X, q_near) -> np.ndarray:
         for index in _by_distance(branches, q_near):
             if _reproduces(branches[index][0], R, p):
                 return np.array(branches[index][0])
-    raise UnreachablePoseError(_explain_failure(R, p, reachable, reach_excess, branches))
+    raise UnreachablePoseError(_explain_failure(R, p, reachable, distance, branches))
 
 
 def _nearest_within_limits(arms, q_near, R, reference):
@@ -1010,9 +1209,11 @@ def _nearest_within_limits(arms, q_near, R, reference):
     return None if best is None else best[1]
 
 
-def _explain_failure(R, p, reachable, reach_excess, branches) -> str:
+def _explain_failure(R, p, reachable, distance, branches) -> str:
     position = np.array2string(np.array(p), precision=4)
     if not reachable:
+        # Metres beyond the workspace (<= 0 inside).
+        reach_excess = max(distance - _REACH_MAX, _REACH_MIN - distance)
         return (
             f"pose at {position} is out of reach: its wrist centre lies {reach_excess:.4f} m "
             f"outside the arm's workspace (shoulder-to-wrist distance must be within "

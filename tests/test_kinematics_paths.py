@@ -215,3 +215,131 @@ def test_ik_batch_names_a_bad_entry_in_a_later_chunk():
     X[kinematics._BATCH_CHUNK + 3, :3, :3] *= 2.0
     with pytest.raises(ValueError, match=rf"X\[{kinematics._BATCH_CHUNK + 3}\]"):
         ik_batch(X)
+
+
+@pytest.mark.parametrize("joint", range(6))
+@pytest.mark.parametrize("q_near", [0.0, -0.5, 2.5, -7.0, 12.0])
+def test_array_wrap_with_one_reference_matches_the_scalar_wrap(joint, q_near):
+    # One reference for the whole array (as ik_batch's q = 0): the array wrap may skip the
+    # shifts altogether, or take the joint's middle instead of near; the answers are the
+    # scalar wrap's, angle by angle, whichever way a whole array goes.
+    rng = np.random.default_rng(100 + joint)
+    lower, upper = POSITION_LOWER[joint], POSITION_UPPER[joint]
+    middle = 0.5 * (lower + upper)
+    edges = np.array([lower, upper, middle - PI, middle + PI, -PI, PI, 0.0])
+    edges = np.concatenate([edges, edges + 1e-12, edges - 1e-12, edges + 2 * PI, edges - 2 * PI])
+    samples = [
+        rng.uniform(-PI, PI, 500), rng.uniform(lower, upper, 500),
+        rng.uniform(middle - 3.1, middle + 3.1, 500), rng.uniform(-9.0, 9.0, 500),
+        rng.uniform(-40.0, 40.0, 500), edges, np.clip(edges, lower, upper),
+        np.clip(edges, -PI, PI), np.clip(edges, lower, middle), np.clip(edges, middle, upper),
+        middle + np.array([PI + 1e-9, 3.15, 0.0]), middle - np.array([PI + 1e-9, 3.15, 0.0]),
+        np.array([middle]),
+    ]
+    for q in samples:
+        wrapped, inside = kinematics._ArrayMath.wrap(q, q_near, joint)
+        inside = np.broadcast_to(inside, q.shape)
+        for i in range(q.size):
+            expected, expected_inside = kinematics._ScalarMath.wrap(float(q[i]), q_near, joint)
+            assert inside[i] == expected_inside
+            if expected_inside:
+                assert wrapped[i] == expected
+            else:
+                assert wrapped[i] == pytest.approx(expected, abs=1e-12)
+
+
+def test_array_abs_angle_matches_the_scalar_one():
+    rng = np.random.default_rng(19)
+    for angles in (rng.uniform(-PI, PI, 1000), rng.uniform(-20.0, 20.0, 1000),
+                   np.array([PI, -PI, 0.0, 3.1416, -3.1416, 2 * PI, 3 * PI]),
+                   np.array([3.2, -3.25, 1.0])):
+        expected = [kinematics._ScalarMath.abs_angle(angle) for angle in angles.tolist()]
+        np.testing.assert_allclose(kinematics._ArrayMath.abs_angle(angles), expected,
+                                   rtol=0, atol=1e-15)
+
+
+def test_array_cos_sin_is_accurate():
+    angles = np.concatenate([
+        np.random.default_rng(16).uniform(-20.0, 20.0, 100_000),
+        [0.0, -0.0, PI, -PI, PI / 2, -PI / 2, 2 * PI, 1e-300, 3.1416, -3.1416],
+    ])
+    cos, sin = kinematics._ArrayMath.cos_sin(angles)
+    np.testing.assert_allclose(cos, np.cos(angles), rtol=0, atol=5e-16)
+    np.testing.assert_allclose(sin, np.sin(angles), rtol=0, atol=5e-16)
+
+
+def _rotation_about(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula for unit axes (N, 3) and angles (N,)."""
+    K = np.zeros((len(axes), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axes[:, 2], axes[:, 1], -axes[:, 0]
+    K -= np.swapaxes(K, 1, 2)
+    return (np.eye(3) + np.sin(angles)[:, None, None] * K
+            + (1.0 - np.cos(angles))[:, None, None] * K @ K)
+
+
+def test_fk_check_measures_position_and_angle_errors():
+    # The check that ik_batch's and ik_all's branches pass, on poses moved from fk(q) by known
+    # errors, half the tolerance or twice it (far from it next to rounding): on arrays and on
+    # floats alike.
+    rng = np.random.default_rng(17)
+    count = 3000
+    q = np.concatenate([_hard_joint_vectors(rng, count // 2),
+                        rng.uniform(-2 * PI, 2 * PI, size=(count - count // 2, 6))])
+    X = fk_batch(q)
+    offsets = rng.choice([0.0, 0.5e-9, 2e-9], count)
+    tilts = rng.choice([0.0, 0.5e-9, 2e-9], count)
+    directions = rng.normal(size=(count, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    axes = rng.normal(size=(count, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    X[:, :3, 3] += offsets[:, None] * directions
+    X[:, :3, :3] = X[:, :3, :3] @ _rotation_about(axes, tilts)
+    expected = (offsets < 1e-9) & (tilts < 1e-9)
+    R = tuple(tuple(X[:, i, j] for j in range(3)) for i in range(3))
+    p = tuple(X[:, i, 3] for i in range(3))
+    cos_sin = [kinematics._ArrayMath.cos_sin(angles) for angles in q.T]
+    T, w = kinematics._arm_check_terms(*cos_sin[:3], R, p)
+    passed = kinematics._wrist_check(*cos_sin[3:], T, w, kinematics._ArrayMath)
+    np.testing.assert_array_equal(passed, expected)
+    for i in range(0, count, 7):
+        rows = X[i, :3].tolist()
+        assert kinematics._reproduces(
+            q[i].tolist(), [row[:3] for row in rows], [row[3] for row in rows]
+        ) == expected[i]
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 64])
+def test_ik_batch_is_independent_of_the_chunk_size(monkeypatch, chunk):
+    # Each chunk decides for itself which shortcuts its arrays allow (no wrapping needed, no
+    # singular pose, ...): every way gives the same answers, bit for bit. 1000 is no multiple
+    # of the chunks.
+    rng = np.random.default_rng(18)
+    _, X = _edge_transforms(rng, 1000)
+    solutions, valid = ik_batch(X)
+    monkeypatch.setattr(kinematics, "_BATCH_CHUNK", chunk)
+    chunk_solutions, chunk_valid = ik_batch(X)
+    np.testing.assert_array_equal(chunk_solutions, solutions)
+    np.testing.assert_array_equal(chunk_valid, valid)
+
+
+def test_ik_batch_branches_are_the_one_pose_branches():
+    # ik_batch solves the four arm branches at once, stacked along two axes (shoulder, elbow):
+    # its branch b must be branch b of the one-pose path, angle for angle, and valid exactly
+    # where that branch lies within the limits and reproduces the pose. (The paths differ in
+    # atan2's last bits only, which the singular poses amplify.)
+    rng = np.random.default_rng(20)
+    q_all = np.concatenate([rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(200, 6)),
+                            _hard_joint_vectors(rng, 200)])
+    X_all = fk_batch(q_all)
+    solutions, valid = ik_batch(X_all)
+    for index, X in enumerate(X_all):
+        R, p, q_near = kinematics._check_one(X, None)
+        reachable, _, branches = kinematics._solve_branches(R, p, q_near, kinematics._ScalarMath)
+        tolerance = 1e-12 if index < 200 else 1e-6
+        for branch, (q, inside) in enumerate(branches):
+            difference = np.remainder(solutions[index, branch] - q + PI, 2 * PI) - PI
+            assert np.abs(difference).max() <= tolerance
+            if index < 200:
+                assert valid[index, branch] == (
+                    reachable and all(inside) and kinematics._reproduces(q, R, p)
+                )
