@@ -190,10 +190,10 @@ def AlignPlanToSteps(plan: BellPlan, step: float) -> BellPlan:
 
     The arm is then at B and at the bell exactly at a step of a simulation with that step (a
     swing ending between steps is seen a fraction of a step early or late, about 5e-8 m away
-    at 2 ms). The swing and the approach are stretched by the same factor (the swing's
-    duration rounded up to whole steps over its duration, at most one step per swing), which
-    keeps the two C2 where they meet at B, and the approach starts with a rest at A (less than
-    a step) so that it too ends on a step. Peak velocity and acceleration only go down.
+    at 2 ms). The swing and the approach are stretched by one factor, the one that rounds the
+    swing's duration up to whole steps (so a swing grows by less than a step); one factor keeps
+    them C2 where they meet at B. The approach then starts with a rest at A, shorter than a
+    step, so that it too ends on a step. Peak velocity and acceleration only go down.
 
     Args:
         plan: a plan from `PlanBellRinging`.

@@ -181,8 +181,7 @@ class BellRinger(LeafSystem):
             how long the arm holds a command (its step).
         output `mode`: the `Mode` as a number.
         output `strike_count`: strikes so far.
-
-        output `command_source` (only with `command_source_ports`): which input of a
+        output `command_source` (only after `DeclareCommandSourcePort`): which input of a
             `PortSwitch` carries the command, the nominal one while on schedule, else this
             system's `velocity_command` (see `MakeBellRinger`).
 
@@ -195,8 +194,6 @@ class BellRinger(LeafSystem):
         period: the state machine's update period (s).
         position_gain: K (1/s).
         command_hold: h (s), the plant step over which the station holds each command.
-        command_source_ports: (nominal, own) input port indices of a PortSwitch, to declare
-            the `command_source` output.
     """
 
     def __init__(
@@ -209,7 +206,6 @@ class BellRinger(LeafSystem):
         period: float = DEFAULT_RINGER_PERIOD,
         position_gain: float = DEFAULT_POSITION_GAIN,
         command_hold: float = 1e-3,
-        command_source_ports: tuple | None = None,
     ):
         super().__init__()
         self._gain = float(position_gain)
@@ -234,14 +230,17 @@ class BellRinger(LeafSystem):
                                      prerequisites_of_calc={self.all_state_ticket()})
         self.DeclareVectorOutputPort("strike_count", 1, self._CalcStrikeCount,
                                      prerequisites_of_calc={self.all_state_ticket()})
-        if command_source_ports is not None:
-            nominal, own = (InputPortIndex(int(index)) for index in command_source_ports)
-            self.DeclareAbstractOutputPort(
-                "command_source", lambda: AbstractValue.Make(nominal),
-                lambda context, output: output.set_value(
-                    nominal if self.Status(context).on_schedule else own),
-                prerequisites_of_calc={self.all_state_ticket()},
-            )
+
+    def DeclareCommandSourcePort(self, nominal: InputPortIndex, own: InputPortIndex) -> None:
+        """Declares the output `command_source` for a PortSwitch: `nominal` while on schedule,
+        else `own` (the switch's input that carries this system's `velocity_command`). Call
+        before any context is made."""
+        self.DeclareAbstractOutputPort(
+            "command_source", lambda: AbstractValue.Make(nominal),
+            lambda context, output: output.set_value(
+                nominal if self.Status(context).on_schedule else own),
+            prerequisites_of_calc={self.all_state_ticket()},
+        )
 
     # The sequence of segments: 0 is the approach, odd ones go to the bell, even ones back.
     def _segment(self, index: int) -> _SegmentCommand:
@@ -350,9 +349,10 @@ def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, en
     goals) the command is a fixed function of time and the state: the ringer's
     `NominalPlannedCommand` in a TrajectorySource, minus K q by a gain on the measured state.
     A PortSwitch passes it on, or the ringer's own (Python) `velocity_command` once the
-    ringer's `command_source` says it is off schedule; the two agree to rounding while on
-    schedule (tests/test_bell_ringer.py). When a goal is missed the nominal command has run on
-    into the next segment until the ringer's next update notices, at most one `period`.
+    ringer's `command_source` says it is off schedule; the two agree to 1e-12 while on
+    schedule (tests/test_fast_paths.py). When a goal is missed the nominal command has run on
+    into the next segment until the ringer's next update notices, at most one `period`. Where
+    the plan is not piecewise cubic the state machine's own command is used throughout.
 
     Returns:
         The diagram, named "bell_ringer", with inputs `ee_pose`, `arm_state` and outputs
@@ -360,23 +360,23 @@ def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, en
         subsystem "state_machine". As a factory for `--use bell_ringer=...` it is the built-in.
     """
     builder = DiagramBuilder()
-    switch = builder.AddNamedSystem("command_switch", PortSwitch(NUM_JOINTS))
-    nominal_port = switch.DeclareInputPort("nominal")
-    own_port = switch.DeclareInputPort("state_machine")
     ringer = builder.AddNamedSystem("state_machine", BellRinger(
         plan, bell_center, waypoint_b, tolerance, end_time, period=period,
         position_gain=position_gain, command_hold=command_hold,
-        command_source_ports=(nominal_port.get_index(), own_port.get_index()),
     ))
     builder.ExportInput(ringer.GetInputPort("ee_pose"), "ee_pose")
     arm_state = builder.ExportInput(ringer.GetInputPort("arm_state"), "arm_state")
-    builder.Connect(ringer.GetOutputPort("velocity_command"), own_port)
-    builder.Connect(ringer.GetOutputPort("command_source"), switch.get_port_selector_input_port())
     planned = ringer.NominalPlannedCommand()
     if planned is None:
-        # Not piecewise cubic: the state machine's own command throughout.
         builder.ExportOutput(ringer.GetOutputPort("velocity_command"), "velocity_command")
     else:
+        switch = builder.AddNamedSystem("command_switch", PortSwitch(NUM_JOINTS))
+        nominal_port = switch.DeclareInputPort("nominal")
+        own_port = switch.DeclareInputPort("state_machine")
+        ringer.DeclareCommandSourcePort(nominal_port.get_index(), own_port.get_index())
+        builder.Connect(ringer.GetOutputPort("velocity_command"), own_port)
+        builder.Connect(ringer.GetOutputPort("command_source"),
+                        switch.get_port_selector_input_port())
         source = builder.AddNamedSystem("nominal_planned_command", TrajectorySource(planned))
         identity = np.eye(NUM_JOINTS)
         feedback = builder.AddNamedSystem("position_feedback", MatrixGain(

@@ -256,3 +256,22 @@ def test_aligning_an_aligned_plan_changes_nothing():
     # An approach that starts moving cannot wait at A.
     with pytest.raises(ValueError, match="start at rest"):
         AlignPlanToSteps(_plan(1.0013, 2.0027), 2e-3)
+
+
+def test_bell_ringer_without_a_cubic_plan_uses_its_own_command():
+    # A swing with corners is not one cubic per piece: no nominal path, the state machine's
+    # command throughout.
+    q_b, q_bell = np.full(6, 0.1), np.full(6, -0.1)
+    plan = _plan(1.0013, 2.0027)
+    plan.swing = _polyline([q_b, np.full(6, 0.3), q_bell], 2.0)
+    diagram = MakeBellRinger(plan, BELL, B, TOLERANCE, end_time=10.0)
+    assert not diagram.HasSubsystemNamed("command_switch")
+    ringer = diagram.GetSubsystemByName("state_machine")
+    assert ringer.NominalPlannedCommand() is None
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("ee_pose").FixValue(context, [*B, 0.0, 0.0, 0.0])
+    diagram.GetInputPort("arm_state").FixValue(context, np.full(12, 0.01))
+    Simulator(diagram, context).AdvanceTo(1.5)
+    np.testing.assert_array_equal(
+        diagram.GetOutputPort("velocity_command").Eval(context),
+        ringer.GetOutputPort("velocity_command").Eval(ringer.GetMyContextFromRoot(context)))
