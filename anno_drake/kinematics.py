@@ -833,14 +833,7 @@ def _wrist_pair(arm, R, math_):
     # (Sums accumulated in place, here and in the check: on arrays one new array a sum rather
     # than one a term, which keeps more of them in the processor's cache. The same arithmetic
     # on floats.)
-    m00, m01, m02 = c23 * a0, c23 * a1, c23 * a2
-    m00 += s23 * r20
-    m01 += s23 * r21
-    m02 += s23 * r22
-    m10, m11, m12 = c23 * r20, c23 * r21, c23 * r22
-    m10 -= s23 * a0
-    m11 -= s23 * a1
-    m12 -= s23 * a2
+    (m00, m01, m02), (m10, m11, m12) = _turn_rows(c23, s23, (a0, a1, a2), (r20, r21, r22))
     cosine5 = math_.clip(m11, -1.0, 1.0)
     # |sin theta5| from the off-diagonal entries: sqrt(1 - cos^2) loses half the digits near 0.
     squares = m10 * m10
@@ -930,6 +923,22 @@ def _arm_check_terms(cos_sin_1, cos_sin_2, cos_sin_3, R, p):
     return T_columns, (_A2 * c3 - w0, (-_A2 * s3 - _D4) - w1, w2)
 
 
+def _turn_rows(c, s, a: tuple, b: tuple) -> tuple:
+    """Two rows a and b (triples) turned in their plane: (c a + s b, c b - s a), entry by
+    entry, the sums accumulated in place (see `_wrist_pair`)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    f0, f1, f2 = c * a0, c * a1, c * a2
+    f0 += s * b0
+    f1 += s * b1
+    f2 += s * b2
+    g0, g1, g2 = c * b0, c * b1, c * b2
+    g0 -= s * a0
+    g1 -= s * a1
+    g2 -= s * a2
+    return (f0, f1, f2), (g0, g1, g2)
+
+
 def _wrist_check(cos_sin_4, cos_sin_5, cos_sin_6, T_columns, w, math_):
     """Whether the wrist angles complete the arm's part (T, w) to the pose, within
     FK_CHECK_TOLERANCE (m and rad), from (cos, sin) of q4, q5, q6.
@@ -958,22 +967,8 @@ def _wrist_check(cos_sin_4, cos_sin_5, cos_sin_6, T_columns, w, math_):
     # Rotation: Rz(-theta4) Rx(-pi/2) T has rows V0, V1, -T1; Rx(pi/2) of it (V0, T1, V1);
     # Rz(-theta5) of that (Y0, Y1, V1); Z = Rx(-pi/2) of that (Y0, V1, -Y1).
     (t00, t10, t20), (t01, t11, t21), (t02, t12, t22) = T_columns
-    v00, v01, v02 = c4 * t00, c4 * t01, c4 * t02
-    v00 += s4 * t20
-    v01 += s4 * t21
-    v02 += s4 * t22
-    v10, v11, v12 = c4 * t20, c4 * t21, c4 * t22
-    v10 -= s4 * t00
-    v11 -= s4 * t01
-    v12 -= s4 * t02
-    y00, y01, y02 = s5q * v00, s5q * v01, s5q * v02
-    y00 -= c5q * t10
-    y01 -= c5q * t11
-    y02 -= c5q * t12
-    y10, y11, y12 = c5q * v00, c5q * v01, c5q * v02
-    y10 += s5q * t10
-    y11 += s5q * t11
-    y12 += s5q * t12
+    (v00, v01, v02), (v10, v11, v12) = _turn_rows(c4, s4, (t00, t01, t02), (t20, t21, t22))
+    (y00, y01, y02), (y10, y11, y12) = _turn_rows(s5q, -c5q, (v00, v01, v02), (t10, t11, t12))
     # P' = Z M, M = [[c6, s6, 0], [0, 0, -1], [-s6, c6, 0]]: its trace and skew part (the
     # angle from the skew part is accurate near 0, from the trace near pi).
     first, second = y00, v10  # (in place: y00 + v12, v10 - y02)
