@@ -23,6 +23,10 @@ DEFAULT_SCENARIO_PATH = Path(__file__).resolve().parent.parent / "models" / "lab
 # stand on it.
 BASE_HALF_WIDTH = 0.15
 
+# The longest simulated time a scenario (or the command line) may ask for (s): an hour of the
+# task is hundreds of strikes; more is a typo, and an unbounded one would never finish.
+MAX_DURATION = 3600.0
+
 
 @dataclass
 class BellConfig:
@@ -198,6 +202,10 @@ def CheckLab5Scenario(scenario: Lab5Scenario) -> None:
     _positive(scenario.strike_tolerance, "strike_tolerance")
     _positive(scenario.clearance_margin, "clearance_margin")
     _positive(scenario.duration, "duration")
+    if scenario.duration > MAX_DURATION:
+        raise ScenarioError(
+            f"duration must be at most {MAX_DURATION:g} s, got {scenario.duration!r}"
+        )
     try:
         scenario.limits.validated("limits")
     except ValueError as error:
