@@ -7,6 +7,7 @@ before anything is simulated and names the bad field in its error.
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -96,6 +97,127 @@ class ScenarioError(ValueError):
     """A scenario file or value is malformed; the message names the field."""
 
 
+# What a scenario file may be: a few hundred bytes of YAML, at most three mappings deep.
+MAX_SCENARIO_BYTES = 1_000_000
+MAX_NESTING = 16
+# A strike tolerance wider than this is no longer "reaching the bell" (m).
+MAX_STRIKE_TOLERANCE = 0.02
+
+# YAML 1.2's floats: PyYAML follows YAML 1.1, where a float needs a dot, so `5e-3` and `1e9`
+# would be strings.
+_YAML12_FLOAT = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$")
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class _ScenarioLoader(yaml.SafeLoader):
+    """PyYAML's safe loader that also reads YAML 1.2's floats (5e-3, 1e9) as numbers."""
+
+
+# Added after YAML 1.1's int resolver, so that "10" stays an int and only what is no int or
+# 1.1 float (an exponent without a dot) is read by this one.
+_ScenarioLoader.add_implicit_resolver("tag:yaml.org,2002:float", _YAML12_FLOAT,
+                                      list("-+0123456789."))
+
+
+def _one_line(error: yaml.YAMLError) -> str:
+    """A YAML error in one line: what is wrong and where (PyYAML's own message spans lines)."""
+    problem = getattr(error, "problem", None)
+    mark = getattr(error, "problem_mark", None)
+    if problem and mark is not None:
+        return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
+    return " ".join(str(error).split())
+
+
+def _check_depth(text: str) -> None:
+    # PyYAML composes nested nodes recursively: a deep enough file raises RecursionError. Its
+    # parser is not recursive, so the depth can be measured first from the events.
+    depth = 0
+    for event in yaml.parse(text, Loader=_ScenarioLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_NESTING:
+                line = event.start_mark.line + 1
+                raise ScenarioError(
+                    f"the scenario is nested more than {MAX_NESTING} deep (at line {line}); "
+                    "its fields are at most three mappings deep"
+                )
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+
+
+def _check_duplicates(node, path: str = "") -> None:
+    """Names a key given twice in the same mapping, at any depth (PyYAML keeps the last)."""
+    if isinstance(node, yaml.MappingNode):
+        lines = {}
+        for key_node, value_node in node.value:
+            if key_node.tag == _MERGE_TAG:
+                continue
+            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
+            name = f"{path}.{key}" if path else str(key)
+            if key is not None:
+                line = key_node.start_mark.line + 1
+                if key in lines:
+                    raise ScenarioError(
+                        f"field '{name}' is given twice (lines {lines[key]} and {line})"
+                    )
+                lines[key] = line
+            _check_duplicates(value_node, name)
+    elif isinstance(node, yaml.SequenceNode):
+        for index, item in enumerate(node.value):
+            _check_duplicates(item, f"{path}[{index}]")
+
+
+def _ParseScenarioText(text: str):
+    """The scenario's YAML as Python values, checked for depth and duplicate keys.
+
+    Returns:
+        The document's value (None for an empty or comment-only text).
+    """
+    try:
+        _check_depth(text)
+        loader = _ScenarioLoader(text)
+        try:
+            node = loader.get_single_node()
+            if node is None:
+                return None
+            _check_duplicates(node)
+            return loader.construct_document(node)
+        finally:
+            loader.dispose()
+    except yaml.YAMLError as error:
+        raise ScenarioError(f"the scenario is not valid YAML: {_one_line(error)}") from error
+
+
+def _ReadScenarioFile(path: Path) -> str:
+    """The text of a scenario file; a ScenarioError for what is not a UTF-8 text file."""
+    if not path.exists():
+        raise ScenarioError(f"scenario file {path} does not exist")
+    if path.is_dir():
+        raise ScenarioError(f"scenario path {path} is a directory, not a YAML file")
+    try:
+        size = path.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(
+                f"scenario file {path} is {size} bytes, more than a scenario can need "
+                f"({MAX_SCENARIO_BYTES})"
+            )
+        raw = path.read_bytes()
+    except OSError as error:
+        raise ScenarioError(f"cannot read scenario file {path}: {error.strerror}") from error
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise ScenarioError(f"scenario file {path} is UTF-16 text; save it as UTF-8")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise ScenarioError(
+            f"scenario file {path} is not UTF-8 text (byte 0x{raw[error.start]:02x} at offset "
+            f"{error.start}): a scenario is a YAML text file"
+        ) from error
+    if "\0" in text:
+        raise ScenarioError(f"scenario file {path} contains NUL bytes: not a YAML text file")
+    return text
+
+
 def _check_fields(data, schema, path: str) -> None:
     """Names unknown keys and wrong kinds with their full path (yaml_load_typed does not)."""
     if not isinstance(data, dict):
@@ -105,6 +227,10 @@ def _check_fields(data, schema, path: str) -> None:
         name = f"{path}.{key}" if path else str(key)
         if key not in fields:
             raise ScenarioError(f"unknown field '{name}'; known fields: {', '.join(fields)}")
+        if value is None:
+            # `bell:` followed by nothing (a truncated file, a value forgotten): YAML reads it as
+            # null, and keeping the default would hide the mistake.
+            raise ScenarioError(f"{name} is given no value")
         default = getattr(schema(), key)
         if dataclasses.is_dataclass(default):
             _check_fields(value, type(default), name)
@@ -124,21 +250,39 @@ def _check_fields(data, schema, path: str) -> None:
 def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = None):
     """Loads and checks a scenario from a YAML file (or YAML text); defaults fill the rest.
 
+    Numbers are read as a person writes them (`5e-3` and `1e9` too, which YAML 1.1 would read
+    as strings). `{}` is the default scene; an empty file is refused, as a truncated one would
+    be.
+
+    Args:
+        filename: the scenario file; default `models/lab5_default.yaml`.
+        data: YAML text instead of a file.
+
+    Returns:
+        The checked `Lab5Scenario`.
+
     Raises:
-        ScenarioError: naming the field, for unknown keys, wrong kinds, bad sizes, negative
-            sizes, limits <= 0, B or the bell out of reach, an obstacle on the arm's base.
+        ScenarioError: in one line, naming the field where there is one: a file that is missing,
+            a directory, not UTF-8 text or too large; YAML that is malformed, nested too deep,
+            empty, or gives a key twice; unknown keys, fields without a value, wrong kinds, bad
+            sizes, negative sizes, limits <= 0, a duration over MAX_DURATION, a strike
+            tolerance too wide for the scene; B or the bell out of reach or closer than the
+            clearance margin to the obstacle, the table or the arm's base (see
+            `CheckLab5Scenario`).
     """
     if data is None:
         path = Path(filename) if filename is not None else DEFAULT_SCENARIO_PATH
-        if not path.exists():
-            raise ScenarioError(f"scenario file {path} does not exist")
-        data = path.read_text()
-    try:
-        raw = yaml.safe_load(data)
-    except yaml.YAMLError as error:
-        raise ScenarioError(f"the scenario is not valid YAML: {error}") from error
-    _check_fields(raw if raw is not None else {}, Lab5Scenario, "")
-    scenario = yaml_load_typed(schema=Lab5Scenario, data=data or "{}",
+        data = _ReadScenarioFile(path)
+    raw = _ParseScenarioText(data)
+    if raw is None:
+        raise ScenarioError(
+            "the scenario is empty (no fields): give the fields to change, or {} for the "
+            "default scene"
+        )
+    _check_fields(raw, Lab5Scenario, "")
+    # Drake reads the values PyYAML read, written back as YAML: each float by its shortest
+    # repr, which reads back to the same double, so both parsers see the same numbers.
+    scenario = yaml_load_typed(schema=Lab5Scenario, data=yaml.safe_dump(raw),
                                defaults=Lab5Scenario())
     CheckLab5Scenario(scenario)
     return scenario
@@ -204,7 +348,7 @@ def CheckLab5Scenario(scenario: Lab5Scenario) -> None:
     _positive(scenario.duration, "duration")
     if scenario.duration > MAX_DURATION:
         raise ScenarioError(
-            f"duration must be at most {MAX_DURATION:g} s, got {scenario.duration!r}"
+            f"duration must be at most {MAX_DURATION:g} s, got {scenario.duration:g}"
         )
     try:
         scenario.limits.validated("limits")

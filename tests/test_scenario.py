@@ -100,3 +100,78 @@ def test_dataclass_fields_are_documented():
     doc = Lab5Scenario.__doc__
     for item in dataclasses.fields(Lab5Scenario):
         assert item.name in doc
+
+
+@pytest.mark.parametrize("text, name, value", [
+    ("strike_tolerance: 5e-3", "strike_tolerance", 0.005),
+    ("duration: 1e3", "duration", 1000.0),
+    ("duration: 1E+2", "duration", 100.0),
+    ("clearance_margin: .012", "clearance_margin", 0.012),
+    ("duration: 30", "duration", 30.0),
+])
+def test_numbers_as_people_write_them(text, name, value):
+    # YAML 1.1 reads an exponent without a dot as a string; these are numbers to anyone.
+    assert getattr(LoadLab5Scenario(data=text), name) == value
+
+
+def test_drake_loads_the_numbers_the_check_read():
+    # Values without a short decimal form: what yaml_load_typed gets must be the same double.
+    center = [0.1 + 0.2, -0.24 + 1e-13, 0.08 * (1 + 2**-40)]
+    scenario = LoadLab5Scenario(data=f"bell: {{center: [{center[0]!r}, {center[1]!r}, "
+                                     f"{center[2]!r}]}}\nstrike_tolerance: 4.9999999999e-3\n")
+    assert scenario.bell.center == center
+    assert scenario.strike_tolerance == 4.9999999999e-3
+
+
+@pytest.mark.parametrize("text, message", [
+    ("duration: 10\nduration: 20\n", "field 'duration' is given twice (lines 1 and 2)"),
+    ("bell:\n  radius: 0.02\n  center: [0.28, -0.24, 0.08]\n  radius: 0.03\n",
+     "field 'bell.radius' is given twice (lines 2 and 4)"),
+    ("limits:\n  velocity: [1, 1, 1, 1, 1, 1]\n  velocity: [1, 1, 1, 1, 1, 1]\n",
+     "field 'limits.velocity' is given twice"),
+    ("", "the scenario is empty"),
+    ("# nothing but a comment\n\n", "the scenario is empty"),
+    ("bell:\n", "bell is given no value"),
+    ("duration: 30\nobstacle:\n  radius:\n", "obstacle.radius is given no value"),
+    ("[" * 5000 + "]" * 5000, "nested more than 16 deep"),
+    ("".join("  " * i + "a:\n" for i in range(5000)), "nested more than 16 deep"),
+    ("bell: {center: [1, 2", "not valid YAML: expected ',' or ']'"),
+])
+def test_malformed_text_is_one_line_error(text, message):
+    with pytest.raises(ScenarioError) as error:
+        LoadLab5Scenario(data=text)
+    assert message in str(error.value)
+    assert "\n" not in str(error.value)
+
+
+def test_an_empty_mapping_is_the_default_scene():
+    assert LoadLab5Scenario(data="{}") == Lab5Scenario()
+
+
+def test_files_that_are_not_yaml_text(tmp_path):
+    cases = {
+        tmp_path: "is a directory",
+        tmp_path / "binary.yaml": "is not UTF-8 text (byte 0x80 at offset 128)",
+        tmp_path / "utf16.yaml": "is UTF-16 text; save it as UTF-8",
+        tmp_path / "nul.yaml": "contains NUL bytes",
+        tmp_path / "deep.yaml": "nested more than 16 deep",
+    }
+    (tmp_path / "binary.yaml").write_bytes(bytes(range(256)))
+    (tmp_path / "utf16.yaml").write_text("duration: 10\n", encoding="utf-16")
+    (tmp_path / "nul.yaml").write_bytes(b"duration: 10\0\n")
+    (tmp_path / "deep.yaml").write_text("a: " + "[" * 5000 + "]" * 5000 + "\n")
+    for path, message in cases.items():
+        with pytest.raises(ScenarioError) as error:
+            LoadLab5Scenario(path)
+        assert message in str(error.value) and "\n" not in str(error.value), path
+    # A UTF-8 byte-order mark is fine.
+    (tmp_path / "bom.yaml").write_bytes("duration: 10\n".encode("utf-8-sig"))
+    assert LoadLab5Scenario(tmp_path / "bom.yaml").duration == 10.0
+
+
+def test_duration_is_bounded():
+    from anno_drake.scenario import MAX_DURATION
+
+    assert LoadLab5Scenario(data=f"duration: {MAX_DURATION!r}").duration == MAX_DURATION
+    with pytest.raises(ScenarioError, match=r"duration must be at most 3600 s, got 1e\+09"):
+        LoadLab5Scenario(data="duration: 1e9")
