@@ -1,11 +1,14 @@
 """The Lab 5 scene built from a scenario: table, obstacle, bell and a marker at B."""
 
-from dataclasses import dataclass
+import functools
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import (
+    CollisionFilterDeclaration,
     Cylinder,
     GeometryId,
+    GeometrySet,
     IllustrationProperties,
     ProximityProperties,
     Sphere,
@@ -15,14 +18,31 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from anno_drake.arm import AddAnnoArm, AddAnnoPackage, ApplyArmCollisionFilters
+from anno_drake.arm import (
+    ARM_MODEL_NAME,
+    BASE_FRAME_NAME,
+    MODELS_DIR,
+    AddAnnoArm,
+    AddAnnoPackage,
+    ApplyArmCollisionFilters,
+)
 from anno_drake.scenario import Lab5Scenario
 
+# The table model (parsed from its text, see `_table_sdf`).
 TABLE_URL = "package://anno_drake/table.sdf"
 OBSTACLE_COLOR = [0.15, 0.55, 0.25, 0.9]
 BELL_COLOR = [0.95, 0.75, 0.1, 1.0]
 MARKER_COLOR = [0.2, 0.4, 0.95, 0.8]
 MARKER_RADIUS = 0.006
+# The links that can come near the arm's base: the shoulder column (link 1) sits on it.
+BASE_CHECKED_LINKS = ("link2", "link3", "link4", "link5", "link6")
+
+
+@functools.cache
+def _table_sdf() -> str:
+    # Drake parses an SDFormat text in about a millisecond but takes a tenth of a second or more
+    # for the same model from a file, each time.
+    return (MODELS_DIR / "table.sdf").read_text()
 
 
 def _illustration(color) -> IllustrationProperties:
@@ -38,7 +58,7 @@ def AddLab5Scene(plant: MultibodyPlant, parser: Parser, scenario: Lab5Scenario) 
         The obstacle's collision geometry id.
     """
     AddAnnoPackage(parser)
-    (table,) = parser.AddModels(url=TABLE_URL)
+    (table,) = parser.AddModelsFromString(_table_sdf(), "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("top", table))
     world = plant.world_body()
     obstacle = scenario.obstacle
@@ -64,6 +84,9 @@ class Lab5Geometry:
         plant: the plant (6 positions).
         context: the diagram's context; `plant_context` is the plant's within it.
         obstacle_id: the obstacle's collision geometry.
+        base_ids: the arm base's collision geometries.
+        base_pairs: whether links 2 to 6 are checked against the base in this context (see
+            `MakeLab5Geometry`).
     """
 
     diagram: Diagram
@@ -71,6 +94,8 @@ class Lab5Geometry:
     context: object
     plant_context: object
     obstacle_id: GeometryId
+    base_ids: tuple = field(default=())
+    base_pairs: bool = False
 
     def Clearances(self, q, max_distance: float = 0.1) -> tuple[float, float]:
         """(least distance arm-obstacle, least distance arm-table) at q, from SceneGraph;
@@ -78,16 +103,51 @@ class Lab5Geometry:
         self.plant.SetPositions(self.plant_context, q)
         query = self.plant.get_geometry_query_input_port().Eval(self.plant_context)
         obstacle, table = max_distance, max_distance
+        base = self.base_ids if self.base_pairs else ()
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
             if self.obstacle_id in (pair.id_A, pair.id_B):
                 obstacle = min(obstacle, pair.distance)
-            else:
+            elif pair.id_A not in base and pair.id_B not in base:
                 table = min(table, pair.distance)
         return obstacle, table
 
+    def SceneClearances(self, q, max_distance: float = 0.1) -> dict[str, float]:
+        """The least distances at q of the moving arm to each part of the scene, from SceneGraph.
 
-def MakeLab5Geometry(scenario: Lab5Scenario) -> Lab5Geometry:
-    """Builds the planning/checking plant of the scenario (arm-arm and base-table filtered)."""
+        Args:
+            q: six joint positions (rad).
+            max_distance: distances beyond it are not computed and reported as it (m).
+
+        Returns:
+            {"obstacle": links 1 to 6 to the obstacle (the base, which does not move, is not
+            counted), "table": links 2 to 6 to the table, "base": links 2 to 6 to the arm's
+            base (max_distance unless made with `base_pairs=True`)} (m; negative in
+            penetration).
+        """
+        self.plant.SetPositions(self.plant_context, q)
+        query = self.plant.get_geometry_query_input_port().Eval(self.plant_context)
+        least = {"obstacle": max_distance, "table": max_distance, "base": max_distance}
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
+            ids = (pair.id_A, pair.id_B)
+            on_base = ids[0] in self.base_ids or ids[1] in self.base_ids
+            if self.obstacle_id in ids:
+                kind = None if on_base else "obstacle"
+            else:
+                kind = "base" if on_base else "table"
+            if kind is not None:
+                least[kind] = min(least[kind], pair.distance)
+        return least
+
+
+def MakeLab5Geometry(scenario: Lab5Scenario, base_pairs: bool = False) -> Lab5Geometry:
+    """Builds the planning/checking plant of the scenario (arm-arm and base-table filtered).
+
+    Args:
+        scenario: the scene (only its obstacle matters here).
+        base_pairs: in the returned context only, let SceneGraph measure links 2 to 6 against
+            the arm's base. Planning and the run's monitor do without them (the arm-arm pairs
+            are filtered); a scene check needs them to refuse B or a bell on or next to the base.
+    """
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 
     builder = DiagramBuilder()
@@ -99,5 +159,15 @@ def MakeLab5Geometry(scenario: Lab5Scenario) -> Lab5Geometry:
     ApplyArmCollisionFilters(plant, scene_graph)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
+    arm = plant.GetModelInstanceByName(ARM_MODEL_NAME)
+    base_ids = tuple(plant.GetCollisionGeometriesForBody(plant.GetBodyByName(BASE_FRAME_NAME,
+                                                                             arm)))
+    if base_pairs:
+        links = GeometrySet()
+        for name in BASE_CHECKED_LINKS:
+            links.Add(plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name, arm)))
+        manager = scene_graph.collision_filter_manager(
+            scene_graph.GetMyMutableContextFromRoot(context))
+        manager.Apply(CollisionFilterDeclaration().AllowBetween(GeometrySet(list(base_ids)), links))
     return Lab5Geometry(diagram, plant, context, plant.GetMyMutableContextFromRoot(context),
-                        obstacle_id)
+                        obstacle_id, base_ids, base_pairs)

@@ -6,6 +6,7 @@ before anything is simulated and names the bad field in its error.
 """
 
 import dataclasses
+import functools
 import math
 import re
 from dataclasses import dataclass, field
@@ -17,12 +18,15 @@ from pydrake.common.yaml import yaml_load_typed
 
 from anno_drake.kinematics import UnreachablePoseError, ik_nearest, pose_to_transform
 from anno_drake.limits import NUM_JOINTS, MotionLimits
+from anno_drake.strike_bound import ComputeStrikeBound, StrikeBound
 
 DEFAULT_SCENARIO_PATH = Path(__file__).resolve().parent.parent / "models" / "lab5_default.yaml"
 
 # Footprint of the arm's base box (m, half-widths about the base origin): an obstacle may not
 # stand on it.
 BASE_HALF_WIDTH = 0.15
+# The base box's height above the table (m).
+BASE_HEIGHT = 0.13
 
 # The longest simulated time a scenario (or the command line) may ask for (s): an hour of the
 # task is hundreds of strikes; more is a typo, and an unbounded one would never finish.
@@ -110,7 +114,25 @@ _MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
 class _ScenarioLoader(yaml.SafeLoader):
-    """PyYAML's safe loader that also reads YAML 1.2's floats (5e-3, 1e9) as numbers."""
+    """PyYAML's safe loader that also reads YAML 1.2's floats (5e-3, 1e9) as numbers, and
+    refuses nesting deeper than MAX_NESTING."""
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        # PyYAML composes nested nodes recursively: a deep enough file would raise
+        # RecursionError from inside it. Counting the depth stops it first.
+        self._depth += 1
+        try:
+            if self._depth > MAX_NESTING:
+                line = self.peek_event().start_mark.line + 1
+                raise ScenarioError(
+                    f"the scenario is nested more than {MAX_NESTING} deep (at line {line}); "
+                    "its fields are at most three mappings deep"
+                )
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 # Added after YAML 1.1's int resolver, so that "10" stays an int and only what is no int or
@@ -126,23 +148,6 @@ def _one_line(error: yaml.YAMLError) -> str:
     if problem and mark is not None:
         return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
     return " ".join(str(error).split())
-
-
-def _check_depth(text: str) -> None:
-    # PyYAML composes nested nodes recursively: a deep enough file raises RecursionError. Its
-    # parser is not recursive, so the depth can be measured first from the events.
-    depth = 0
-    for event in yaml.parse(text, Loader=_ScenarioLoader):
-        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
-            depth += 1
-            if depth > MAX_NESTING:
-                line = event.start_mark.line + 1
-                raise ScenarioError(
-                    f"the scenario is nested more than {MAX_NESTING} deep (at line {line}); "
-                    "its fields are at most three mappings deep"
-                )
-        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
-            depth -= 1
 
 
 def _check_duplicates(node, path: str = "") -> None:
@@ -174,7 +179,6 @@ def _ParseScenarioText(text: str):
         The document's value (None for an empty or comment-only text).
     """
     try:
-        _check_depth(text)
         loader = _ScenarioLoader(text)
         try:
             node = loader.get_single_node()
@@ -333,7 +337,20 @@ def ScenarioJointTargets(scenario: Lab5Scenario) -> dict:
 
 
 def CheckLab5Scenario(scenario: Lab5Scenario) -> None:
-    """Raises ScenarioError naming the first bad field of a scenario."""
+    """Raises ScenarioError naming the first bad field of a scenario.
+
+    Beyond the kinds and sizes of the fields: the obstacle stands on the table, clear of the
+    arm's base by `clearance_margin`; B and the bell lie outside the obstacle and the base box;
+    `strike_tolerance` is at most MAX_STRIKE_TOLERANCE and less than half the distance from B
+    to the bell (the two zones apart); and the arm, standing at B and at the bell
+    (`ScenarioJointTargets`), is reachable within the joint limits and keeps the margin from
+    the obstacle, from the table and from its own base, measured by SceneGraph on the
+    collision geometry the run uses.
+
+    The tool-yaw choices checked: with `free_tool_yaw`, every turn of the tool about its axis
+    (joint 6); joint 6 carries only the flange, a disc about that axis, so the clearance is the
+    same for all of them and one check covers them. Without it, the one yaw prescribed.
+    """
     _vector(scenario.start_pose, 6, "start_pose")
     _vector(scenario.waypoint_b, 3, "waypoint_b")
     _vector(scenario.tool_rpy_at_b, 3, "tool_rpy_at_b")
@@ -360,16 +377,94 @@ def CheckLab5Scenario(scenario: Lab5Scenario) -> None:
             f"obstacle.center z = {center[2]} must be half the height ({0.5 * height}): the "
             "obstacle stands on the table"
         )
+    margin = scenario.clearance_margin
     dx = max(abs(center[0]) - BASE_HALF_WIDTH, 0.0)
     dy = max(abs(center[1]) - BASE_HALF_WIDTH, 0.0)
-    if math.hypot(dx, dy) < radius:
+    gap = math.hypot(dx, dy) - radius
+    if gap < 0.0:
         raise ScenarioError(
             f"obstacle.center {center[:2].tolist()} with radius {radius} overlaps the arm's "
             f"base ({2 * BASE_HALF_WIDTH} m square about the origin)"
         )
-    for name, point in (("waypoint_b", scenario.waypoint_b), ("bell.center", scenario.bell.center)):
-        point = np.asarray(point, dtype=float)
+    if gap < margin:
+        raise ScenarioError(
+            f"obstacle.center: the obstacle is {gap:.4f} m from the arm's base, less than "
+            f"clearance_margin {margin:g}"
+        )
+    b = np.asarray(scenario.waypoint_b, dtype=float)
+    bell = np.asarray(scenario.bell.center, dtype=float)
+    for name, point in (("waypoint_b", b), ("bell.center", bell)):
         inside_radius = math.hypot(point[0] - center[0], point[1] - center[1]) < radius
         if inside_radius and point[2] <= height:
             raise ScenarioError(f"{name} {point.tolist()} lies inside the obstacle")
-    ScenarioJointTargets(scenario)
+        # The point itself against the base box (the links are checked below).
+        outside = np.maximum(np.abs(point) - [BASE_HALF_WIDTH, BASE_HALF_WIDTH, 0.0], 0.0)
+        outside[2] = max(point[2] - BASE_HEIGHT, 0.0)
+        distance = float(np.linalg.norm(outside))
+        if distance < margin:
+            where = "inside" if distance == 0.0 else f"{distance:.4f} m from"
+            raise ScenarioError(
+                f"{name} {point.tolist()} is {where} the arm's base ({2 * BASE_HALF_WIDTH:g} x "
+                f"{2 * BASE_HALF_WIDTH:g} x {BASE_HEIGHT:g} m about the origin), closer than "
+                f"clearance_margin {margin:g}"
+            )
+    # Both zones must stay apart (the two would overlap: a strike and a return at once), and a
+    # strike is reaching the bell, not passing near it.
+    tolerance, half_distance = scenario.strike_tolerance, 0.5 * float(np.linalg.norm(bell - b))
+    if tolerance > MAX_STRIKE_TOLERANCE or tolerance >= half_distance:
+        raise ScenarioError(
+            f"strike_tolerance {tolerance:g} m is too wide: it must be at most "
+            f"{MAX_STRIKE_TOLERANCE:g} m and less than half the distance from B to the bell "
+            f"({half_distance:.4f} m)"
+        )
+    _CheckPoseClearances(scenario, ScenarioJointTargets(scenario))
+
+
+@functools.lru_cache(maxsize=8)
+def _CheckingGeometry(obstacle: tuple):
+    # Building the plant costs more than the rest of the load: a scene with the same obstacle
+    # (most scenes keep the default) reuses it. Only the checks below use this geometry.
+    from anno_drake.lab5_scene import MakeLab5Geometry
+
+    center, radius, height = obstacle
+    scene = Lab5Scenario(obstacle=ObstacleConfig(list(center), radius, height))
+    return MakeLab5Geometry(scene, base_pairs=True)
+
+
+def _CheckPoseClearances(scenario: Lab5Scenario, targets: dict) -> None:
+    """Refuses B or the bell where the arm, standing there, is closer than the margin to the
+    obstacle, the table or its own base (SceneGraph's distances, the run's geometry)."""
+    obstacle = scenario.obstacle
+    geometry = _CheckingGeometry((tuple(float(x) for x in obstacle.center),
+                                  float(obstacle.radius), float(obstacle.height)))
+    margin = scenario.clearance_margin
+    things = {"obstacle": "the obstacle", "table": "the table", "base": "the arm's base"}
+    for name, key, where in (("waypoint_b", "B", "at B"), ("bell.center", "bell", "at the bell")):
+        clearances = geometry.SceneClearances(targets[key], max_distance=2.0 * margin + 0.01)
+        for kind, thing in things.items():
+            distance = clearances[kind]
+            if distance < margin:
+                inside = " (in penetration)" if distance < 0.0 else ""
+                raise ScenarioError(
+                    f"{name}: {where} the arm is {distance:.4f} m from {thing}{inside}, less "
+                    f"than clearance_margin {margin:g}"
+                )
+
+
+def ScenarioStrikeBound(scenario: Lab5Scenario, duration: float | None = None,
+                        targets: dict | None = None) -> StrikeBound:
+    """The most strikes the scene allows under its motion limits (`ComputeStrikeBound`).
+
+    The joints move from rest to rest A -> B and B -> bell, each within its velocity and
+    acceleration limits. With `free_tool_yaw` joint 6 keeps A's value at B and at the bell
+    (`ScenarioJointTargets`), its fastest choice, so the bound holds for every tool yaw.
+
+    Args:
+        scenario: a checked scenario.
+        duration: the run's simulated time; default the scenario's.
+        targets: `ScenarioJointTargets(scenario)`, if already computed.
+    """
+    targets = targets or ScenarioJointTargets(scenario)
+    velocity, acceleration = scenario.limits.validated("limits")
+    return ComputeStrikeBound(targets["A"], targets["B"], targets["bell"], velocity,
+                              acceleration, scenario.duration if duration is None else duration)
