@@ -6,13 +6,14 @@ control points, which bound the whole curve, and SceneGraph signed-distance cons
 between the arm and the obstacle and table on samples along the path). The way back is the
 same swing reversed in time, so the periodic motion is continuous in position, velocity and
 acceleration (a time-reversed curve keeps its acceleration). The approach A -> B is planned the
-same way, ending with the swing's starting acceleration, and starting from rest with zero
-acceleration.
+same way, its duration minimised too, starting from rest with zero acceleration and ending at
+rest with the swing's starting acceleration.
 
-Several initial guesses are tried, all built from the scenario's geometry (no scene-specific
-numbers): the straight joint-space path, and paths through an ee via point over the obstacle's
-far side, over its top and past its near side. The fastest one that passes a dense clearance
-check wins.
+Nothing can beat a segment's bang-bang bound (`strike_bound.RestToRestTime`, under both the
+velocity and the acceleration limit), so the initial guesses, all built from the scenario's
+geometry (the straight joint-space path, then paths through an ee via point over the
+obstacle's far side, over its top and past its near side), are tried in turn only until one
+comes within a small factor of it and passes a dense clearance check.
 """
 
 import dataclasses
@@ -31,6 +32,7 @@ from anno_drake.kinematics import UnreachablePoseError, ik_nearest, pose_to_tran
 from anno_drake.lab5_scene import Lab5Geometry, MakeLab5Geometry
 from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
 from anno_drake.scenario import Lab5Scenario, ScenarioJointTargets
+from anno_drake.strike_bound import RestToRestTimes
 
 # 32 cubic pieces: fine enough that the bang-bang optimum of the binding joint loses about
 # 1 ms a swing to the spline's smoothness; 48 gains 0.4 ms and costs minutes of planning.
@@ -47,9 +49,21 @@ INFLUENCE_OFFSET = 0.02
 CHECK_STEP = 0.005
 # An ee via point is put this far beyond the obstacle's surface (m): room for the wrist.
 VIA_STANDOFF = 0.06
-# Approach duration search: multiples of its lower bound tried in turn.
-APPROACH_FACTORS = (1.0005, 1.002, 1.005, 1.01, 1.015, 1.02, 1.03, 1.05, 1.1, 1.2, 1.4, 1.7, 2.0)
-
+# A path that slips under the margin between the constraint's samples is solved once more
+# with this many times the samples, from where the first solve ended.
+REFINE_FACTOR = 3
+# Initial guesses last this many times the segment's bound.
+GUESS_STRETCH = 1.1
+# Routes are tried until one is within these factors of its bound (a swing, run 25 times in the
+# default scene, is worth more tries than the approach, run once).
+SWING_GOOD_ENOUGH = 1.01
+APPROACH_GOOD_ENOUGH = 1.03
+# A joint bounds a segment when its own rest-to-rest time is within this factor of the
+# segment's bound (see `_swing_start_push`).
+APPROACH_TIGHT = 0.9
+SWING_TIGHT = 0.95
+# The swing starts a joint that bounds the approach braking for it at this fraction of the limit.
+START_PUSH = 0.99
 
 class PlanningError(RuntimeError):
     """No collision-free motion within the limits was found; the message says which part."""
@@ -153,9 +167,13 @@ class BellPlan:
         min_clearance: least arm-obstacle distance over a dense check of the swing and approach.
         min_table_clearance: least distance of links 2 to 6 to the table.
         velocity_ratio, acceleration_ratio: planned peaks over the limits (whole plan).
-        swing_lower_bound: the rest-to-rest bound of the slowest joint, 2 sqrt(|dq| / a_max).
+        swing_lower_bound: the bang-bang rest-to-rest bound of the slowest joint under the
+            velocity and acceleration limits (`strike_bound.RestToRestTime`).
         approach_lower_bound: the same for A -> B.
         route: which initial guess produced the swing.
+        attempts: the swing's routes tried, (route, duration or None, obstacle clearance).
+        approach_route, approach_attempts: the same for the approach.
+        planning_cpu_time: process CPU seconds spent planning (wall time depends on the load).
     """
 
     targets: dict
@@ -170,6 +188,9 @@ class BellPlan:
     approach_lower_bound: float
     route: str
     attempts: list = field(default_factory=list)
+    approach_route: str = ""
+    approach_attempts: list = field(default_factory=list)
+    planning_cpu_time: float = math.nan
 
     @property
     def cycle_time(self) -> float:
@@ -222,12 +243,9 @@ def AlignPlanToSteps(plan: BellPlan, step: float) -> BellPlan:
     )
 
 
-def _rest_to_rest_bound(q_from, q_to, acceleration_limit) -> float:
-    return float(np.max(2.0 * np.sqrt(np.abs(np.asarray(q_to) - q_from) / acceleration_limit)))
-
-
 def _via_guesses(scenario: Lab5Scenario, q_from, q_to) -> dict:
-    """Joint-space via points for the initial guesses, from the scenario's geometry."""
+    """Joint-space via points for the initial guesses, from the scenario's geometry, in the
+    order they are tried: the straight path first (the shortest), then around the obstacle."""
     guesses = {"straight": 0.5 * (q_from + q_to)}
     center = np.asarray(scenario.obstacle.center, dtype=float)
     radial = center[:2] / max(np.linalg.norm(center[:2]), 1e-9)
@@ -252,29 +270,78 @@ def _via_guesses(scenario: Lab5Scenario, q_from, q_to) -> dict:
     return guesses
 
 
+def _swing_start_push(approach_times, swing_times, q_a, q_b, acceleration_limit):
+    """The starting joint accelerations the swing owes the approach.
+
+    The approach arrives at B at rest with the swing's starting acceleration (C2). Its bang-bang
+    optimum arrives braking at the full limit, its acceleration of the sign opposite to the
+    joint's travel d from A; anything else costs the approach a ramp (the spline's acceleration
+    is continuous) or, with the other sign, an overshoot past B and back. So each joint that
+    bounds the approach (its rest-to-rest time within APPROACH_TIGHT of the approach's bound)
+    starts the swing braking for the approach, at START_PUSH of the limit, unless it also bounds
+    the swing (within SWING_TIGHT), where that would cost a swing every cycle.
+
+    Returns:
+        Per joint, the least starting acceleration in its sign (rad/s^2; 0: unconstrained).
+    """
+    d = np.asarray(q_b) - q_a
+    tight = ((approach_times >= APPROACH_TIGHT * approach_times.max())
+             & (swing_times <= SWING_TIGHT * swing_times.max()) & (np.abs(d) > 1e-9))
+    return np.where(tight, -np.sign(d) * START_PUSH * acceleration_limit, 0.0)
+
+
+def _second_derivative_weights(basis: BsplineBasis, at_end: bool) -> np.ndarray:
+    """Weights w of the first (or last) three control points P with d2q/ds2 = sum w_i P_i at
+    the spline's start (or end)."""
+    count = basis.num_basis_functions()
+    indices = range(count - 3, count) if at_end else range(3)
+    s = basis.final_parameter_value() if at_end else basis.initial_parameter_value()
+    weights = []
+    for i in indices:
+        points = [np.zeros((1, 1)) for _ in range(count)]
+        points[i] = np.ones((1, 1))
+        weights.append(BsplineTrajectory(basis, points).MakeDerivative(2).value(s)[0, 0])
+    return np.array(weights)
+
+
 def _solve_segment(
     geometry: Lab5Geometry,
     scenario: Lab5Scenario,
     q_from,
     q_to,
-    q_via,
+    guess,
     duration_guess: float,
     *,
-    fixed_duration: float | None = None,
-    start_acceleration=None,
+    start_at_rest: bool = False,
     end_acceleration=None,
+    start_push=None,
+    num_samples: int = NUM_COLLISION_SAMPLES,
+    num_control_points: int = NUM_CONTROL_POINTS,
 ):
-    """One KinematicTrajectoryOptimization solve. Returns the BsplineTrajectory or None."""
+    """One time-optimal KinematicTrajectoryOptimization solve, rest to rest in velocity.
+
+    Args:
+        guess: a joint-space via point (the initial guess is piecewise linear through it) or a
+            BsplineTrajectory to start from.
+        duration_guess: the initial guess's duration; the duration is searched within
+            [0.5, 4] times it.
+        start_at_rest: zero acceleration at the start too.
+        end_acceleration: joint accelerations at the end (rad/s^2), or None for free.
+        start_push: per joint, the least acceleration at the start in its sign (rad/s^2; 0:
+            free), or None.
+        num_samples: path samples of the clearance constraint.
+        num_control_points: the spline's control points.
+
+    Returns:
+        The BsplineTrajectory, or None when the solver does not succeed.
+    """
     velocity_limit, acceleration_limit = scenario.limits.validated("limits")
     velocity_limit = LIMIT_SAFETY * velocity_limit
     acceleration_limit = LIMIT_SAFETY * acceleration_limit
-    optimization = KinematicTrajectoryOptimization(NUM_JOINTS, NUM_CONTROL_POINTS, 4)
+    optimization = KinematicTrajectoryOptimization(NUM_JOINTS, num_control_points, 4)
     program = optimization.get_mutable_prog()
-    if fixed_duration is None:
-        optimization.AddDurationConstraint(0.5 * duration_guess, 4.0 * duration_guess)
-        optimization.AddDurationCost(1.0)
-    else:
-        optimization.AddDurationConstraint(fixed_duration, fixed_duration)
+    optimization.AddDurationConstraint(0.5 * duration_guess, 4.0 * duration_guess)
+    optimization.AddDurationCost(1.0)
     optimization.AddPositionBounds(POSITION_LOWER, POSITION_UPPER)
     optimization.AddVelocityBounds(-velocity_limit, velocity_limit)
     optimization.AddAccelerationBounds(-acceleration_limit, acceleration_limit)
@@ -283,27 +350,50 @@ def _solve_segment(
     optimization.AddPathPositionConstraint(q_to, q_to, 1.0)
     optimization.AddPathVelocityConstraint(zeros, zeros, 0.0)
     optimization.AddPathVelocityConstraint(zeros, zeros, 1.0)
-    # Path accelerations are in normalised time s = t / T: d2q/ds2 = T^2 qddot.
-    for s, acceleration in ((0.0, start_acceleration), (1.0, end_acceleration)):
-        if acceleration is not None:
-            value = np.asarray(acceleration) * fixed_duration**2
-            optimization.AddPathAccelerationConstraint(value, value, s)
+    if start_at_rest:
+        optimization.AddPathAccelerationConstraint(zeros, zeros, 0.0)
+    # Path accelerations are in normalised time s = t / T, d2q/ds2 = T^2 qddot, with T a decision
+    # variable: the ends' accelerations are small nonlinear constraints, so that the duration
+    # stays free (with a fixed duration the least one would need a search).
+    duration = optimization.duration()
+    if start_push is not None and np.any(start_push):
+        pushed = np.flatnonzero(start_push)
+        weights = _second_derivative_weights(optimization.basis(), at_end=False)
+        sign, push = np.sign(start_push[pushed]), np.abs(start_push[pushed])
+
+        def push_shortfall(x):
+            return push * x[-1] ** 2 - sign * (x[:-1].reshape(len(pushed), 3) @ weights)
+
+        first = optimization.control_points()[pushed, :3]
+        program.AddConstraint(push_shortfall, np.full(len(pushed), -np.inf),
+                              np.zeros(len(pushed)), np.append(first.reshape(-1), duration))
+    if end_acceleration is not None:
+        weights = _second_derivative_weights(optimization.basis(), at_end=True)
+        target = np.asarray(end_acceleration, dtype=float)
+
+        def end_mismatch(x):
+            return x[:-1].reshape(NUM_JOINTS, 3) @ weights - x[-1] ** 2 * target
+
+        last = optimization.control_points()[:, -3:]
+        program.AddConstraint(end_mismatch, zeros, zeros,
+                              np.append(last.reshape(-1), duration))
     distance = MinimumDistanceLowerBoundConstraint(
         geometry.plant, scenario.clearance_margin + CLEARANCE_BUFFER, geometry.plant_context,
         None, INFLUENCE_OFFSET,
     )
-    for s in np.linspace(0.0, 1.0, NUM_COLLISION_SAMPLES):
+    for s in np.linspace(0.0, 1.0, num_samples):
         optimization.AddPathPositionConstraint(distance, s)
-    # Initial guess: piecewise linear in joint space through the via point.
-    knots = np.linspace(0.0, 1.0, NUM_CONTROL_POINTS)
-    guess = np.array([np.interp(knots, [0.0, 0.5, 1.0], [a, b, c])
-                      for a, b, c in zip(q_from, q_via, q_to)])
-    duration = fixed_duration or duration_guess
-    optimization.SetInitialGuess(BsplineTrajectory(
-        BsplineBasis(4, NUM_CONTROL_POINTS, initial_parameter_value=0.0,
-                     final_parameter_value=duration),
-        [guess[:, [i]] for i in range(NUM_CONTROL_POINTS)],
-    ))
+    if isinstance(guess, BsplineTrajectory):
+        optimization.SetInitialGuess(guess)
+    else:
+        knots = np.linspace(0.0, 1.0, num_control_points)
+        points = np.array([np.interp(knots, [0.0, 0.5, 1.0], [a, b, c])
+                           for a, b, c in zip(q_from, guess, q_to)])
+        optimization.SetInitialGuess(BsplineTrajectory(
+            BsplineBasis(4, num_control_points, initial_parameter_value=0.0,
+                         final_parameter_value=duration_guess),
+            [points[:, [i]] for i in range(num_control_points)],
+        ))
     result = Solve(program)
     if not result.is_success():
         return None
@@ -320,77 +410,121 @@ def _dense_clearance(geometry: Lab5Geometry, segment: Segment) -> tuple[float, f
     return obstacle, table
 
 
-def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None) -> BellPlan:
-    """Plans the approach and the swing for a checked scenario.
+@dataclass
+class _Candidate:
+    """One route's outcome: its segment (None when the solver failed) and clearances."""
+
+    route: str
+    segment: Segment | None = None
+    clearance: float = math.nan
+    table_clearance: float = math.nan
+
+    def Keeps(self, margin: float) -> bool:
+        return self.segment is not None and min(self.clearance, self.table_clearance) >= margin
+
+    def Describe(self) -> str:
+        if self.segment is None:
+            return f"{self.route} (no solution)"
+        return (f"{self.route} ({self.segment.duration:.3f} s, obstacle {self.clearance:.4f} m, "
+                f"table {self.table_clearance:.4f} m)")
+
+
+def _plan_route(geometry, scenario, route, q_from, q_to, guess, duration_guess,
+                **constraints) -> _Candidate:
+    """Solves one route and checks it densely; a route that slips under the margin between
+    the constraint's samples is solved once more from there with REFINE_FACTOR times the
+    samples."""
+    candidate = _Candidate(route)
+    for samples in (NUM_COLLISION_SAMPLES, REFINE_FACTOR * NUM_COLLISION_SAMPLES):
+        spline = _solve_segment(geometry, scenario, q_from, q_to, guess, duration_guess,
+                                num_samples=samples, **constraints)
+        if spline is None:
+            return candidate
+        candidate.segment = Segment(spline)
+        candidate.clearance, candidate.table_clearance = _dense_clearance(
+            geometry, candidate.segment)
+        if candidate.Keeps(scenario.clearance_margin):
+            return candidate
+        guess, duration_guess = spline, candidate.segment.duration
+    return candidate
+
+
+def _plan_fastest(geometry, scenario, what, guesses, q_from, q_to, bound, good_enough,
+                  **constraints) -> tuple[_Candidate, list[_Candidate]]:
+    """The fastest route that keeps the margin, the routes tried in turn until one is within
+    `good_enough` times the bound (nothing can beat the bound, so the rest could gain little).
 
     Raises:
-        PlanningError: when no route keeps the margin within the limits.
+        PlanningError: when none keeps the margin, naming what was tried.
     """
-    start = time.perf_counter()
-    geometry = geometry or MakeLab5Geometry(scenario)
-    _, acceleration_limit = scenario.limits.validated("limits")
-    margin = scenario.clearance_margin
-    targets = ScenarioJointTargets(scenario)
-    q_a, q_b, q_bell = targets["A"], targets["B"], targets["bell"]
-    swing_bound = _rest_to_rest_bound(q_b, q_bell, acceleration_limit)
-
-    best, attempts = None, []
-    for route, q_via in _via_guesses(scenario, q_b, q_bell).items():
-        spline = _solve_segment(geometry, scenario, q_b, q_bell, q_via, 1.2 * swing_bound)
-        if spline is None:
-            attempts.append((route, None, None))
-            continue
-        segment = Segment(spline)
-        clearance, table = _dense_clearance(geometry, segment)
-        attempts.append((route, segment.duration, clearance))
-        if min(clearance, table) >= margin and (best is None
-                                                or segment.duration < best[1].duration):
-            best = (route, segment, clearance, table)
+    best, tried = None, []
+    for route, q_via in guesses.items():
+        candidate = _plan_route(geometry, scenario, route, q_from, q_to, q_via,
+                                GUESS_STRETCH * bound, **constraints)
+        tried.append(candidate)
+        if candidate.Keeps(scenario.clearance_margin) and (
+                best is None or candidate.segment.duration < best.segment.duration):
+            best = candidate
+        if best is not None and best.segment.duration <= good_enough * bound:
+            break
     if best is None:
         raise PlanningError(
-            "no collision-free swing between B and the bell keeps the clearance margin of "
-            f"{margin} m within the motion limits; tried: "
-            + ", ".join(f"{name} ({'no solution' if d is None else f'{d:.3f} s, {c:.4f} m'})"
-                        for name, d, c in attempts)
-        )
-    route, swing, swing_clearance, swing_table = best
+            f"no collision-free {what} keeps the clearance margin of "
+            f"{scenario.clearance_margin} m within the motion limits (its bound "
+            f"{bound:.3f} s); tried: " + ", ".join(c.Describe() for c in tried))
+    return best, tried
 
-    approach_bound = _rest_to_rest_bound(q_a, q_b, acceleration_limit)
-    approach = None
-    for factor in APPROACH_FACTORS:
-        duration = factor * approach_bound
-        spline = _solve_segment(
-            geometry, scenario, q_a, q_b, 0.5 * (q_a + q_b), duration,
-            fixed_duration=duration, start_acceleration=np.zeros(NUM_JOINTS),
-            end_acceleration=swing.acceleration(0.0),
-        )
-        if spline is None:
-            continue
-        candidate = Segment(spline)
-        clearance, table = _dense_clearance(geometry, candidate)
-        if min(clearance, table) >= margin:
-            approach = (candidate, clearance, table)
-            break
-    if approach is None:
-        raise PlanningError(
-            f"no collision-free approach from A to B within {APPROACH_FACTORS[-1]} times its "
-            f"lower bound of {approach_bound:.3f} s"
-        )
-    approach, approach_clearance, approach_table = approach
 
+def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None) -> BellPlan:
+    """Plans the swing B -> bell and the approach A -> B for a checked scenario.
+
+    The swing first, then the approach, ending with the swing's starting acceleration. Each
+    tries its initial guesses in turn and stops at the first route within SWING_GOOD_ENOUGH
+    (APPROACH_GOOD_ENOUGH) times its bound that keeps the margin on a dense check.
+
+    Args:
+        scenario: a checked scenario (`LoadLab5Scenario`).
+        geometry: its planning geometry, `MakeLab5Geometry(scenario)` when None.
+
+    Raises:
+        PlanningError: when no route keeps the margin within the limits; the one-line message
+            names the part (swing or approach) and each route tried.
+    """
+    start, start_cpu = time.perf_counter(), time.process_time()
+    geometry = geometry or MakeLab5Geometry(scenario)
     velocity_limit, acceleration_limit = scenario.limits.validated("limits")
-    peaks = [segment.control_point_bounds() for segment in (approach, swing)]
+    targets = ScenarioJointTargets(scenario)
+    q_a, q_b, q_bell = targets["A"], targets["B"], targets["bell"]
+    swing_times = RestToRestTimes(q_b, q_bell, velocity_limit, acceleration_limit)
+    approach_times = RestToRestTimes(q_a, q_b, velocity_limit, acceleration_limit)
+    swing_bound, approach_bound = float(swing_times.max()), float(approach_times.max())
+
+    swing, swing_tried = _plan_fastest(
+        geometry, scenario, "swing between B and the bell", _via_guesses(scenario, q_b, q_bell),
+        q_b, q_bell, swing_bound, SWING_GOOD_ENOUGH,
+        start_push=_swing_start_push(approach_times, swing_times, q_a, q_b, acceleration_limit))
+    approach, approach_tried = _plan_fastest(
+        geometry, scenario, "approach from A to B", _via_guesses(scenario, q_a, q_b),
+        q_a, q_b, approach_bound, APPROACH_GOOD_ENOUGH,
+        start_at_rest=True, end_acceleration=swing.segment.acceleration(0.0))
+
+    peaks = [c.segment.control_point_bounds() for c in (approach, swing)]
     return BellPlan(
         targets=targets,
-        approach=approach,
-        swing=swing,
+        approach=approach.segment,
+        swing=swing.segment,
         planning_time=time.perf_counter() - start,
-        min_clearance=min(swing_clearance, approach_clearance),
-        min_table_clearance=min(swing_table, approach_table),
+        min_clearance=min(swing.clearance, approach.clearance),
+        min_table_clearance=min(swing.table_clearance, approach.table_clearance),
         velocity_ratio=float(max(np.max(v / velocity_limit) for v, _ in peaks)),
         acceleration_ratio=float(max(np.max(a / acceleration_limit) for _, a in peaks)),
         swing_lower_bound=swing_bound,
         approach_lower_bound=approach_bound,
-        route=route,
-        attempts=attempts,
+        route=swing.route,
+        attempts=[(c.route, c.segment and c.segment.duration, c.clearance)
+                  for c in swing_tried],
+        approach_route=approach.route,
+        approach_attempts=[(c.route, c.segment and c.segment.duration, c.clearance)
+                           for c in approach_tried],
+        planning_cpu_time=time.process_time() - start_cpu,
     )
