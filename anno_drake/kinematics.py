@@ -8,9 +8,20 @@ is rotated from it by Rx(-pi/2).
 Joints 4, 5 and 6 intersect at the wrist centre and there is no shoulder offset, so inverse
 kinematics has a closed form with up to eight branches (shoulder front/back, elbow up/down,
 wrist flip). The forward kinematics and the IK algebra are written once, as arithmetic that
-runs on Python floats for one pose (`fk`, `jacobian`, `ik_all`, `ik_nearest`: tens of
-microseconds) or on numpy arrays with one entry per pose (`fk_batch`, `ik_batch`: about a
-microsecond a pose), so the single-pose and batch functions share one implementation.
+runs on Python floats for one pose (`fk`, `jacobian`, `ik_all`, `ik_nearest`) or on numpy
+arrays with one entry per pose (`fk_batch`, `ik_batch`), so the single-pose and batch
+functions share one implementation. (`benchmarks/` measures how fast each is.)
+
+At the edges of the closed form:
+
+- A target rotation need only be orthonormal to ROTATION_TOLERANCE (a float32 rotation is, to
+  about 1e-7). One that is not orthonormal to rounding (EXACT_ROTATION_TOLERANCE) is replaced by
+  the rotation nearest to it before solving, and every answer is checked against that rotation,
+  so its fk reproduces the given one to about the given one's own defect.
+- With the wrist centre on the base axis joint 1 is free. It is q_near's joint 1 when some
+  branch then lies within the limits; otherwise the value nearest to it that brings joint 5
+  (the only joint whose range this choice moves out of its limits) inside them.
+- At the stretched elbow the two elbow branches are one solution (ELBOW_MERGE_COSINE).
 
 Poses as 6-vectors are `[x, y, z, roll, pitch, yaw]` with R = Rz(yaw) Ry(pitch) Rx(roll).
 """
@@ -39,6 +50,23 @@ R_6EE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 # the position, radians for the orientation). Near the wrist singularity joint 4 is taken from
 # q_near where that moves the ee orientation by less than WRIST_SPLIT_TOLERANCE (rad).
 FK_CHECK_TOLERANCE = 1e-9
+# A target's rotation part R is accepted when every entry of R^T R - I is within
+# ROTATION_TOLERANCE (and det R > 0). Beyond EXACT_ROTATION_TOLERANCE it is not a rotation to
+# rounding, and its entries contradict each other by more than the check could absorb: the IK
+# solves for the nearest rotation instead. (Within it the nearest rotation differs from R by
+# less than 1e-12, a thousandth of FK_CHECK_TOLERANCE, and R is used as given.)
+ROTATION_TOLERANCE = 1e-6
+EXACT_ROTATION_TOLERANCE = 1e-12
+# The elbow's sin(theta3) comes from the squared shoulder-to-wrist distance, which rounding (the
+# target's own included) leaves uncertain by tens of units in the last place: up to 2.3e-15 for
+# poses that fk computes at exactly sin(theta3) = 1. There, at the stretched elbow,
+# cos(theta3) = sqrt(1 - sin^2) is then only known to sqrt(2 * 2.3e-15) = 7e-8 (it jumps from 0
+# to 1.5e-8 for a single unit): the two elbow branches, at +-cos(theta3), are one solution seen
+# through rounding, and whether they come out equal or 1e-7 apart is chance. Below
+# ELBOW_MERGE_COSINE (sin(theta3) within 2e-14 of 1, some ten times the rounding) they are
+# merged, cos(theta3) = 0, which moves the wrist centre by at most
+# A2 D4 cos^2 / (2 (A2 + D4)) = 2.3e-15 m.
+ELBOW_MERGE_COSINE = 2e-7
 REACH_TOLERANCE = 1e-12
 WRIST_SPLIT_TOLERANCE = 1e-11
 SHOULDER_SINGULAR_RADIUS = 1e-12
@@ -122,53 +150,92 @@ def _rotation_defects(R):
     return defects, determinant
 
 
-def _check_transforms(R, last_row, name: str, first_index: int = 0) -> None:
+def _check_transforms(R, last_row, name: str, first_index: int = 0):
     """Raises ValueError unless the transforms hold rotations and a [0, 0, 0, 1] last row.
 
     Args:
         R: the rows of the transforms' rotation parts (3 x 3 entries), `last_row` their last
             rows (4 entries): floats, or arrays with one entry per transform.
         name: the argument's name for the message; `first_index` numbers array entries.
+
+    Returns:
+        Where the rotations are accepted but not orthonormal to EXACT_ROTATION_TOLERANCE: a
+        bool for floats; for arrays None when nowhere, else a bool array. (`_nearest_rotation`
+        needs the defects, returned with it: (where, defects).)
     """
     defects, determinant = _rotation_defects(R)
+    inexact = None
     if isinstance(determinant, float):
         # The common case by comparisons alone; the measures of the message otherwise.
         d0, d1, d2, d3, d4, d5 = defects
-        if not (-1e-6 <= d0 <= 1e-6 and -1e-6 <= d1 <= 1e-6 and -1e-6 <= d2 <= 1e-6
-                and -1e-6 <= d3 <= 1e-6 and -1e-6 <= d4 <= 1e-6 and -1e-6 <= d5 <= 1e-6
+        exact = EXACT_ROTATION_TOLERANCE
+        if not (-exact <= d0 <= exact and -exact <= d1 <= exact and -exact <= d2 <= exact
+                and -exact <= d3 <= exact and -exact <= d4 <= exact and -exact <= d5 <= exact
                 and determinant >= 0):
             orthogonality = max(map(abs, defects))
-            if orthogonality > 1e-6 or determinant < 0:
+            # (Written so that a nan measure, of overflowing entries, fails.)
+            if not (orthogonality <= ROTATION_TOLERANCE and determinant > 0):
                 raise ValueError(
                     f"{name} does not hold a rotation matrix "
                     f"(|R^T R - I| = {orthogonality:.2e}, det = {determinant:.3f})"
                 )
+            inexact = True
         x, y, z, w = last_row
         if x == 0.0 and y == 0.0 and z == 0.0 and w == 1.0:
-            return
+            return inexact, defects
         last_row_error = max(abs(x), abs(y), abs(z), abs(w - 1.0))
     else:
         # The common case from the extremes alone; the measures of the message otherwise.
-        if not (all(-1e-6 <= defect.min() and defect.max() <= 1e-6 for defect in defects)
+        exact = EXACT_ROTATION_TOLERANCE
+        if not (all(-exact <= defect.min() and defect.max() <= exact for defect in defects)
                 and determinant.min() >= 0):
-            orthogonality = np.maximum.reduce([np.abs(defect) for defect in defects])
-            bad = np.flatnonzero((orthogonality > 1e-6) | (determinant < 0))
-            if bad.size:  # (nan measures, of overflowing entries, pass as they did)
+            # (fmax: a nan measure, of overflowing entries, must not hide an inf one.)
+            orthogonality = np.fmax.reduce([np.abs(defect) for defect in defects])
+            bad = np.flatnonzero(~((orthogonality <= ROTATION_TOLERANCE) & (determinant > 0)))
+            if bad.size:
                 index = bad[0]
                 raise ValueError(
                     f"{name}[{first_index + index}] does not hold a rotation matrix "
                     f"(|R^T R - I| = {orthogonality[index]:.2e}, det = {determinant[index]:.3f})"
                 )
+            inexact = orthogonality > exact
+            if not inexact.any():
+                inexact = None
         x, y, z, w = last_row
         last_row_error = max(-x.min(), x.max(), -y.min(), y.max(), -z.min(), z.max(),
                              1.0 - w.min(), w.max() - 1.0)
-    if last_row_error > 1e-12:
+    if not last_row_error <= 1e-12:
         raise ValueError(f"{name} must have [0, 0, 0, 1] as its last row")
+    return inexact, defects
 
 
-def _as_transform(X, name: str = "X") -> tuple[np.ndarray, tuple, tuple]:
-    """Checks one transform; returns it as an array, and as the rows of its rotation and its
-    translation in floats."""
+def _nearest_rotation(R, defects):
+    """The rotation nearest to R (Frobenius norm) for R accepted by `_check_transforms`, rows
+    of floats or arrays alike.
+
+    Two steps of the Newton-Schulz iteration R <- R (3 I - R^T R) / 2 = R - R D / 2, with
+    D = R^T R - I (its six distinct entries `defects`, then recomputed): it converges to the
+    orthogonal factor of R's polar decomposition, the nearest orthogonal matrix, and a rotation
+    since det R > 0. Each step squares the error (R = U (I + E): E -> -3 E^2 / 2), so from
+    |E| <= 1.5 ROTATION_TOLERANCE two steps reach rounding.
+    """
+    for step in range(2):
+        if step:
+            defects, _ = _rotation_defects(R)
+        d00, d11, d22, d01, d02, d12 = defects
+        rows = []
+        for x, y, z in R:
+            rows.append((x - 0.5 * (x * d00 + y * d01 + z * d02),
+                         y - 0.5 * (x * d01 + y * d11 + z * d12),
+                         z - 0.5 * (x * d02 + y * d12 + z * d22)))
+        R = tuple(rows)
+    return R
+
+
+def _as_transform(X, name: str = "X") -> tuple[np.ndarray, tuple, tuple, tuple]:
+    """Checks one transform; returns it as an array, the rows of its rotation and its
+    translation in floats, and the rows of the rotation the IK solves for (the nearest
+    rotation where R is not one to rounding, else R itself)."""
     array = _as_float_array(X, name)
     if array.shape != (4, 4):
         raise ValueError(f"{name} must have shape (4, 4), got {array.shape}")
@@ -177,8 +244,8 @@ def _as_transform(X, name: str = "X") -> tuple[np.ndarray, tuple, tuple]:
         raise ValueError(f"{name} must be finite, got {array.tolist()}")
     r00, r01, r02, x, r10, r11, r12, y, r20, r21, r22, z, *last_row = entries
     R = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
-    _check_transforms(R, last_row, name)
-    return array, R, (x, y, z)
+    inexact, defects = _check_transforms(R, last_row, name)
+    return array, R, (x, y, z), _nearest_rotation(R, defects) if inexact else R
 
 
 # ---------------------------------------------------------------------------------------------
@@ -276,7 +343,7 @@ def rotation_angle(R_a, R_b) -> float:
 
 # ---------------------------------------------------------------------------------------------
 # Floats or arrays: the two namespaces below supply the few operations of the kinematics that
-# are not arithmetic. (numpy on one pose would cost a microsecond per operation.)
+# are not arithmetic. (On one pose numpy's per-call overhead would dominate the arithmetic.)
 
 TWO_PI = 2.0 * math.pi
 INV_TWO_PI = 1.0 / TWO_PI
@@ -420,8 +487,8 @@ class _ArrayMath:
     @staticmethod
     def cos_sin(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """cos and sin from the half-angle tangent t, within a few ulp of 1: numpy's float64
-        tan is vectorised (SIMD) where its cos and sin are not, which makes this 3 to 4 times
-        faster than calling both. (cos = 2 / (1 + t^2) - 1, sin = t 2 / (1 + t^2).)"""
+        tan is vectorised (SIMD) where its cos and sin are not, so one tan is cheaper than
+        both. (cos = 2 / (1 + t^2) - 1, sin = t 2 / (1 + t^2).)"""
         t = np.multiply(angle, 0.5)
         np.tan(t, out=t)
         double_scale = np.multiply(t, t)
@@ -728,6 +795,8 @@ def _solve_arms(R, p, q_near, math_):
     reachable = abs(sine3) <= _SINE3_LIMIT
     sine3 = math_.clip(sine3, -1.0, 1.0)
     cosine3 = sqrt(1.0 - sine3 * sine3)
+    # At the stretched (or folded) elbow the two elbow branches are one (ELBOW_MERGE_COSINE).
+    cosine3 = where(cosine3 < ELBOW_MERGE_COSINE, 0.0, cosine3)
 
     # The wrist seen from the shoulder in the upper arm's frame: (px, py), py = -+D4 cos3 for
     # the two elbows (so px and the length are theirs alike); the forearm's angle from the
@@ -1009,23 +1078,75 @@ def _reproduces(q, R, p) -> bool:
 _BATCH_CHUNK = 5000
 
 
-def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
+def ik_batch(X, q_near=None) -> tuple[np.ndarray, np.ndarray]:
     """Every closed-form IK branch for a stack of ee transforms.
 
     Args:
-        X: transforms of the ee frame in the base frame, shape (N, 4, 4).
+        X: transforms of the ee frame in the base frame, shape (N, 4, 4). A rotation part that
+            is not orthonormal to rounding (but to ROTATION_TOLERANCE) is replaced by the
+            nearest rotation, as in `ik_all`.
+        q_near: joint positions, shape (6,) for every pose or (N, 6) one per pose; default
+            q = 0. As in `ik_all`: each angle's representative modulo 2 pi is the one nearest
+            to it, and at the wrist and shoulder singularities joints 4 and 1 are taken from
+            it (joint 1 as `ik_all` chooses it where q_near's leaves no branch valid).
 
     Returns:
-        (solutions, valid): solutions (N, 8, 6), each angle wrapped into the joint limits
-        (nearest to q = 0 where several representatives fit), and valid (N, 8), true where the
-        branch exists, lies within the joint limits and reproduces X through the forward
-        kinematics. Branches that coincide (elbow or wrist singularities) are both reported.
+        (solutions, valid): solutions (N, 8, 6), each angle wrapped into the joint limits,
+        and valid (N, 8), true where the branch exists, lies within the joint limits and
+        reproduces the (nearest) rotation and X's position through the forward kinematics.
+        Branches that coincide (elbow or wrist singularities) are both reported.
     """
     X = _as_transform_batch(X, "X")
     count = X.shape[0]
+    references = _as_reference_batch(q_near, count)
+    # (Overflow and nan in the arithmetic of huge entries are flagged by the results: such
+    # poses fail the rotation check or are out of reach.)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        solutions, valid = _solve_batch(X, references)
+        # Where no branch is valid the wrist centre may lie on the base axis, joint 1 free and
+        # q_near's a bad choice: those poses again, one by one, as ik_all. (A first sieve on
+        # the given rotations, which may differ from the nearest ones by ROTATION_TOLERANCE.)
+        none_valid = np.flatnonzero(~valid.any(axis=1))
+        wrist = X[none_valid, :2, 3] + _D6 * X[none_valid, :2, 1]
+        near_axis = np.hypot(wrist[:, 0], wrist[:, 1]) <= 1e-6
+        for index in none_valid[near_axis].tolist():
+            _, _, p, R = _as_transform(X[index], f"X[{index}]")
+            reference = references[index].tolist() if isinstance(references, np.ndarray) \
+                else references
+            chosen = _free_joint_1(R, p, reference)
+            if chosen is not None:
+                solutions[index:index + 1], valid[index:index + 1] = _solve_batch(
+                    X[index:index + 1], chosen[0]
+                )
+    return solutions, valid
+
+
+def _as_reference_batch(q_near, count: int):
+    """ik_batch's q_near: six floats (a list) for every pose, or an (count, 6) array."""
+    if q_near is None:
+        return [0.0] * NUM_JOINTS
+    array = _as_float_array(q_near, "q_near")
+    if array.shape == (NUM_JOINTS,):
+        return _as_vector(array, "q_near")
+    if array.shape != (count, NUM_JOINTS):
+        raise ValueError(f"q_near must have shape ({NUM_JOINTS},) or ({count}, {NUM_JOINTS}) "
+                         f"(one per pose), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(array), axis=1))[0])
+        raise ValueError(f"q_near must be finite, got q_near[{row}] = {array[row].tolist()}")
+    return array
+
+
+def _solve_batch(X, references):
+    """ik_batch's work, chunk by chunk, without the choice of a free joint 1.
+
+    Returns:
+        (solutions (N, 8, 6), valid (N, 8)).
+    """
+    count = X.shape[0]
+    per_pose = isinstance(references, np.ndarray)
     solutions = np.empty((count, NUM_BRANCHES * NUM_JOINTS))
     valid = np.empty((count, NUM_BRANCHES), dtype=bool)
-    q_near = [0.0] * NUM_JOINTS
     # The chunks' solutions and valid flags, a row per angle and per branch (one buffer for
     # all chunks: a new one each time would cost its page faults).
     buffer = np.empty((NUM_BRANCHES * NUM_JOINTS, min(count, _BATCH_CHUNK)))
@@ -1036,7 +1157,13 @@ def ik_batch(X) -> tuple[np.ndarray, np.ndarray]:
         entries = np.ascontiguousarray(X[start:stop].reshape(-1, 16).T)
         R = (entries[0:3], entries[4:7], entries[8:11])
         p = (entries[3], entries[7], entries[11])
-        _check_transforms(R, entries[12:16], "X", start)
+        inexact, defects = _check_transforms(R, entries[12:16], "X", start)
+        if inexact is not None:
+            # The nearest rotations, where the given ones are not rotations to rounding.
+            nearest = _nearest_rotation(R, defects)
+            for row, nearest_row in zip(R, nearest):
+                np.copyto(row, np.array(nearest_row), where=inexact)
+        q_near = list(references[start:stop].T.copy()) if per_pose else references
         reachable, _, branches = _solve_branches(R, p, q_near, _ArrayMath)
         # Axes (shoulder, elbow, wrist, joint, pose) and (shoulder, elbow, wrist, pose): branch
         # b = 4 shoulder + 2 elbow + wrist, as the branches' arrays (shoulder, elbow, pose).
@@ -1067,9 +1194,10 @@ def _check_one(X, q_near):
     """Checks the arguments of the one-pose functions.
 
     Returns:
-        (rows of R_BE, p_BE, q_near as floats; q = 0 for None).
+        (rows of R_BE, p_BE, q_near as floats; q = 0 for None), R_BE the rotation the IK
+        solves for (see `_as_transform`).
     """
-    _, R, p = _as_transform(X, "X")
+    _, _, p, R = _as_transform(X, "X")
     q_near = [0.0] * NUM_JOINTS if q_near is None else _as_vector(q_near, "q_near")
     return R, p, q_near
 
@@ -1090,37 +1218,122 @@ def _by_distance(branches, q_near) -> list:
     return [index for _, index in distances]
 
 
-def ik_all(X, q_near=None) -> np.ndarray:
-    """Every inverse-kinematics solution of an ee transform within the joint limits.
-
-    Args:
-        X: (4, 4) transform of the ee frame in the base frame.
-        q_near: six joint positions used to pick each angle's representative modulo 2 pi, to fix
-            joint 4 at a wrist singularity, and to sort the solutions; default q = 0 (home).
-
-    Returns:
-        Array (n, 6), n <= 8, sorted by Euclidean distance to q_near, each solution checked by
-        `fk`. Empty (shape (0, 6)) when the pose is out of reach or every branch violates a limit.
-    """
-    R, p, q_near = _check_one(X, q_near)
+def _solutions(R, p, q_near, order_near) -> list:
+    """The branches within the limits that reproduce (R, p), nearest to order_near first,
+    coinciding ones (at singularities) once; q_near as in `_solve_arms`."""
     reachable, _, branches = _solve_branches(R, p, q_near, _ScalarMath)
     kept = []
     if reachable:
-        for index in _by_distance(branches, q_near):
+        for index in _by_distance(branches, order_near):
             q = branches[index][0]
-            # Coinciding branches (at singularities) are reported once.
             if _reproduces(q, R, p) and all(
                 max(abs(a - b) for a, b in zip(q, other)) > 1e-9 for other in kept
             ):
                 kept.append(q)
-    return np.array(kept, dtype=float).reshape(-1, NUM_JOINTS)
+    return kept
+
+
+def _all_solutions(R, p, q_near) -> list:
+    """ik_all's solutions as lists of floats, joint 1 chosen by `_free_joint_1` where it is
+    free and q_near's leaves none."""
+    kept = _solutions(R, p, q_near, q_near)
+    if not kept:
+        chosen = _free_joint_1(R, p, q_near)
+        if chosen is not None:
+            kept = chosen[1]
+    return kept
+
+
+def _on_base_axis(R, p) -> bool:
+    """Whether the wrist centre lies on joint 1's axis, as `_solve_arms` decides it."""
+    xw = p[0] + _D6 * R[0][1]
+    yw = p[1] + _D6 * R[1][1]
+    return not math.sqrt(xw * xw + yw * yw) > SHOULDER_SINGULAR_RADIUS
+
+
+# The largest theta5 (= q5 - pi/2) within joint 5's limits on each wrist branch (theta5 >= 0 on
+# branch 0, q5 = pi/2 + theta5; <= 0 on branch 1, q5 = pi/2 - |theta5|), less a margin for the
+# rounding of the arm's angles where the wrist centre is within SHOULDER_SINGULAR_RADIUS of the
+# axis rather than on it (they then move by up to 1e-11).
+_THETA5_MARGIN = 1e-9
+_THETA5_BOUNDS = (float(POSITION_UPPER[4]) - math.pi / 2 - _THETA5_MARGIN,
+                  math.pi / 2 - float(POSITION_LOWER[4]) - _THETA5_MARGIN)
+
+
+def _free_joint_1(R, p, q_near):
+    """With the wrist centre on the base axis, joint 1 is free; `_solve_arms` takes q_near's.
+    Where that leaves no branch within the limits: the value of joint 1 nearest to q_near's
+    that does.
+
+    On the axis joints 2 and 3 do not depend on joint 1 and joints 4 and 6 always have a
+    representative within their limits (they span a turn), so only joint 5 can rule a value
+    out: cos theta5 = M[1][1] = c23 R_21 - s23 (c1 R_01 + s1 R_11) for the elbow's theta23, a
+    sinusoid in theta1. Each wrist branch is within joint 5's limits where cos theta5 >=
+    cos(bound), an arc of theta1; the nearest point of an arc to q_near's (not in it) is one
+    of its ends. Every end is tried, nearest first, the front shoulder's two elbows standing
+    for every branch (the back shoulder at theta1 is the front one at theta1 + pi).
+
+    Returns:
+        (q_near with joint 1 replaced, the solutions there as `_solutions` sorts them by
+        q_near), or None when the wrist centre is off the axis or no joint 1 helps.
+    """
+    if not _on_base_axis(R, p):
+        return None
+    reachable, _, arms, _ = _solve_arms(R, p, q_near, _ScalarMath)
+    if not reachable:
+        return None
+    r01, r11, r21 = R[0][1], R[1][1], R[2][1]
+    amplitude = math.hypot(r01, r11)
+    direction = math.atan2(r11, r01)
+    candidates = []
+    for (_, (_, inside2), (_, inside3)), c23, s23, _, _ in arms[:2]:
+        scale = s23 * amplitude
+        if not (inside2 and inside3) or scale == 0.0:
+            continue
+        for bound in _THETA5_BOUNDS:
+            ratio = (c23 * r21 - math.cos(bound)) / scale
+            if -1.0 <= ratio <= 1.0:
+                spread = math.acos(ratio)
+                for theta1 in (direction + spread, direction - spread):
+                    q1, inside1 = _ScalarMath.wrap(theta1, q_near[0], 0)
+                    if inside1:
+                        candidates.append((abs(q1 - q_near[0]), q1))
+    for _, q1 in sorted(candidates):
+        reference = [q1, *q_near[1:]]
+        kept = _solutions(R, p, reference, q_near)
+        if kept:
+            return reference, kept
+    return None
+
+
+def ik_all(X, q_near=None) -> np.ndarray:
+    """Every inverse-kinematics solution of an ee transform within the joint limits.
+
+    Args:
+        X: (4, 4) transform of the ee frame in the base frame. Its rotation part need only be
+            orthonormal to ROTATION_TOLERANCE; one that is not orthonormal to rounding is
+            replaced by the nearest rotation (polar decomposition), the target the solutions
+            then reproduce.
+        q_near: six joint positions used to pick each angle's representative modulo 2 pi, to fix
+            joint 4 at a wrist singularity, and to sort the solutions; default q = 0 (home).
+            With the wrist centre on the base axis joint 1 is free and taken from q_near, or,
+            where no branch then lies within the limits, is the value nearest to q_near's for
+            which one does.
+
+    Returns:
+        Array (n, 6), n <= 8, sorted by Euclidean distance to q_near, each solution checked by
+        `fk` to FK_CHECK_TOLERANCE, coinciding ones (at singularities) once. Empty (shape
+        (0, 6)) when the pose is out of reach or no branch lies within the joint limits.
+    """
+    R, p, q_near = _check_one(X, q_near)
+    return np.array(_all_solutions(R, p, q_near), dtype=float).reshape(-1, NUM_JOINTS)
 
 
 def ik_nearest(X, q_near) -> np.ndarray:
-    """The inverse-kinematics solution nearest to q_near.
+    """The inverse-kinematics solution nearest to q_near: the first of `ik_all(X, q_near)`.
 
     Args:
-        X: (4, 4) transform of the ee frame in the base frame.
+        X: (4, 4) transform of the ee frame in the base frame (its rotation as in `ik_all`).
         q_near: six joint positions, usually the arm's current ones.
 
     Returns:
@@ -1137,13 +1350,14 @@ def ik_nearest(X, q_near) -> np.ndarray:
     q = _nearest_within_limits(arms, q_near, R, reference) if reachable else None
     if q is not None and _reproduces(q, R, p):
         return np.array(q)
+    if reachable:
+        # The forward kinematics does not confirm the nearest branch (the pose is at the edge
+        # of the workspace), or no branch lies within the limits (joint 1 may be free): the
+        # first of ik_all.
+        solutions = _all_solutions(R, p, q_near)
+        if solutions:
+            return np.array(solutions[0])
     branches = [branch for arm in arms for branch in _solve_wrist(arm, R, reference, _ScalarMath)]
-    if q is not None:
-        # The forward kinematics does not confirm the nearest branch (R is a rotation only to
-        # 1e-6, or the pose is at the edge of the workspace): the nearest it confirms, as ik_all.
-        for index in _by_distance(branches, q_near):
-            if _reproduces(branches[index][0], R, p):
-                return np.array(branches[index][0])
     raise UnreachablePoseError(_explain_failure(R, p, reachable, distance, branches))
 
 
@@ -1226,6 +1440,8 @@ def _explain_failure(R, p, reachable, distance, branches) -> str:
                 )
     if not violations:
         return f"pose at {position}: no branch reproduces the pose to {FK_CHECK_TOLERANCE} m"
-    return f"pose at {position}: every solution violates a joint limit: " + "; ".join(
+    free = (" (the wrist centre is on joint 1's axis, and no value of joint 1 brings every "
+            "joint within its limits)" if _on_base_axis(R, p) else "")
+    return f"pose at {position}: every solution violates a joint limit{free}: " + "; ".join(
         violations
     )

@@ -101,8 +101,8 @@ def _edge_transforms(rng: np.random.Generator, count: int) -> tuple[np.ndarray, 
     """(joint vectors, shape (count, 6); ee transforms, fk of them): a sixth of them as
     `_hard_joint_vectors`, a sixth at joint limits, a sixth with the wrist centre on or next to
     the base axis, a sixth moved radially to or past the edge of the workspace, and a sixth
-    with a rotation that is one only to 3e-9 or 1e-8 (accepted as one; then some branches or
-    none reproduce the pose to 1e-9, so that the nearest branch may not be the answer)."""
+    with a rotation that is one only to 3e-9 or 1e-8 (accepted as one, and solved for the
+    rotation nearest to it)."""
     sixth = count // 6
     q = rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(count, 6))
     q[:sixth] = _hard_joint_vectors(rng, sixth)
@@ -154,7 +154,9 @@ def test_ik_nearest_is_the_first_of_ik_all_and_reproduces_the_pose():
     assert np.all(q <= POSITION_UPPER + LIMIT_TOLERANCE)
     X_q = fk_batch(q)
     assert np.linalg.norm(X_q[:, :3, 3] - X[:, :3, 3], axis=1).max() <= 1e-9 + 1e-15
-    R = np.swapaxes(X_q[:, :3, :3], 1, 2) @ X[:, :3, :3]
+    # Against the rotations nearest to the targets' (the polar factors, by SVD).
+    U, _, Vt = np.linalg.svd(X[:, :3, :3])
+    R = np.swapaxes(X_q[:, :3, :3], 1, 2) @ (U @ Vt)
     skew = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]])
     trace = np.trace(R, axis1=1, axis2=2)
     angle = np.arctan2(0.5 * np.linalg.norm(skew, axis=0), 0.5 * (trace - 1.0))
@@ -162,9 +164,9 @@ def test_ik_nearest_is_the_first_of_ik_all_and_reproduces_the_pose():
 
 
 def test_ik_nearest_falls_back_to_the_nearest_confirmed_branch(monkeypatch):
-    # The forward kinematics rejects a branch within the limits only at the edges (a rotation
-    # to 1e-6, the reach clipped); here it is made to reject ik_nearest's own answer, and the
-    # next one must again be ik_all's first (or none, ik_nearest raising).
+    # The forward kinematics rejects a branch within the limits only at the edges (the reach
+    # clipped); here it is made to reject ik_nearest's own answer, and the next one must again
+    # be ik_all's first (or none, ik_nearest raising).
     rng = np.random.default_rng(15)
     _, X_all = _edge_transforms(rng, 300)
     q_near_all = rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(300, 6))
