@@ -4,9 +4,12 @@ import numpy as np
 import pytest
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RotationMatrix
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 
 from anno_drake.jacobian_controller import (
+    MAX_DAMPING,
+    SINGULAR_THRESHOLD,
     JacobianVelocityController,
     damped_pseudoinverse_solve,
     rotation_error_vector,
@@ -128,3 +131,59 @@ def test_bad_arguments():
 def test_open_loop_has_no_pose_input():
     assert not JacobianVelocityController(gain=0.0).HasInputPort("X_WE_desired")
     assert JacobianVelocityController(gain=1.0).HasInputPort("X_WE_desired")
+
+
+def _drake_jacobian(controller, q):
+    """Drake's own ee Jacobian [w; v] in the world, from the controller's plant."""
+    plant = controller._plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    frame = plant.GetFrameByName("ee")
+    return plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame,
+                                             np.zeros(3), plant.world_frame(),
+                                             plant.world_frame())
+
+
+# Offsets of joint 5 from the wrist singularity (q5 = pi/2) that put the smallest singular value
+# across the damped band (0, SINGULAR_THRESHOLD): about 0.019, 0.0135, 4.5e-3 and 1.1e-5.
+@pytest.mark.parametrize("offset", [0.085, 0.06, 0.02, 5e-5])
+def test_damped_band_is_the_damped_least_squares_closed_form(offset):
+    controller = JacobianVelocityController(gain=0.0)
+    q = WRIST_SINGULAR_Q.copy()
+    q[4] += offset
+    J = jacobian(q)
+    np.testing.assert_allclose(_drake_jacobian(controller, q), J, rtol=0, atol=1e-14)
+    sigma_min = np.linalg.svd(J, compute_uv=False)[-1]
+    assert 0.0 < sigma_min < SINGULAR_THRESHOLD
+    # The documented damping: lambda^2 = MAX_DAMPING^2 (1 - (sigma_min / threshold)^2), and
+    # the damped least-squares solution (J^T J + lambda^2 I)^-1 J^T V, by normal equations
+    # rather than the SVD the controller uses.
+    damping_squared = MAX_DAMPING**2 * (1.0 - (sigma_min / SINGULAR_THRESHOLD) ** 2)
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        V = rng.uniform(-0.01, 0.01, 6)
+        expected = np.linalg.solve(J.T @ J + damping_squared * np.eye(6), J.T @ V)
+        # Small enough not to be scaled to the limits: the damping alone is checked.
+        assert np.all(np.abs(expected) < HARDWARE_VELOCITY_LIMIT)
+        scale = np.linalg.norm(expected)
+        command = _command(controller, q, V)
+        # Measured within 5e-13 of it, relative (the damping's form without its
+        # (1 - (sigma / threshold)^2) factor would be 1e-8 off even at sigma = 1.1e-5).
+        np.testing.assert_allclose(command, expected, rtol=0, atol=1e-11 * scale)
+        # The check tells damped from undamped: the plain least-squares solution is far off.
+        undamped = np.linalg.lstsq(J, V, rcond=None)[0]
+        assert np.linalg.norm(undamped - command) > 1e-4 * scale
+
+
+def test_damping_vanishes_at_the_threshold_and_is_full_at_the_singularity():
+    # Continuous at sigma = threshold (no jump in the command as the arm enters the band).
+    J = np.diag([1.0, 0.8, 0.5, 0.3, 0.1, SINGULAR_THRESHOLD * (1 - 1e-12)])
+    V = np.ones(6)
+    qdot, _ = damped_pseudoinverse_solve(J, V)
+    np.testing.assert_allclose(qdot, V / np.diag(J), rtol=1e-9)
+    # At sigma = 0 the weakest direction gets nothing and the others sigma / (sigma^2 + d^2).
+    J[5, 5] = 0.0
+    qdot, sigma_min = damped_pseudoinverse_solve(J, V)
+    assert sigma_min == 0.0
+    sigma = np.diag(J)
+    np.testing.assert_allclose(qdot, sigma / (sigma**2 + MAX_DAMPING**2), rtol=1e-12)
