@@ -5,6 +5,7 @@
     station.query_object -> CollisionMonitor
 """
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -27,9 +28,11 @@ from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
 from anno_drake.limits import NUM_JOINTS
 from anno_drake.progress import SimulationProgress
 from anno_drake.roles import BuildReplacement
-from anno_drake.scenario import Lab5Scenario
+from anno_drake.scenario import MAX_DURATION, Lab5Scenario, ScenarioStrikeBound
 
-# SPEC.md: the seed's and the other report's strike counts, and the bound.
+# SPEC.md: the seed's and the other report's strike counts, and the default scene's bound (each
+# run compares itself with its own scene's, `ScenarioStrikeBound`; this one is for the
+# comparison with the original report, whose scene is the default).
 SEED_STRIKES = 10
 OTHER_REPORT_STRIKES = 9
 STRIKE_BOUND = 13
@@ -165,9 +168,37 @@ def CountStrikes(times, positions, bell_center, waypoint_b, tolerance: float) ->
 def _peak_ratios(times, state, scenario) -> tuple[float, float]:
     velocity_limit, acceleration_limit = scenario.limits.validated("limits")
     v = state[NUM_JOINTS:].T
+    if len(times) < 2:
+        # No step taken: nothing moved (RunLab5 refuses such durations; this is for callers
+        # with logs of their own).
+        return (float(np.max(np.abs(v) / velocity_limit, initial=0.0)), 0.0)
     acceleration = np.diff(v, axis=0) / np.diff(times)[:, None]
     return (float(np.max(np.abs(v) / velocity_limit)),
             float(np.max(np.abs(acceleration) / acceleration_limit)))
+
+
+def CheckLab5Duration(duration, time_step: float = DEFAULT_TIME_STEP) -> float:
+    """The simulated time of a run, checked: finite, at most MAX_DURATION, at least two plant
+    steps (a run needs two logged states for its accelerations).
+
+    Raises:
+        ValueError: naming the duration.
+    """
+    is_number = isinstance(duration, (int, float)) and not isinstance(duration, bool)
+    if not (is_number and math.isfinite(duration) and duration > 0.0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if duration > MAX_DURATION:
+        raise ValueError(f"duration must be at most {MAX_DURATION:g} s, got {duration:g}")
+    if duration < 2.0 * time_step:
+        raise ValueError(f"duration {duration:g} s is shorter than two plant steps "
+                         f"({2.0 * time_step:g} s): there is nothing to measure")
+    return float(duration)
+
+
+def _collided_pairs(monitor) -> list[dict]:
+    return [{"pair": list(pair.names), "first_time": pair.first_time,
+             "max_depth": pair.max_depth, "samples": pair.samples}
+            for pair in monitor.collided_pairs]
 
 
 def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, *,
@@ -182,8 +213,14 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
     Returns:
         The figures of `diagrams/lab5_bell.py --json` (see there) plus "plan" and the logged
         "times" (T,), "q" and "v" (T, 6).
+
+    Raises:
+        ValueError: for a duration that is not finite and positive, over MAX_DURATION or
+            shorter than two plant steps (`CheckLab5Duration`).
     """
-    duration = scenario.duration if duration is None else duration
+    duration = CheckLab5Duration(scenario.duration if duration is None else duration,
+                                 time_step)
+    bound = ScenarioStrikeBound(scenario, duration)
     start = time.perf_counter()
     plan = PlanBellRinging(scenario, MakeLab5Geometry(scenario))
     planning_time = time.perf_counter() - start
@@ -217,9 +254,17 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
         "on_schedule": on_schedule,
         "strike_times": [t for t, _ in strikes],
         "strike_errors": [d for _, d in strikes],
+        "strike_bound": bound.strikes,
+        "strike_bound_first_strike": bound.first_strike,
         "min_clearance": monitor.min_clearance,
         "min_table_clearance": monitor.min_table_clearance,
+        # Over every monitored pair (obstacle and table); negative in penetration.
+        "least_clearance": monitor.least_clearance,
+        # The monitor computes distances only up to its range: a figure at it means that no
+        # pair came closer, and the true least distance is at least that.
+        "min_clearance_is_lower_bound": monitor.min_clearance >= MonitorRange(scenario),
         "collisions": len(monitor.penetrations),
+        "collided_pairs": _collided_pairs(monitor),
         "penetrations": monitor.penetrations,
         "monitor_range": MonitorRange(scenario),
         "cycle_time": plan.cycle_time,
@@ -233,6 +278,9 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
         "swing_lower_bound": plan.swing_lower_bound,
         "approach_time": plan.approach.duration,
         "approach_lower_bound": plan.approach_lower_bound,
+        # Bang-bang under both the velocity and the acceleration limits (`strike_bound`).
+        "swing_bound": bound.swing,
+        "approach_bound": bound.approach,
         "route": plan.route,
         "simulation_wall_time": simulation_time,
         "duration": duration,

@@ -392,7 +392,8 @@ class Lab5Visuals:
         return self.times[index], values[:, 0], values[:, 1]
 
     def Plot(self, folder: Path) -> list[Path]:
-        from anno_drake.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, STRIKE_BOUND
+        from anno_drake.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES
+        from anno_drake.scenario import ScenarioStrikeBound
 
         folder = Path(folder)
         scenario = self.scenario
@@ -440,13 +441,17 @@ class Lab5Visuals:
         counts = np.concatenate([[0], np.arange(1, len(strike_times) + 1),
                                  [len(strike_times)]])
         planned = self.plan.StrikeTimes(duration)
+        # The scene's own bound under its limits (results from before it was recorded: computed).
+        bound = self.results.get("strike_bound")
+        if bound is None:
+            bound = ScenarioStrikeBound(scenario, duration, self.plan.targets).strikes
         written.append(plots.PlotTimePanels(folder / "lab5_strikes.png", [
             plots.Panel("strikes so far", [
                 plots.Curve("this simulation", count_times, counts, step=True),
                 plots.Curve("planned", np.concatenate([[0.0], planned, [duration]]),
                             np.concatenate([[0], np.arange(1, len(planned) + 1),
                                             [len(planned)]]), style="--", step=True)],
-                thresholds=[(STRIKE_BOUND, f"bound under the course limits ({STRIKE_BOUND})"),
+                thresholds=[(bound, f"this scene's bound under its limits ({bound})"),
                             (SEED_STRIKES, f"seed ({SEED_STRIKES} in 100 s)"),
                             (OTHER_REPORT_STRIKES,
                              f"other report ({OTHER_REPORT_STRIKES} in 100 s)")],

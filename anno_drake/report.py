@@ -90,20 +90,41 @@ def _lab4_rows(data: dict) -> list[list[str]]:
     ]
 
 
+def _clearance(data: dict, key: str) -> str:
+    # A figure at the monitor's range means no pair came closer: the true one is at least that.
+    value = data[key]
+    monitor_range = data.get("monitor_range")
+    if monitor_range is not None and value >= monitor_range:
+        return f">= {monitor_range:.3f}"
+    return f"{value:.4f}"
+
+
 def _lab5_rows(data: dict) -> list[list[str]]:
     duration = data.get("duration", 100.0)
     errors = data["strike_errors"]
-    return [
-        [f"strikes in {duration:g} s (at most {STRIKE_BOUND} under the course limits)",
-         str(data["strikes"]), str(SEED_STRIKES), str(OTHER_REPORT_STRIKES)],
+    # Each scene against its own bound; the seed's figures are for the default scene, whose
+    # bound is STRIKE_BOUND.
+    bound = data.get("strike_bound")
+    scene_bound = NONE if bound is None else f"at most {bound} in this scene"
+    rows = [
+        [f"strikes in {duration:g} s ({scene_bound} under its limits)",
+         str(data["strikes"]), f"{SEED_STRIKES} (default scene, at most {STRIKE_BOUND})",
+         str(OTHER_REPORT_STRIKES)],
         ["largest strike distance from the bell centre (m)",
          f"{max(errors):.1e}" if errors else NONE, f"{SEED_STRIKE_DISTANCE:.1e}",
          f"<= {OTHER_REPORT_POINT_ERROR:.0e} (every point)"],
         ["B -> bell swing (s)", f"{data['cycle_time'] / 2:.4f}", NONE,
          f"{OTHER_REPORT_SEGMENT} (a quintic segment)"],
-        ["least clearance to the obstacle (m)", f"{data['min_clearance']:.4f}", NONE, NONE],
+        ["least clearance to the obstacle (m)", _clearance(data, "min_clearance"), NONE, NONE],
         ["collisions (monitor samples in penetration)", str(data["collisions"]), NONE, NONE],
     ]
+    if "least_clearance" in data:
+        rows.insert(-1, ["least clearance, every monitored pair (m)",
+                         _clearance(data, "least_clearance"), NONE, NONE])
+    for pair in data.get("collided_pairs", []):
+        rows.append([f"collided: {' - '.join(pair['pair'])} (first at {pair['first_time']:.2f} "
+                     "s)", f"deepest {pair['max_depth']:.4f} m", NONE, NONE])
+    return rows
 
 
 _ROWS = {"Lab 1": _lab1_rows, "Lab 2": _lab2_rows, "Lab 3": _lab3_rows, "Lab 4": _lab4_rows,

@@ -198,3 +198,147 @@ def test_free_tool_yaw_keeps_joint_6_still():
     assert abs(targets["bell"][5] - targets["B"][5]) > 1.0
     assert ScenarioStrikeBound(fixed).swing >= free.swing
     assert np.isfinite(ScenarioStrikeBound(fixed).swing)
+
+
+def _monitor_run(scenario, stages, period=0.01):
+    """Samples a CollisionMonitor on the Lab 5 station's geometry with the arm held at each q of
+    `stages` [(q, samples)], one after the other; returns the monitor's status."""
+    from pydrake.systems.analysis import Simulator
+
+    from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
+    from anno_drake.bell_ringer import CollisionMonitor
+    from anno_drake.lab5_scene import AddLab5Scene
+
+    ids = []
+    station = MakeArmStation(StationConfig(interface="velocity"),
+                             add_scene=lambda plant, parser: ids.append(
+                                 AddLab5Scene(plant, parser, scenario)))
+    monitor = CollisionMonitor(ids[0], max_distance=0.05, period=period)
+    station_context = station.CreateDefaultContext()
+    monitor_context = monitor.CreateDefaultContext()
+    simulator = Simulator(monitor, monitor_context)
+    taken = 0
+    for q, samples in stages:
+        SetArmPositions(station, station_context, q)
+        monitor.GetInputPort("query_object").FixValue(
+            monitor_context, station.GetOutputPort("query_object").Eval(station_context))
+        taken += samples
+        # Samples at 0, period, ...: stop half a period after the last one of this stage.
+        simulator.AdvanceTo((taken - 0.5) * period)
+    return monitor.Status(monitor_context)
+
+
+def test_monitor_names_the_pair_in_the_table():
+    from anno_drake.kinematics import ik_nearest, pose_to_transform
+
+    scenario = Lab5Scenario()
+    q_b = ScenarioJointTargets(scenario)["B"]
+    # B lowered below the table by 2 and 4 mm: only the flange goes in (the wrist is 10 mm
+    # above the ee origin).
+    low = {z: ik_nearest(pose_to_transform([0.26, 0.15, z, 1.57, 0.0, 0.0]), q_b)
+           for z in (-0.002, -0.004)}
+    status = _monitor_run(scenario, [(q_b, 2), (low[-0.002], 3), (low[-0.004], 2),
+                                     (low[-0.002], 1)])
+    assert status.samples == 8
+    (pair,) = status.collided_pairs
+    assert pair.names == ("link6", "table")
+    assert pair.first_time == pytest.approx(0.02, abs=1e-12)
+    assert pair.samples == 6 == len(status.penetrations)
+    # Depth: the flange's lowest point below the table (closed form; SceneGraph's cylinder
+    # distance is iterative, to about 1e-5 m).
+    assert pair.max_depth == pytest.approx(-_flange_lowest_z(low[-0.004]), abs=1e-5)
+    assert status.least_clearance == status.min_table_clearance == pytest.approx(
+        -pair.max_depth, abs=1e-15)
+    # The obstacle, within the range at these poses, is not mixed into the table's figure.
+    geometry = MakeLab5Geometry(scenario)
+    obstacle = min(geometry.Clearances(q)[0] for q in (q_b, *low.values()))
+    assert 0.0 < obstacle < 0.05
+    assert status.min_clearance == pytest.approx(obstacle, abs=1e-12)
+
+
+def test_monitor_names_the_obstacle_pairs():
+    scenario = Lab5Scenario()
+    targets = ScenarioJointTargets(scenario)
+    # Halfway along the straight joint path from B to the bell the arm is in the bottle.
+    q_inside = 0.5 * (targets["B"] + targets["bell"])
+    status = _monitor_run(scenario, [(q_inside, 1)])
+    names = {pair.names for pair in status.collided_pairs}
+    assert names and all(b == "obstacle" and a.startswith("link") for a, b in names), names
+    assert status.least_clearance == status.min_clearance < 0.0
+    assert max(pair.max_depth for pair in status.collided_pairs) == pytest.approx(
+        -status.min_clearance, abs=1e-15)
+
+
+def test_run_too_short_is_a_value_error():
+    from anno_drake.lab5_bell import CheckLab5Duration, RunLab5
+
+    for duration, message in ((1e-9, r"duration 1e-09 s is shorter than two plant steps "
+                                      r"\(0\.004 s\)"),
+                              (math.inf, "duration must be a positive number of seconds, got inf"),
+                              (0.0, "got 0.0"), (1e9, "at most 3600 s, got 1e\\+09")):
+        with pytest.raises(ValueError, match=message):
+            RunLab5(Lab5Scenario(), duration=duration)  # refused before planning
+    assert CheckLab5Duration(0.004) == 0.004
+    with pytest.raises(ValueError, match=r"\(0\.002 s\)"):
+        CheckLab5Duration(0.0015, time_step=0.001)
+
+
+def test_peak_ratios_of_a_single_sample():
+    from anno_drake.lab5_bell import _peak_ratios
+
+    state = np.zeros((12, 1))
+    state[6, 0] = 0.3927
+    velocity, acceleration = _peak_ratios(np.array([0.0]), state, Lab5Scenario())
+    assert (velocity, acceleration) == (pytest.approx(0.5), 0.0)
+
+
+class _IntoTheTable:
+    """A bell ringer that drives the arm to a pose 2 cm below the table, off to the side away
+    from the obstacle (velocity by a clipped proportional law)."""
+
+    def __new__(cls, **_):
+        from pydrake.systems.framework import LeafSystem
+
+        from anno_drake.kinematics import ik_nearest, pose_to_transform
+
+        q_target = ik_nearest(pose_to_transform([0.0, -0.36, -0.02, 1.57, 0.0, -1.5708]),
+                              np.zeros(6))
+
+        class IntoTheTable(LeafSystem):
+            def __init__(self):
+                super().__init__()
+                self.DeclareVectorInputPort("ee_pose", 6)
+                self._state = self.DeclareVectorInputPort("arm_state", 12)
+                self.DeclareVectorOutputPort("velocity_command", 6, self._Calc)
+
+            def _Calc(self, context, output):
+                q = self._state.Eval(context)[:6]
+                output.SetFromVector(np.clip(2.0 * (q_target - q), -0.8, 0.8))
+
+        return IntoTheTable()
+
+
+def test_run_into_the_table_reports_the_pair():
+    from anno_drake.lab5_bell import RunLab5
+
+    script = _script()
+    # 6 s: enough to reach the table and stay in it for a while; the full 100 s would only add
+    # more samples of the same pair.
+    results = RunLab5(Lab5Scenario(), duration=6.0, ringer=_IntoTheTable)
+    assert results["collisions"] > 50
+    pairs = {tuple(pair["pair"]): pair for pair in results["collided_pairs"]}
+    assert ("link6", "table") in pairs
+    assert sum(pair["samples"] for pair in pairs.values()) >= results["collisions"]
+    deepest = max(pair["max_depth"] for pair in pairs.values())
+    assert results["least_clearance"] == results["min_table_clearance"] == -deepest
+    # Planted at y = -0.36, the arm stays beyond the monitor's range from the obstacle.
+    assert results["min_clearance_is_lower_bound"] is True
+    assert results["min_clearance"] == results["monitor_range"]
+    assert results["strikes"] == results["strike_bound"] == 0  # 6 s < the first strike, 8.19 s
+    assert results["on_schedule"] is None
+    report = script.Report(results)
+    assert "collided pairs (arm part - scene part):" in report
+    assert "link6 - table: first at" in report
+    assert f"(the scene's bound: {results['strike_bound']})" in report
+    for key in script.JSON_KEYS:
+        assert key in results, key
