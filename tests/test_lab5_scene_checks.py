@@ -2,6 +2,7 @@
 base, a strike tolerance that fits the scene, and each scene's own strike bound."""
 
 import importlib.util
+import json
 import math
 import re
 from pathlib import Path
@@ -340,5 +341,42 @@ def test_run_into_the_table_reports_the_pair():
     assert "collided pairs (arm part - scene part):" in report
     assert "link6 - table: first at" in report
     assert f"(the scene's bound: {results['strike_bound']})" in report
-    for key in script.JSON_KEYS:
-        assert key in results, key
+    # The JSON's figures are plain JSON (no inf or NaN).
+    json.dumps({key: results[key] for key in script.JSON_KEYS}, allow_nan=False)
+
+
+def test_default_scene_rings_its_own_bound():
+    from anno_drake.lab5_bell import RunLab5
+
+    # 20 s instead of 100: two strikes (8.19 s and 15.7 s) show the count against the bound
+    # for this duration; the 100 s run is checked in test_lab5.py.
+    results = RunLab5(LoadLab5Scenario(), duration=20.0)
+    bound = ScenarioStrikeBound(LoadLab5Scenario(), duration=20.0)
+    assert results["strike_bound"] == bound.strikes == results["strikes"] == 2
+    assert results["strike_bound_first_strike"] == bound.first_strike
+    assert (results["swing_bound"], results["approach_bound"]) == (bound.swing, bound.approach)
+    assert results["on_schedule"] is True
+    assert results["collisions"] == 0 and results["collided_pairs"] == []
+    # The arm passes within the monitor's range of the obstacle: the figure is a measurement.
+    assert results["min_clearance_is_lower_bound"] is False
+    assert 0.010 <= results["min_clearance"] < results["monitor_range"]
+    assert results["least_clearance"] == min(results["min_clearance"],
+                                             results["min_table_clearance"])
+
+
+def test_report_row_uses_the_scenes_bound(tmp_path):
+    from anno_drake.report import ReportRows
+
+    figures = {"strikes": 7, "strike_bound": 8, "duration": 60.0, "strike_errors": [1e-11],
+               "cycle_time": 8.0, "min_clearance": 0.05, "monitor_range": 0.05,
+               "least_clearance": -0.003, "collisions": 4,
+               "collided_pairs": [{"pair": ["link5", "obstacle"], "first_time": 12.345,
+                                   "max_depth": 0.003, "samples": 4}]}
+    (tmp_path / "lab5_bell.json").write_text(json.dumps(figures))
+    rows = [row[1:] for row in ReportRows(tmp_path) if row[0] == "Lab 5"]
+    assert rows[0][:3] == ["strikes in 60 s (at most 8 in this scene under its limits)", "7",
+                           "10 (default scene, at most 13)"]
+    assert ["least clearance to the obstacle (m)", ">= 0.050", "-", "-"] in rows
+    assert ["least clearance, every monitored pair (m)", "-0.0030", "-", "-"] in rows
+    assert ["collided: link5 - obstacle (first at 12.35 s)", "deepest 0.0030 m", "-",
+            "-"] in rows
