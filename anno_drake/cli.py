@@ -14,12 +14,29 @@ Every lab script takes the same options, from `MakeLabArgumentParser`:
 A script parses them, makes a `LabSession` from the arguments, passes the session's `meshcat`
 and `progress` to the lab's `Run*` function and hands the results to `LabSession.Finish`,
 which prints, writes and draws what the options asked for.
+
+Every mistake a script can find is reported in one line on stderr, and the exit status says
+what kind it was:
+
+- 0: the run finished and its outputs were written;
+- 2 (`EXIT_BAD_INPUT`): bad input, found before any simulation where it can be: an option out
+  of range (a time that is not finite or outside its range, a gain the feedback loop cannot
+  use), an output that cannot be written (checked before the run), a scenario or a
+  replacement that cannot be loaded or does not fit its role, or a Lab 5 scene the planner
+  finds no swing for;
+- 3 (`EXIT_ROLE_FAILURE`): a replacement's output (NaN, or beyond the arm's limits) stopped the
+  run;
+- 4 (`EXIT_ROLE_ERROR`): a replacement raised an exception, while the lab was being built or
+  during the run; the message names the role, the exception and the line of your file;
+- 130 (`EXIT_INTERRUPTED`): interrupted (Ctrl-C).
 """
 
 import argparse
 import json
 import math
+import os
 import sys
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -53,10 +70,163 @@ def _AddViewingOptions(parser: argparse.ArgumentParser) -> None:
 # option gets its own group function here.
 SHARED_OPTION_GROUPS = [_AddOutputOptions, _AddViewingOptions]
 
-# Exit statuses of the lab scripts besides 0: bad input (a malformed scenario or replacement,
-# found before any simulation), and a run stopped by a replacement's output.
+# Exit statuses of the lab scripts besides 0 (the module docstring says when each is given).
 EXIT_BAD_INPUT = 2
 EXIT_ROLE_FAILURE = 3
+EXIT_ROLE_ERROR = 4
+EXIT_INTERRUPTED = 130
+EXIT_STATUS_EPILOG = (
+    "exit status: 0 done; 2 bad input (an option, an output that cannot be written, a "
+    "scenario or a replacement; found before the simulation where possible; or no plan); "
+    "3 a replacement's output stopped the run; 4 a replacement raised an exception; "
+    "130 interrupted"
+)
+
+# The shortest plant step a script accepts (s): below it a run takes ten times longer than at
+# 1 ms for nothing the figures can show, and a typo such as 1e-6 would look like a hang.
+MIN_TIME_STEP = 1e-4
+# A simulation must cover at least this many plant steps: with fewer there is nothing to
+# measure (no logged motion, no figure).
+MIN_STEPS = 10
+
+
+class ScriptArgumentParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr (exit status 2).
+
+    argparse's own errors repeat the usage first, several lines for a lab script; the one line
+    names the option and the bad value, and points at --help.
+    """
+
+    def error(self, message: str):
+        """Prints `prog: error: message` and exits with status 2."""
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def TimeArgument(minimum: float, maximum: float, *, include_minimum: bool = False):
+    """An argparse `type` for a time in seconds: a finite number within a range.
+
+    Args:
+        minimum: the lower end (s).
+        maximum: the upper end (s), included.
+        include_minimum: whether `minimum` itself is allowed (else the range is open there).
+
+    Returns:
+        A function from the option's text to its value; it raises `ArgumentTypeError` (which
+        argparse reports with the option's name, exit status 2) naming the value and the range.
+    """
+    low = "[" if include_minimum else "("
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected a time in seconds, got {text!r}") from None
+        below = value < minimum if include_minimum else value <= minimum
+        if not math.isfinite(value) or below or value > maximum:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a time in {low}{minimum:g}, {maximum:g}] s"
+                + (" (it must be finite: an endless run never reports)"
+                   if math.isnan(value) or math.isinf(value) else ""))
+        return value
+
+    parse.__name__ = "time"  # what argparse calls the type in its messages
+    return parse
+
+
+def MaxDuration() -> float:
+    """The longest simulated time a script accepts (s), the scenarios' own bound."""
+    from anno_drake.scenario import MAX_DURATION
+
+    return MAX_DURATION
+
+
+def CheckCoversSteps(parser: argparse.ArgumentParser, option: str, duration: float,
+                     time_step: float) -> None:
+    """Refuses (through `parser.error`) a duration shorter than MIN_STEPS plant steps."""
+    if duration < MIN_STEPS * time_step:
+        parser.error(f"argument {option}: {duration:g} s is shorter than {MIN_STEPS} plant "
+                     f"steps ({MIN_STEPS * time_step:g} s at a {time_step:g} s step): nothing "
+                     "would be simulated to measure")
+
+
+def _FirstExisting(path: Path) -> Path:
+    """The path itself or its nearest ancestor that exists."""
+    path = Path(os.path.abspath(path))
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def CheckWritable(path: Path, option: str, folder: bool = False) -> str | None:
+    """Why an output cannot be written there, or None when it can.
+
+    Nothing is created: a missing folder is made only when the output is written, so a run
+    refused or stopped later leaves nothing behind. A file that exists is opened for writing
+    without truncating it; where it does not exist yet, a temporary file is made and removed
+    in the nearest folder that does.
+
+    Args:
+        path: the file (or, with `folder`, the folder) to be written.
+        option: the option's name, for the message.
+        folder: whether `path` is a folder the output goes into.
+
+    Returns:
+        A one-line message naming the option and the path, or None.
+    """
+    path = Path(path)
+    kind = "folder" if folder else "file"
+    if path.exists():
+        if folder and not path.is_dir():
+            return f"{option} {path}: is a file, not a folder"
+        if not folder and path.is_dir():
+            return f"{option} {path}: is a folder, not a file"
+        if not folder:
+            try:
+                with open(path, "r+b"):
+                    pass
+            except OSError as error:
+                return f"{option} {path}: cannot write the {kind}: {error.strerror}"
+            return None
+    existing = _FirstExisting(path)
+    if not existing.is_dir():
+        return f"{option} {path}: {existing} is a file, not a folder"
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as error:
+        return f"{option} {path}: cannot write in {existing}: {error.strerror}"
+    return None
+
+
+def CheckOutputs(args: argparse.Namespace) -> str | None:
+    """Why one of a lab's outputs (--json, --record, --plots) cannot be written, or None."""
+    files = [(option, getattr(args, name, None))
+             for option, name in (("--json", "json"), ("--record", "record"))]
+    files = [(option, Path(path)) for option, path in files if path is not None]
+    for option, path in files:
+        problem = CheckWritable(path, option)
+        if problem:
+            return problem
+    if len(files) == 2 and os.path.abspath(files[0][1]) == os.path.abspath(files[1][1]):
+        return f"--json and --record both name {files[0][1]}: give them different files"
+    plots = getattr(args, "plots", None)
+    if plots is not None:
+        return CheckWritable(Path(plots), "--plots", folder=True)
+    return None
+
+
+class LabArgumentParser(ScriptArgumentParser):
+    """The lab scripts' parser: after parsing it checks that the outputs can be written
+    (one-line error, exit status 2), so that a run is not simulated for nothing."""
+
+    def parse_args(self, args=None, namespace=None):
+        """Parses the arguments (see argparse) and checks the outputs they name."""
+        parsed = super().parse_args(args, namespace)
+        problem = CheckOutputs(parsed)
+        if problem:
+            self.error(problem)
+        return parsed
 
 
 def _AddReplacementOptions(parser: argparse.ArgumentParser, roles: tuple[str, ...]) -> None:
@@ -84,8 +254,9 @@ def MakeLabArgumentParser(description: str, roles: tuple[str, ...] = ()) -> argp
         description: what the lab does, shown by --help.
         roles: the lab's replaceable roles (anno_drake.roles), offered through --use.
     """
-    parser = argparse.ArgumentParser(
-        description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    parser = LabArgumentParser(
+        description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=EXIT_STATUS_EPILOG,
     )
     for add_group in SHARED_OPTION_GROUPS:
         add_group(parser)
@@ -144,13 +315,14 @@ class LabSession:
             enabled=bool(isatty and isatty()) and not args.quiet)
 
     def Replacements(self) -> dict:
-        """The objects named by --use, by role.
+        """The objects named by --use, by role, each checked against its role (a System, or a
+        factory the lab can call).
 
         Raises:
             ValueError: for an unknown role, a repeated one, or a spec that cannot be loaded
-                (the message says which).
+                or cannot play its role (the message says which).
         """
-        from anno_drake.roles import LoadReplacement
+        from anno_drake.roles import CheckFactory, LoadReplacement
 
         replacements = {}
         for item in getattr(self.args, "use", []):
@@ -163,6 +335,10 @@ class LabSession:
             if role in replacements:
                 raise ValueError(f"--use {item!r}: {role} is replaced twice")
             replacements[role] = LoadReplacement(spec)
+            try:
+                CheckFactory(replacements[role], role)
+            except ValueError as error:
+                raise ValueError(f"--use {item}: {error}") from error
         return replacements
 
     def Run(self, run, *args, **kwargs):
@@ -170,30 +346,65 @@ class LabSession:
         --use replacements as keyword arguments named by their role (`role_arguments` maps a
         role to the Run* function's parameter when the names differ).
 
+        What can go wrong is reported in one line on stderr, with the exit status in `status`
+        (see the module docstring): bad input and a failed plan (EXIT_BAD_INPUT), a
+        replacement's output out of range (EXIT_ROLE_FAILURE), an exception raised in a
+        replacement's own file while the lab is built or run (EXIT_ROLE_ERROR), Ctrl-C
+        (EXIT_INTERRUPTED). Any other exception is a fault of the lab and is raised.
+
         Returns:
             The results, or None when the run could not be made or was stopped; `status` then
             holds the script's exit status and the reason has been printed.
         """
-        from anno_drake.harness import RoleFailure
-        from anno_drake.roles import RoleContractError
+        from anno_drake.harness import RoleFailure, SimulatedTimeOf
+        from anno_drake.roles import (
+            DescribeRaised,
+            RaisedIn,
+            ReplacementError,
+            RoleContractError,
+        )
 
         role_arguments = kwargs.pop("role_arguments", {})
         self.status = 0
+        replacements = {}
         try:
-            for role, replacement in self.Replacements().items():
+            replacements = self.Replacements()
+            for role, replacement in replacements.items():
                 kwargs[role_arguments.get(role, role)] = replacement
                 self._Print(f"{role}: {dict(item.split('=', 1) for item in self.args.use)[role]}"
                             " replaces the built-in")
             return run(*args, meshcat=self.meshcat, progress=self.progress, **kwargs)
-        except (RoleContractError, ValueError) as error:
-            self.progress.Finish()
-            print(f"error: {error}", file=sys.stderr)
-            self.status = EXIT_BAD_INPUT
+        except KeyboardInterrupt as error:
+            time = SimulatedTimeOf(error)
+            at = f" at t = {time:.3f} s simulated" if time is not None else ""
+            self._Fail(EXIT_INTERRUPTED, f"interrupted{at}. No figures: the run did not finish.")
+        except ReplacementError as error:
+            self._Fail(EXIT_ROLE_ERROR, f"error: {error}")
         except RoleFailure as error:
-            self.progress.Finish()
-            print(f"stopped: {error}. No figures: the run did not finish.", file=sys.stderr)
-            self.status = EXIT_ROLE_FAILURE
+            self._Fail(EXIT_ROLE_FAILURE, f"stopped: {error}. No figures: the run did not "
+                       "finish.")
+        except Exception as error:
+            raised_by = [role for role, replacement in replacements.items()
+                         if RaisedIn(error, replacement)]
+            if raised_by:
+                role = raised_by[0]
+                time = SimulatedTimeOf(error)
+                when = (f"at t = {time:.3f} s simulated" if time is not None
+                        else "while the lab was built")
+                self._Fail(EXIT_ROLE_ERROR, "error: " + DescribeRaised(
+                    role, replacements[role], error, when))
+            elif _IsPlanningError(error):
+                self._Fail(EXIT_BAD_INPUT, f"error: planning: {error}")
+            elif isinstance(error, (RoleContractError, ValueError)):
+                self._Fail(EXIT_BAD_INPUT, f"error: {error}")
+            else:
+                raise
         return None
+
+    def _Fail(self, status: int, message: str) -> None:
+        self.progress.Finish()
+        print(message, file=sys.stderr, flush=True)
+        self.status = status
 
     @property
     def wants_visuals(self) -> bool:
@@ -224,6 +435,14 @@ class LabSession:
         self._Print(report)
         if self.args.json is not None:
             WriteJson(self.args.json, json_results)
+        try:
+            self._WriteVisuals(make_visuals)
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr, flush=True)
+            return EXIT_INTERRUPTED
+        return 0
+
+    def _WriteVisuals(self, make_visuals) -> None:
         visuals = make_visuals() if make_visuals is not None and self.wants_visuals else None
         if visuals is not None and self.args.plots is not None:
             written = visuals.Plot(self.args.plots)
@@ -234,20 +453,25 @@ class LabSession:
             self.meshcat.Delete(LIVE_TRAIL_PATH)
             if visuals is not None:
                 visuals.Draw(self.meshcat)
-            html = FinishRecording(self.meshcat, self.args.record)
+            html = None
+            if self.args.record is not None:
+                with _Replacing(self.args.record) as partial:
+                    FinishRecording(self.meshcat, partial)
+                html = self.args.record
+            else:
+                FinishRecording(self.meshcat, None)
             if html is not None:
                 self._Print(f"replay: {html}")
             if self.live:
                 self._WaitForEnter()
-        return 0
 
     def _WaitForEnter(self) -> None:
         self._Print(f"Meshcat: {self.meshcat.web_url()} shows the run and its replay; "
                     "press Enter to exit", always=True)
         try:
             input()
-        except EOFError:
-            pass
+        except (EOFError, KeyboardInterrupt):
+            pass  # (Ctrl-C at the prompt ends the script as Enter does)
 
 
 def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv=None) -> int:
@@ -266,16 +490,94 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
 
     parser = MakeLabArgumentParser(description, roles=("controller",))
     parser.add_argument("--gain", type=float, default=DEFAULT_GAIN, metavar="K",
-                        help="feedback gain on the pose error, 1/s (default %(default)s)")
+                        help="feedback gain on the pose error, 1/s (default %(default)s; at "
+                             f"least 0, below {MaxGain():g}: K times the controller's "
+                             "period must stay below 1)")
     args = parser.parse_args(argv)
-    if not args.gain >= 0:
-        parser.error(f"--gain must be >= 0, got {args.gain}")
+    problem = GainProblem(args.gain)
+    if problem:
+        parser.error(f"argument --gain: {problem}")
     session = LabSession(args)
     results = session.Run(run, gain=args.gain)
     if results is None:
         return session.status
     return session.Finish(results, report(results), {key: results[key] for key in json_keys},
                           lambda: make_visuals(results))
+
+
+def MaxGain() -> float:
+    """The velocity labs' largest usable feedback gain, exclusive (1/s): 1 / the built-in
+    controller's period."""
+    from anno_drake.jacobian_controller import DEFAULT_CONTROL_PERIOD
+
+    return 1.0 / DEFAULT_CONTROL_PERIOD
+
+
+def GainProblem(gain: float) -> str | None:
+    """Why a feedback gain K (1/s) cannot be used by the velocity labs, or None.
+
+    The controller samples the pose error every period h and the arm moves by h times the
+    command over it: the error is multiplied by (1 - K h) at each sample. For K h >= 1 it
+    changes sign at every sample (for K h >= 2 it grows): the command then chatters between
+    the joints' velocity limits and means nothing, so K h must stay below 1.
+    """
+    from anno_drake.jacobian_controller import DEFAULT_CONTROL_PERIOD
+
+    if not (math.isfinite(gain) and gain >= 0):
+        return f"{gain:g} is not a gain: it must be a finite number >= 0 (1/s)"
+    if gain * DEFAULT_CONTROL_PERIOD >= 1.0:
+        return (f"{gain:g} /s is too large: K times the controller's period "
+                f"({DEFAULT_CONTROL_PERIOD:g} s) is {gain * DEFAULT_CONTROL_PERIOD:g}, and it "
+                "must stay below 1, else the error overshoots at every sample and the command "
+                f"chatters between the velocity limits (usable: 0 <= K < {MaxGain():g})")
+    return None
+
+
+def _IsPlanningError(error: BaseException) -> bool:
+    # Only Lab 5 plans; its planner module is not imported for the other labs.
+    planner = sys.modules.get("anno_drake.bell_planner")
+    return planner is not None and isinstance(error, getattr(planner, "PlanningError", ()))
+
+
+class _Replacing:
+    """A temporary path beside `path` to write to, moved onto `path` once written, so that a
+    failure part way leaves no truncated file; the folders are made as needed."""
+
+    def __init__(self, path: Path):
+        self._path = Path(path)
+
+    def __enter__(self) -> Path:
+        self._path.parent.mkdir(parents=True, exist_ok=True)
+        handle, name = tempfile.mkstemp(dir=self._path.parent, prefix=f".{self._path.name}.",
+                                        suffix=self._path.suffix)
+        os.close(handle)
+        self._partial = Path(name)
+        return self._partial
+
+    def __exit__(self, kind, value, traceback) -> bool:
+        if kind is None:
+            mode = self._path.stat().st_mode & 0o777 if self._path.exists() else None
+            os.replace(self._partial, self._path)
+            os.chmod(self._path, mode if mode is not None else 0o666 & ~_umask())
+        else:
+            self._partial.unlink(missing_ok=True)
+        return False
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def RunScript(main, argv=None) -> int:
+    """Runs a script's `main(argv)`; Ctrl-C outside a run (while loading, planning or
+    drawing) ends it with one line and EXIT_INTERRUPTED instead of a traceback."""
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
 
 
 def _to_builtin(value):
@@ -294,10 +596,11 @@ def _to_builtin(value):
 
 
 def WriteJson(path: Path, results: dict) -> None:
-    """Writes results (numpy arrays allowed) as JSON, creating the folder if needed."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_to_builtin(results), indent=2) + "\n")
+    """Writes results (numpy arrays allowed) as JSON, creating the folder if needed; the file
+    is written whole or not at all (through a temporary file beside it)."""
+    text = json.dumps(_to_builtin(results), indent=2) + "\n"
+    with _Replacing(Path(path)) as partial:
+        partial.write_text(text)
 
 
 def FormatTable(header: list[str], rows: list[list[str]]) -> str:

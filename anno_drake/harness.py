@@ -91,7 +91,9 @@ def AdvanceWatched(simulator, end_time: float, watches, progress: SimulationProg
     """Advances the simulator with the watches checking between chunks.
 
     A Drake error during the run (a NaN reaching the plant makes its solver fail) is reported
-    as the watch's RoleFailure when a watch finds the cause, re-raised as it is otherwise.
+    as the watch's RoleFailure when a watch finds the cause, re-raised as it is otherwise. Any
+    other exception (one a replacement raised, a KeyboardInterrupt) is re-raised as it is,
+    with the simulated time it stopped at (see `SimulatedTimeOf`).
     """
     watches = list(watches)
     if progress is None:
@@ -103,9 +105,30 @@ def AdvanceWatched(simulator, end_time: float, watches, progress: SimulationProg
     except RoleFailure:
         raise
     except RuntimeError as error:
+        _NoteSimulatedTime(error, simulator)
         for watch in watches:
             watch.Check(simulator.get_context())
         raise error
+    except BaseException as error:
+        _NoteSimulatedTime(error, simulator)
+        raise
     finally:
         for watch in added:
             progress.observers.remove(watch)
+
+
+# The attribute under which AdvanceWatched leaves the simulated time on an exception.
+_TIME_ATTRIBUTE = "anno_drake_simulated_time"
+
+
+def _NoteSimulatedTime(error: BaseException, simulator) -> None:
+    if not hasattr(error, _TIME_ATTRIBUTE):
+        try:
+            setattr(error, _TIME_ATTRIBUTE, float(simulator.get_context().get_time()))
+        except (AttributeError, TypeError):
+            pass  # (an exception type that takes no attributes: the time is left out)
+
+
+def SimulatedTimeOf(error: BaseException) -> float | None:
+    """The simulated time (s) at which `AdvanceWatched` saw an exception, or None."""
+    return getattr(error, _TIME_ATTRIBUTE, None)

@@ -131,17 +131,50 @@ _ROWS = {"Lab 1": _lab1_rows, "Lab 2": _lab2_rows, "Lab 3": _lab3_rows, "Lab 4":
          "Lab 5": _lab5_rows}
 
 
+class ReportError(ValueError):
+    """A lab's JSON cannot be read as its figures; the message names the file and what is
+    wrong (not JSON, not an object, a missing key, a value of the wrong kind)."""
+
+
+def _ReadFigures(path: Path, lab: str) -> list[list[str]]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise ReportError(f"{path}: cannot be read: {error.strerror}") from error
+    except UnicodeDecodeError as error:
+        raise ReportError(f"{path}: not text (UTF-8): {error.reason} at byte "
+                          f"{error.start}") from error
+    except json.JSONDecodeError as error:
+        raise ReportError(f"{path}: not JSON: {error.msg} at line {error.lineno} column "
+                          f"{error.colno}") from error
+    except RecursionError as error:
+        raise ReportError(f"{path}: not JSON figures: nested too deeply") from error
+    if not isinstance(data, dict):
+        raise ReportError(f"{path}: expected the figures of {lab} as a JSON object, got a "
+                          f"{type(data).__name__}")
+    try:
+        return _ROWS[lab](data)
+    except KeyError as error:
+        raise ReportError(f"{path}: missing key {error.args[0]!r} for {lab}") from error
+    except (TypeError, ValueError, IndexError, AttributeError) as error:
+        raise ReportError(f"{path}: not the figures of {lab}: a value of the wrong kind "
+                          f"({error})") from error
+
+
 def ReportRows(results_dir: Path) -> list[list[str]]:
     """One row per figure: [lab, metric, this simulation, seed, other report]. A lab whose JSON
-    is missing gets one row saying so."""
+    is missing gets one row saying so.
+
+    Raises:
+        ReportError: for a JSON file that is not the lab's figures, naming the file.
+    """
     rows = []
     for lab, filename in LAB_FILES.items():
         path = Path(results_dir) / filename
         if not path.exists():
             rows.append([lab, f"not run ({filename} missing)", NONE, NONE, NONE])
             continue
-        data = json.loads(path.read_text())
-        rows.extend([lab] + row for row in _ROWS[lab](data))
+        rows.extend([lab] + row for row in _ReadFigures(path, lab))
     return rows
 
 

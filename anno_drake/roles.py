@@ -17,7 +17,10 @@ one, which is what the lab scripts' `--use ROLE=...` does.
 import importlib
 import importlib.util
 import inspect
+import os
+import re
 import sys
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -149,6 +152,23 @@ class RoleContractError(ValueError):
     """A replacement's ports do not match its role; the message names the port."""
 
 
+class ReplacementError(RuntimeError):
+    """A replacement raised an exception, while it was built or during the run.
+
+    The message is one line: the role, the exception's type and message, and the innermost
+    line of the replacement's own file that it passed through (`file:line`).
+
+    Attributes:
+        role: the role's name.
+        error: the exception the replacement raised.
+    """
+
+    def __init__(self, message: str, role: str, error: BaseException):
+        super().__init__(message)
+        self.role = role
+        self.error = error
+
+
 def CheckRole(system: System, role_name: str) -> None:
     """Checks that a system has the ports of a role, of the right sizes.
 
@@ -215,7 +235,17 @@ def BuildReplacement(replacement, role_name: str, **available) -> System:
         takes_all = any(p.kind == inspect.Parameter.VAR_KEYWORD for p in parameters.values())
         arguments = {key: value for key, value in available.items()
                      if takes_all or key in parameters}
-        system = replacement(**arguments)
+        try:
+            system = replacement(**arguments)
+        except Exception as error:
+            raise ReplacementError(
+                DescribeRaised(role_name, replacement, error, "while the lab was built"),
+                role_name, error) from error
+        if not isinstance(system, System):
+            label = getattr(replacement, "__qualname__", None) or type(replacement).__name__
+            raise RoleContractError(
+                f"the {role_name} replacement {label} returned {_short_repr(system)} "
+                f"({type(system).__name__}), not a Drake System")
     else:
         raise RoleContractError(
             f"the {role_name} replacement must be a System or a factory of one, got "
@@ -225,32 +255,206 @@ def BuildReplacement(replacement, role_name: str, **available) -> System:
     return system
 
 
+class _SpecError(ValueError):
+    """A --use spec that names nothing importable (raised by the loader itself)."""
+
+
+def _looks_like_a_path(module_part: str) -> bool:
+    return (module_part.endswith(".py") or "/" in module_part or os.sep in module_part
+            or (Path(module_part).suffix != "" and Path(module_part).exists()))
+
+
+def _ImportFile(path: Path, spec: str):
+    if path.is_dir():
+        raise _SpecError(f"{path} is a folder, not a Python file (from {spec!r}); name a "
+                         "file.py, or a module on the Python path as module:Name")
+    if path.suffix != ".py":
+        raise _SpecError(f"{path} is not a Python file (.py) (from {spec!r})")
+    module_name = f"anno_drake_replacement_{path.stem}"
+    module_spec = importlib.util.spec_from_file_location(module_name, path)
+    module = importlib.util.module_from_spec(module_spec)
+    sys.modules[module_name] = module
+    try:
+        module_spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[module_name]
+        raise
+    return module
+
+
+def _module_file(module_name: str) -> str | None:
+    try:
+        found = importlib.util.find_spec(module_name)
+    except Exception:
+        return None
+    return getattr(found, "origin", None)
+
+
+def _DescribeImportFailure(error: Exception, spec: str, path: str | None) -> str:
+    if isinstance(error, SyntaxError):
+        where = f"{_short(error.filename)}:{error.lineno}" if error.lineno else error.filename
+        return f"{where}: {type(error).__name__}: {error.msg} (importing {spec!r})"
+    frame = UserFrame(error, path)
+    where = f"{frame}: " if frame else ""
+    return (f"{where}importing {spec!r} raised {type(error).__name__}: "
+            f"{_one_line(str(error))}")
+
+
 def LoadReplacement(spec: str):
     """Imports `module:Name` or `path/to/file.py:Name` and returns the named object.
 
     Raises:
-        ValueError: for a malformed spec, a missing module or file, or a missing name.
+        ValueError: for a malformed spec, a missing module or file, a file that is not a
+            Python file, a file or module that fails to import (a syntax error, an exception:
+            the message names `file:line`), or a missing name.
     """
     module_part, separator, name = spec.rpartition(":")
     if not separator or not module_part or not name:
         raise ValueError(f"expected 'module:Name' or 'file.py:Name', got {spec!r}")
-    if module_part.endswith(".py") or "/" in module_part:
-        path = Path(module_part)
-        if not path.exists():
-            raise ValueError(f"no such file {path} (from {spec!r})")
-        module_name = f"anno_drake_replacement_{path.stem}"
-        module_spec = importlib.util.spec_from_file_location(module_name, path)
-        module = importlib.util.module_from_spec(module_spec)
-        sys.modules[module_name] = module
-        module_spec.loader.exec_module(module)
-    else:
-        try:
-            module = importlib.import_module(module_part)
-        except ImportError as error:
-            raise ValueError(f"cannot import {module_part!r} (from {spec!r}): {error}") from error
+    path = None
+    try:
+        if _looks_like_a_path(module_part):
+            path = Path(module_part)
+            if not path.exists():
+                raise _SpecError(f"no such file {path} (from {spec!r})")
+            module = _ImportFile(path, spec)
+        else:
+            try:
+                module = importlib.import_module(module_part)
+            except ModuleNotFoundError as error:
+                # The module itself (or its package) missing; one that its own code fails to
+                # import is reported below, at the line that imports it.
+                if error.name is not None and (module_part + ".").startswith(error.name + "."):
+                    raise _SpecError(f"cannot import {module_part!r} (from {spec!r}): "
+                                     f"{error}") from error
+                raise
+    except _SpecError:
+        raise
+    except Exception as error:
+        where = str(path) if path is not None else _module_file(module_part)
+        raise ValueError(_DescribeImportFailure(error, spec, where)) from error
     if not hasattr(module, name):
         raise ValueError(f"{module_part} has no {name!r} (from {spec!r})")
     return getattr(module, name)
+
+
+def CheckFactory(replacement, role_name: str) -> None:
+    """Checks, before anything is built, that a replacement can be given to its role: a
+    System, or a callable whose required parameters are all among the role's
+    `factory_arguments`.
+
+    Raises:
+        RoleContractError: naming the replacement and what is wrong with it.
+    """
+    if isinstance(replacement, System):
+        return
+    label = getattr(replacement, "__qualname__", None) or type(replacement).__name__
+    if not callable(replacement):
+        raise RoleContractError(
+            f"the {role_name} replacement must be a System or a factory of one (a class or "
+            f"a function), got {label!r}, a {type(replacement).__name__}")
+    try:
+        parameters = inspect.signature(replacement).parameters.values()
+    except (TypeError, ValueError):
+        return  # (a compiled callable: what it takes is known only by calling it)
+    offered = ROLES[role_name].factory_arguments
+    for parameter in parameters:
+        required = parameter.default is inspect.Parameter.empty and parameter.kind not in (
+            inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+        if required and (parameter.name not in offered
+                         or parameter.kind == inspect.Parameter.POSITIONAL_ONLY):
+            what = ", ".join(offered) if offered else "nothing"
+            raise RoleContractError(
+                f"the {role_name} replacement {label} needs an argument {parameter.name!r}, "
+                f"which the lab does not give (a {role_name} factory may take: {what}); is it "
+                "a System class or a function returning one?")
+
+
+def _short_repr(value, width: int = 60) -> str:
+    text = _one_line(repr(value))
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def _one_line(text: str) -> str:
+    lines = [line.strip() for line in text.strip().splitlines() if line.strip()]
+    return " / ".join(lines) if lines else "(no message)"
+
+
+def ReplacementFile(replacement) -> str | None:
+    """The source file a replacement (a system, a class or a function) is defined in."""
+    target = replacement
+    if not (inspect.isclass(replacement) or inspect.isfunction(replacement)
+            or inspect.ismethod(replacement)):
+        target = type(replacement)  # a system or another callable object: its class
+    try:
+        path = inspect.getsourcefile(target)
+    except TypeError:
+        path = None
+    if path is None:
+        module = sys.modules.get(getattr(target, "__module__", None) or "")
+        path = getattr(module, "__file__", None)
+    return os.path.abspath(path) if path else None
+
+
+def _same_file(a: str, b: str | None) -> bool:
+    return b is not None and os.path.abspath(a) == os.path.abspath(b)
+
+
+def _raised_in(error: BaseException, path) -> bool:
+    return any(_same_file(frame.filename, str(path))
+               for frame in traceback.extract_tb(error.__traceback__))
+
+
+# A traceback quoted in an exception's message (an exception passed through C++ as text).
+_QUOTED_FRAME = re.compile(r'File "([^"]+)", line (\d+)')
+
+
+def UserFrame(error: BaseException, path: str | None) -> str | None:
+    """Where in a replacement's own file an exception was raised: `file:line (function)` of
+    the innermost frame of its traceback in `path` (or, when the exception came through C++
+    as text, of the innermost frame quoted in its message); None if it did not pass there."""
+    if path is None:
+        return None
+    frames = [frame for frame in traceback.extract_tb(error.__traceback__)
+              if _same_file(frame.filename, path)]
+    if frames:
+        frame = frames[-1]
+        return f"{_short(frame.filename)}:{frame.lineno} (in {frame.name})"
+    quoted = [(name, line) for name, line in _QUOTED_FRAME.findall(str(error))
+              if _same_file(name, path)]
+    if quoted:
+        name, line = quoted[-1]
+        return f"{_short(name)}:{line}"
+    return None
+
+
+def _short(path: str) -> str:
+    try:
+        relative = os.path.relpath(path)
+    except ValueError:
+        return path
+    return relative if not relative.startswith("..") else path
+
+
+def RaisedIn(error: BaseException, replacement) -> bool:
+    """Whether an exception passed through a replacement's own file."""
+    return UserFrame(error, ReplacementFile(replacement)) is not None
+
+
+def DescribeRaised(role_name: str, replacement, error: BaseException, when: str) -> str:
+    """One line for a replacement that raised: role, exception, and the line of its file.
+
+    Args:
+        role_name: the role.
+        replacement: the object given for it (a system, a class or a function).
+        error: what it raised.
+        when: e.g. "while the lab was built" or "at t = 0.500 s".
+    """
+    label = getattr(replacement, "__qualname__", None) or type(replacement).__name__
+    frame = UserFrame(error, ReplacementFile(replacement))
+    where = f", at {frame}" if frame else ""
+    return (f"the {role_name} replacement {label} raised {type(error).__name__}: "
+            f"{_one_line(str(error))} {when}{where}")
 
 
 def DescribeRoles() -> str:

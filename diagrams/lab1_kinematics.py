@@ -19,7 +19,17 @@ distance to each target over time).
 
 import sys
 
-from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
+from anno_drake.arm import StationConfig
+from anno_drake.cli import (
+    MIN_STEPS,
+    CheckCoversSteps,
+    FormatTable,
+    LabSession,
+    MakeLabArgumentParser,
+    MaxDuration,
+    RunScript,
+    TimeArgument,
+)
 from anno_drake.lab1_kinematics import (
     DEFAULT_SETTLE_TIME,
     SEED_FK_POSITION_ERRORS,
@@ -64,11 +74,12 @@ def Report(results: dict) -> str:
 
 def main(argv=None) -> int:
     parser = MakeLabArgumentParser(__doc__, roles=("ik",))
-    parser.add_argument("--settle-time", type=float, default=DEFAULT_SETTLE_TIME, metavar="S",
-                        help="simulated seconds each command is held (default %(default)s)")
+    parser.add_argument("--settle-time", type=TimeArgument(0.0, MaxDuration()),
+                        default=DEFAULT_SETTLE_TIME, metavar="S",
+                        help="simulated seconds each command is held (default %(default)s; "
+                             f"at most {MaxDuration():g}, at least {MIN_STEPS} plant steps)")
     args = parser.parse_args(argv)
-    if not args.settle_time > 0:
-        parser.error(f"--settle-time must be positive, got {args.settle_time}")
+    CheckCoversSteps(parser, "--settle-time", args.settle_time, StationConfig().time_step)
     # Lab 1 logs nothing itself: the session samples the arm every 5 ms for plots and views.
     session = LabSession(args, trace_period=TRACE_PERIOD)
     results = session.Run(RunLab1, settle_time=args.settle_time)
@@ -79,4 +90,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(RunScript(main))

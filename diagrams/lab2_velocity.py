@@ -18,7 +18,7 @@ reference and from the line, orientation error, over time).
 
 import sys
 
-from anno_drake.cli import FormatTable, VelocityLabMain
+from anno_drake.cli import FormatTable, RunScript, VelocityLabMain
 from anno_drake.lab2_velocity import (
     SEED_ACTUAL_ERROR,
     SEED_REPORTED_ERROR,
@@ -59,4 +59,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(RunScript(main))

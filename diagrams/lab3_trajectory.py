@@ -22,7 +22,7 @@ and lab3_errors.png (tracking errors and ee speed over time, via times marked).
 
 import sys
 
-from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
+from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser, RunScript
 from anno_drake.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS, RunLab3
 from anno_drake.lab_visuals import Lab3Visuals
 
@@ -65,4 +65,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(RunScript(main))

@@ -20,7 +20,7 @@ lab4_errors.png (drift, orientation error and rotation over time).
 
 import sys
 
-from anno_drake.cli import FormatTable, VelocityLabMain
+from anno_drake.cli import FormatTable, RunScript, VelocityLabMain
 from anno_drake.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
 from anno_drake.lab_visuals import Lab4Visuals
 
@@ -48,4 +48,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(RunScript(main))

@@ -47,7 +47,18 @@ import sys
 from pathlib import Path
 
 from anno_drake.arm import StationConfig
-from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser
+from anno_drake.cli import (
+    EXIT_BAD_INPUT,
+    MIN_STEPS,
+    MIN_TIME_STEP,
+    CheckCoversSteps,
+    FormatTable,
+    LabSession,
+    MakeLabArgumentParser,
+    MaxDuration,
+    RunScript,
+    TimeArgument,
+)
 from anno_drake.lab5_bell import (
     DEFAULT_TIME_STEP,
     OTHER_REPORT_STRIKES,
@@ -125,23 +136,29 @@ def main(argv=None) -> int:
     parser = MakeLabArgumentParser(__doc__, roles=("bell_ringer",))
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO_PATH, metavar="FILE",
                         help="scenario YAML (default: SPEC.md's scene, %(default)s)")
-    parser.add_argument("--duration", type=float, metavar="S",
-                        help="simulated seconds (default: the scenario's, 100)")
-    parser.add_argument("--time-step", type=float, default=DEFAULT_TIME_STEP, metavar="S",
+    parser.add_argument("--duration", type=TimeArgument(0.0, MaxDuration()), metavar="S",
+                        help="simulated seconds (default: the scenario's, 100; at most "
+                             f"{MaxDuration():g}, at least {MIN_STEPS} plant steps)")
+    parser.add_argument("--time-step", type=TimeArgument(MIN_TIME_STEP, 1.0,
+                                                         include_minimum=True),
+                        default=DEFAULT_TIME_STEP, metavar="S",
                         help="the plant's step (default %(default)g s; 0.001 is the other "
-                             "labs')")
+                             f"labs'; at least {MIN_TIME_STEP:g})")
     args = parser.parse_args(argv)
-    if args.duration is not None and not args.duration > 0:
-        parser.error(f"--duration must be positive, got {args.duration}")
     try:
         StationConfig(interface="velocity", time_step=args.time_step).check()
     except ValueError as error:
-        parser.error(f"--time-step {args.time_step:g}: {error}")
+        parser.error(f"argument --time-step: {args.time_step:g}: {error}")
+    if args.duration is not None:
+        CheckCoversSteps(parser, "--duration", args.duration, args.time_step)
     try:
         scenario = LoadLab5Scenario(args.scenario)
     except ScenarioError as error:
         print(f"error: {args.scenario}: {error}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    if args.duration is None:
+        CheckCoversSteps(parser, f"--scenario {args.scenario}: duration", scenario.duration,
+                         args.time_step)
     session = LabSession(args)
     results = session.Run(RunLab5, scenario, duration=args.duration, time_step=args.time_step,
                           role_arguments={"bell_ringer": "ringer"})
@@ -152,4 +169,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(RunScript(main))

@@ -11,25 +11,37 @@ import argparse
 import sys
 from pathlib import Path
 
-from anno_drake.report import ReportTable, WriteReport
+from anno_drake.cli import EXIT_BAD_INPUT, RunScript, ScriptArgumentParser
+from anno_drake.report import ReportError, ReportTable, WriteReport
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ScriptArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="exit status: 0 done; 2 a bad folder, a lab's JSON that is not its figures "
+               "(the file named), or a report that cannot be written; 130 interrupted")
     parser.add_argument("results", nargs="?", type=Path, default=Path("results"),
                         metavar="RESULTS", help="folder of the labs' JSON (default %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="write the file, print nothing")
     args = parser.parse_args(argv)
     if not args.results.is_dir():
         parser.error(f"{args.results} is not a folder")
-    path = WriteReport(args.results)
+    try:
+        table = ReportTable(args.results)
+        path = WriteReport(args.results)
+    except ReportError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as error:
+        print(f"error: cannot write the report in {args.results}: {error.strerror}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     if not args.quiet:
         print("== report: every lab against the seed (and the course's other report)")
-        print(ReportTable(args.results))
+        print(table)
         print(f"(written to {path})")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(RunScript(main))

@@ -84,7 +84,7 @@ def test_missing_port_is_named():
 
 
 def test_not_a_system_is_rejected():
-    with pytest.raises(RoleContractError, match="must be a Drake System"):
+    with pytest.raises(RoleContractError, match=r"returned 42 \(int\), not a Drake System"):
         BuildReplacement(lambda: 42, "controller")
     with pytest.raises(RoleContractError, match="System or a factory"):
         BuildReplacement(3.0, "controller")
