@@ -6,9 +6,10 @@ MultibodyPlant (1 ms, SAP) whose joints are driven by computed-torque servos (Dr
 the reference and a PD term), behind one of two command interfaces like the course's ROS
 controllers:
 
-- "velocity": input `arm.velocity` (6 joint velocities), clipped to the velocity limit and
-  integrated into a position reference; a constant command gives a constant joint speed and a
-  zero command holds still without drift.
+- "velocity": input `arm.velocity` (6 joint velocities), clipped to the velocity limit, its
+  change per step limited (an acceleration limit a jumping command meets, a smooth one never)
+  and integrated into a position reference; a constant command gives a constant joint speed
+  and a zero command holds still without drift.
 - "position": input `arm.position` (6 joint positions). The reference approaches the command
   at no more than the velocity limit (a first-order slew, clipped, its acceleration limited at
   the start of a move), through the same integrator, and settles on it exactly.
@@ -46,6 +47,7 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
     Adder,
+    AffineSystem,
     Demultiplexer,
     LinearSystem,
     MatrixGain,
@@ -72,6 +74,11 @@ CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 DEFAULT_SERVO_FREQUENCY = 150.0
 DEFAULT_DAMPING_RATIO = 1.0
 DEFAULT_POSITION_SLEW_RATE = 20.0
+# The velocity interface's limit on the command's change (rad/s^2), the same acceleration as
+# the position interface's at the start of a move (20/s times 3 rad/s): well within what the
+# joints' effort limits deliver, so the arm stays on its reference and within its velocity
+# limit whatever it is commanded (a few times more already saturates them in some poses).
+DEFAULT_COMMAND_ACCELERATION_LIMIT = 60.0
 
 
 def AddAnnoPackage(parser: Parser) -> None:
@@ -125,6 +132,10 @@ class StationConfig:
             approaches the command, its speed clipped to velocity_limit.
         acceleration_feedforward: include the reference's acceleration in vd (else the
             servos are PD with gravity and Coriolis compensation only, and lag their reference).
+        command_acceleration_limit: the velocity interface's limit on the change of its
+            command (rad/s^2): a command that jumps further in one step (a reversal asks for
+            thousands) would ask the joints for more torque than they have, and the arm,
+            falling behind its reference, would exceed the velocity limit catching up.
     """
 
     interface: str = "position"
@@ -138,6 +149,7 @@ class StationConfig:
     damping_ratio: float = DEFAULT_DAMPING_RATIO
     position_slew_rate: float = DEFAULT_POSITION_SLEW_RATE
     acceleration_feedforward: bool = True
+    command_acceleration_limit: float = DEFAULT_COMMAND_ACCELERATION_LIMIT
 
     def check(self) -> None:
         """Raises ValueError naming the first bad field."""
@@ -153,7 +165,8 @@ class StationConfig:
         values = np.asarray(self.velocity_limit, dtype=float)
         if values.shape != (NUM_JOINTS,) or not np.all(np.isfinite(values) & (values > 0)):
             raise ValueError(f"velocity_limit must be {NUM_JOINTS} positive numbers, got {values}")
-        for name in ("servo_frequency", "damping_ratio", "position_slew_rate"):
+        for name in ("servo_frequency", "damping_ratio", "position_slew_rate",
+                     "command_acceleration_limit"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value!r}")
@@ -231,7 +244,7 @@ def MakeArmStation(
     identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
     if config.interface == "velocity":
         builder.ExportInput(clip.get_input_port(), "arm.velocity")
-        command = clip.get_output_port()
+        command = _AddCommandRateLimit(builder, config, clip.get_output_port(), desired_state)
     else:
         command = _AddPositionSlew(builder, config, clip, desired_state)
     builder.Connect(command, reference.get_input_port())
@@ -321,6 +334,55 @@ def _AddPositionSlew(builder: DiagramBuilder, config: StationConfig, clip: Satur
     builder.Connect(change_clip.get_output_port(), command.get_input_port(0))
     builder.Connect(previous.get_output_port(), command.get_input_port(1))
     return command.get_output_port()
+
+
+def _StatelessAffine(D: np.ndarray, y0: np.ndarray) -> AffineSystem:
+    """y = D u + y0, without state (an AffineSystem of size 0)."""
+    return AffineSystem(A=np.zeros((0, 0)), B=np.zeros((0, D.shape[1])), f0=np.zeros(0),
+                        C=np.zeros((D.shape[0], 0)), D=D, y0=y0)
+
+
+def _AddExactClip(builder: DiagramBuilder, name: str, value, bounds_input, D: np.ndarray,
+                  y0: np.ndarray):
+    """value + min(r, 0) + max(s, 0) with [r; s] = D bounds_input + y0: `value` kept within
+    [value + s, value + r], and passed on to the bit (exact zeros added) when r >= 0 >= s."""
+    slack = builder.AddNamedSystem(f"{name}_slack", _StatelessAffine(D, y0))
+    builder.Connect(bounds_input, slack.get_input_port())
+    inf, zeros = np.full(NUM_JOINTS, np.inf), np.zeros(NUM_JOINTS)
+    excess = builder.AddNamedSystem(f"{name}_excess", Saturation(
+        np.concatenate([-inf, zeros]), np.concatenate([zeros, inf])))
+    builder.Connect(slack.get_output_port(), excess.get_input_port())
+    split = builder.AddNamedSystem(f"{name}_split", Demultiplexer([NUM_JOINTS, NUM_JOINTS]))
+    builder.Connect(excess.get_output_port(), split.get_input_port())
+    limited = builder.AddNamedSystem(name, Adder(3, NUM_JOINTS))
+    builder.Connect(value, limited.get_input_port(0))
+    builder.Connect(split.get_output_port(0), limited.get_input_port(1))
+    builder.Connect(split.get_output_port(1), limited.get_input_port(2))
+    return limited.get_output_port()
+
+
+def _AddCommandRateLimit(builder: DiagramBuilder, config: StationConfig, command,
+                         desired_state):
+    """The velocity interface's command, its change per step limited to a_max h; returns
+    the limited command's port.
+
+    A command that jumps asks the servos for the jump over one step: a reversal from -3 to
+    3 rad/s is 6000 rad/s^2, the joints' effort limits cut the torque, the arm falls behind
+    its reference and would overshoot the velocity limit catching up (and the reaction
+    torques throw the light wrist joints about). A command that changes by less than a_max h
+    a step passes unchanged, to the bit.
+    """
+    h = config.time_step
+    change = np.full(NUM_JOINTS, float(config.command_acceleration_limit) * h)
+    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
+    inputs = builder.AddNamedSystem("command_rate_mux", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS]))
+    builder.Connect(command, inputs.get_input_port(0))
+    builder.Connect(desired_state, inputs.get_input_port(1))
+    # r = u_prev + a h - u >= 0 and s = u_prev - a h - u <= 0 while the change is within a h.
+    D = np.vstack([np.hstack([-identity, zeros, identity]),
+                   np.hstack([-identity, zeros, identity])])
+    return _AddExactClip(builder, "command_rate_limit", command, inputs.get_output_port(), D,
+                         np.concatenate([change, -change]))
 
 
 def _ServoReference(config: StationConfig) -> tuple[LinearSystem, MatrixGain]:

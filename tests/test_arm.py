@@ -88,7 +88,9 @@ def test_velocity_interface_constant_command_gives_constant_speed():
 
 def test_velocity_command_beyond_limit_is_clipped_visibly():
     limit = [0.5] * 6
-    station = MakeArmStation(StationConfig(interface="velocity", velocity_limit=limit))
+    # (The command's change limit raised out of the way: from rest it would show 0.06 here.)
+    station = MakeArmStation(StationConfig(interface="velocity", velocity_limit=limit,
+                                           command_acceleration_limit=1e9))
     context = station.CreateDefaultContext()
     command = np.array([2.0, -2.0, 0.1, 0.0, 0.6, -0.4])
     station.GetInputPort("arm.velocity").FixValue(context, command)
