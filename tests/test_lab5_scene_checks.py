@@ -76,6 +76,20 @@ def test_script_refuses_them_with_exit_2(tmp_path, capsys):
         assert re.match(message, lines[0][len(prefix):]), lines[0]
 
 
+def test_script_process_exits_2(tmp_path):
+    # The script as a user runs it, one case (the others through main() above, faster).
+    import subprocess
+    import sys
+
+    path = tmp_path / "low_b.yaml"
+    path.write_text("waypoint_b: [0.26, 0.15, 0.008]\n")
+    done = subprocess.run([sys.executable, str(SCRIPT), "--scenario", str(path), "--quiet"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip() == (f"error: {path}: waypoint_b: at B the arm is 0.0080 m from "
+                                   "the table, less than clearance_margin 0.01")
+
+
 def _flange_lowest_z(q) -> float:
     """The lowest point of the flange, a disc of radius 0.019 and 0.013 thick whose outer face
     is at the ee origin, on the axis -y of the ee frame (closed form from fk)."""
