@@ -19,17 +19,22 @@ def lab1_results():
 def test_fk_groups_reach_computed_pose(lab1_results):
     for q, entry in zip(FK_GROUPS, lab1_results["fk"], strict=True):
         np.testing.assert_allclose(entry["computed"][:3], fk(q)[:3, 3], atol=1e-15)
-        assert entry["position_error"] <= 1e-5
-        assert entry["orientation_error"] <= 1e-4
+        # The README: position errors about 1e-13 m (measured 7e-16 to 1e-15), orientation
+        # errors below 1e-9 rad (measured 2e-15 for these): a commanded joint position is held
+        # exactly, so what is left is rounding.
+        assert entry["position_error"] <= 1e-13
+        assert entry["orientation_error"] <= 1e-13
         # The simulated pose is read from the plant, independently of fk.
-        assert np.linalg.norm(entry["simulated"][:3] - fk(q)[:3, 3]) <= 1e-5
+        assert np.linalg.norm(entry["simulated"][:3] - fk(q)[:3, 3]) <= 1e-13
 
 
 def test_ik_targets_reached(lab1_results):
     for target, entry in zip(IK_TARGETS, lab1_results["ik"], strict=True):
-        assert entry["position_error"] <= 1e-5
-        assert entry["orientation_error"] <= 1e-4
-        assert np.linalg.norm(entry["simulated"][:3] - target[:3]) <= 1e-5
+        # The README: IK targets reached to about 7e-12 m and below 1e-9 rad (measured at most
+        # 6.7e-12 m and 1.2e-10 rad, the IK's own rounding at these poses).
+        assert entry["position_error"] <= 7e-11
+        assert entry["orientation_error"] <= 1e-9
+        assert np.linalg.norm(entry["simulated"][:3] - target[:3]) <= 7e-11
         # The IK role chose the branch nearest home, one of all the solutions listed.
         np.testing.assert_allclose(
             entry["q"], ik_nearest(pose_to_transform(target), np.zeros(6)), atol=1e-12
@@ -46,8 +51,9 @@ def test_script_writes_documented_json(tmp_path):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     out = tmp_path / "lab1.json"
-    # Shortened settling (1.5 s instead of 2 s): this test checks the file, not the accuracy.
-    assert module.main(["--json", str(out), "--quiet", "--settle-time", "1.5"]) == 0
+    # Settling shortened to 0.2 s (from 2 s; the arm has not arrived by then): this test
+    # checks the file, not the accuracy, which the tests above check on the full run.
+    assert module.main(["--json", str(out), "--quiet", "--settle-time", "0.2"]) == 0
     data = json.loads(out.read_text())
     assert set(data) == {"fk", "ik"}
     assert set(data["fk"][0]) == {"q", "computed", "simulated", "position_error",

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from anno_drake.kinematics import fk
+from anno_drake.kinematics import fk, jacobian
 from anno_drake.lab3_trajectory import WAYPOINTS, Lab3JointWaypoints, MakeLab3Trajectory, RunLab3
 from anno_drake.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT
 from anno_drake.quintic_source import QuinticTrajectorySource
@@ -14,21 +14,45 @@ def results():
     return RunLab3()
 
 
+@pytest.fixture(scope="module")
+def trajectory():
+    # Timing the trajectory to the limits takes about a second: built once for the tests below.
+    return MakeLab3Trajectory()
+
+
 def test_via_points_reached_at_speed(results):
     points = results["waypoints"]
     assert len(points) == 3
     for entry in points:
-        assert entry["error"] <= 1e-4
-        np.testing.assert_allclose(entry["reached"], entry["target"][:3], atol=1e-4)
-    assert points[0]["speed"] >= 0.01 and points[1]["speed"] >= 0.01
-    assert points[2]["speed"] <= 1e-3
+        # The README: via errors about 1e-8 m (measured 1.2e-8, 4.6e-9 and 1.9e-9 m).
+        assert entry["error"] <= 1e-7
+        np.testing.assert_allclose(entry["reached"], entry["target"][:3], rtol=0, atol=1e-7)
+    # The README: 0.12 and 0.13 m/s through points 2 and 3. Against the planned ee speed there,
+    # |J(q) qdot| of the trajectory itself: measured within 1e-5 m/s (the plant's velocity is
+    # the mean over a step, read on either side of the via time).
+    trajectory = results["trajectory"]
+    for entry, claimed in zip(points[:2], (0.12, 0.13), strict=True):
+        q, qd, _ = trajectory.value(entry["time"])
+        planned = np.linalg.norm((jacobian(q) @ qd)[3:])
+        assert entry["speed"] == pytest.approx(planned, abs=1e-4)
+        assert entry["speed"] == pytest.approx(claimed, abs=0.005)
+    # At rest at the last point: measured 4e-8 m/s.
+    assert points[2]["speed"] <= 4e-7
 
 
 def test_simulated_motion_within_course_limits(results):
     assert results["max_velocity_ratio"] <= 1.0
     assert results["max_acceleration_ratio"] <= 1.0
-    # Timed to be fast: the binding limit is nearly reached.
-    assert max(results["max_velocity_ratio"], results["max_acceleration_ratio"]) >= 0.99
+    # The README: peak velocity and acceleration 0.88 and 0.999 of the limits, the planned
+    # ones. Simulated against planned, measured 5e-8 and 2e-7 apart (the simulated
+    # acceleration is a difference of step velocities).
+    assert results["max_velocity_ratio"] == pytest.approx(results["planned_velocity_ratio"],
+                                                          abs=2e-6)
+    assert results["max_acceleration_ratio"] == pytest.approx(
+        results["planned_acceleration_ratio"], abs=2e-6)
+    assert results["planned_velocity_ratio"] == pytest.approx(0.88, abs=0.005)
+    # Timed to be fast: the binding limit is reached to the timing's own margin.
+    assert results["planned_acceleration_ratio"] == pytest.approx(0.999, abs=1e-4)
 
 
 def test_joint_waypoints_are_one_branch():
@@ -39,8 +63,7 @@ def test_joint_waypoints_are_one_branch():
     assert np.abs(np.diff(q_points, axis=0)).max() < np.pi
 
 
-def test_trajectory_passes_waypoints_with_nonzero_velocity():
-    trajectory = MakeLab3Trajectory()
+def test_trajectory_passes_waypoints_with_nonzero_velocity(trajectory):
     q_points = Lab3JointWaypoints()
     for index, t in enumerate(trajectory.via_times()):
         q, qd, _ = trajectory.value(t)
@@ -51,8 +74,7 @@ def test_trajectory_passes_waypoints_with_nonzero_velocity():
     assert np.all(trajectory.peak_acceleration() <= COURSE_ACCELERATION_LIMIT)
 
 
-def test_source_outputs_are_the_trajectory():
-    trajectory = MakeLab3Trajectory()
+def test_source_outputs_are_the_trajectory(trajectory):
     source = QuinticTrajectorySource(trajectory)
     context = source.CreateDefaultContext()
     for t in [0.0, 1.3, trajectory.via_times()[2], trajectory.end_time() + 5.0]:
