@@ -49,9 +49,23 @@ def test_the_python_state_machine_alone_rings_the_same(tmp_path):
                       "--use", "bell_ringer=anno_drake.bell_ringer:BellRinger")
     assert alone["strikes"] == default["strikes"] == 1
     np.testing.assert_allclose(alone["strike_times"], default["strike_times"], atol=1e-12)
-    for key in ("min_clearance", "max_velocity_ratio", "max_acceleration_ratio"):
+    for key in ("max_velocity_ratio", "max_acceleration_ratio"):
         # (acceleration from differences of velocities: 1e-5 of the limit at most)
         assert alone[key] == pytest.approx(default[key], rel=1e-5), key
+    # The least clearance is read from SceneGraph's box-cylinder distance, which jumps by
+    # micrometres under joint changes of 1e-12 rad near the closest approach: compared to
+    # three times that jitter, measured on the same plan (about 4.5e-6 m). A real difference
+    # still shows: one of the first three joints 2e-4 rad off the path there moves the
+    # clearance by 3e-5 to 4e-5 m.
+    from lab5_clearance import ClearanceJitter
+
+    from anno_drake.bell_planner import PlanBellRinging
+    from anno_drake.scenario import Lab5Scenario
+
+    scenario = Lab5Scenario()
+    jitter = ClearanceJitter(scenario, PlanBellRinging(scenario))
+    assert 0.0 < jitter < 2e-5  # a tolerance that would still see a real difference
+    assert alone["min_clearance"] == pytest.approx(default["min_clearance"], abs=3 * jitter)
     assert max(alone["strike_errors"]) < 1e-9
 
 
