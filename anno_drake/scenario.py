@@ -9,6 +9,7 @@ import dataclasses
 import functools
 import math
 import re
+import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -112,6 +113,24 @@ MAX_STRIKE_TOLERANCE = 0.02
 _YAML12_FLOAT = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$")
 _MERGE_TAG = "tag:yaml.org,2002:merge"
 
+# Values quoted in errors are cut short: a file may hold a huge or self-referencing value (YAML
+# aliases), and an error is one line.
+_SHOWN = reprlib.Repr()
+_SHOWN.maxlevel, _SHOWN.maxlist, _SHOWN.maxdict = 3, 8, 6
+_SHOWN.maxstring = _SHOWN.maxother = 60
+
+
+def _shown(value, limit: int = 100) -> str:
+    text = _SHOWN.repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """Writes a value shared by aliases in full at each place (for Drake's reader)."""
+
+    def ignore_aliases(self, data):
+        return True
+
 
 class _ScenarioLoader(yaml.SafeLoader):
     """PyYAML's safe loader that also reads YAML 1.2's floats (5e-3, 1e9) as numbers, and
@@ -150,8 +169,14 @@ def _one_line(error: yaml.YAMLError) -> str:
     return " ".join(str(error).split())
 
 
-def _check_duplicates(node, path: str = "") -> None:
+def _check_duplicates(node, path: str = "", seen: set | None = None) -> None:
     """Names a key given twice in the same mapping, at any depth (PyYAML keeps the last)."""
+    # Each node once: aliases share nodes, and nested aliases would otherwise be walked an
+    # exponential number of times.
+    seen = set() if seen is None else seen
+    if id(node) in seen:
+        return
+    seen.add(id(node))
     if isinstance(node, yaml.MappingNode):
         lines = {}
         for key_node, value_node in node.value:
@@ -166,10 +191,10 @@ def _check_duplicates(node, path: str = "") -> None:
                         f"field '{name}' is given twice (lines {lines[key]} and {line})"
                     )
                 lines[key] = line
-            _check_duplicates(value_node, name)
+            _check_duplicates(value_node, name, seen)
     elif isinstance(node, yaml.SequenceNode):
         for index, item in enumerate(node.value):
-            _check_duplicates(item, f"{path}[{index}]")
+            _check_duplicates(item, f"{path}[{index}]", seen)
 
 
 def _ParseScenarioText(text: str):
@@ -225,7 +250,9 @@ def _ReadScenarioFile(path: Path) -> str:
 def _check_fields(data, schema, path: str) -> None:
     """Names unknown keys and wrong kinds with their full path (yaml_load_typed does not)."""
     if not isinstance(data, dict):
-        raise ScenarioError(f"{path or 'the scenario'} must be a mapping of fields, got {data!r}")
+        raise ScenarioError(
+            f"{path or 'the scenario'} must be a mapping of fields, got {_shown(data)}"
+        )
     fields = {item.name: item for item in dataclasses.fields(schema)}
     for key, value in data.items():
         name = f"{path}.{key}" if path else str(key)
@@ -240,15 +267,15 @@ def _check_fields(data, schema, path: str) -> None:
             _check_fields(value, type(default), name)
         elif isinstance(default, bool):
             if not isinstance(value, bool):
-                raise ScenarioError(f"{name} must be true or false, got {value!r}")
+                raise ScenarioError(f"{name} must be true or false, got {_shown(value)}")
         elif isinstance(default, (int, float)):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ScenarioError(f"{name} must be a number, got {value!r}")
+                raise ScenarioError(f"{name} must be a number, got {_shown(value)}")
         elif isinstance(default, list):
             if not isinstance(value, list) or not all(
                 isinstance(item, (int, float)) and not isinstance(item, bool) for item in value
             ):
-                raise ScenarioError(f"{name} must be a list of numbers, got {value!r}")
+                raise ScenarioError(f"{name} must be a list of numbers, got {_shown(value)}")
 
 
 def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = None):
@@ -286,7 +313,7 @@ def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = N
     _check_fields(raw, Lab5Scenario, "")
     # Drake reads the values PyYAML read, written back as YAML: each float by its shortest
     # repr, which reads back to the same double, so both parsers see the same numbers.
-    scenario = yaml_load_typed(schema=Lab5Scenario, data=yaml.safe_dump(raw),
+    scenario = yaml_load_typed(schema=Lab5Scenario, data=yaml.dump(raw, Dumper=_NoAliasDumper),
                                defaults=Lab5Scenario())
     CheckLab5Scenario(scenario)
     return scenario
@@ -295,13 +322,13 @@ def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = N
 def _vector(value, size: int, name: str) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise ScenarioError(f"{name} must be {size} finite numbers, got {value!r}")
+        raise ScenarioError(f"{name} must be {size} finite numbers, got {_shown(value)}")
     return array
 
 
 def _positive(value, name: str) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ScenarioError(f"{name} must be a positive number, got {value!r}")
+        raise ScenarioError(f"{name} must be a positive number, got {_shown(value)}")
     return float(value)
 
 

@@ -175,3 +175,19 @@ def test_duration_is_bounded():
     assert LoadLab5Scenario(data=f"duration: {MAX_DURATION!r}").duration == MAX_DURATION
     with pytest.raises(ScenarioError, match=r"duration must be at most 3600 s, got 1e\+09"):
         LoadLab5Scenario(data="duration: 1e9")
+
+
+def test_aliases_are_read_once_and_shown_short():
+    # A value shared by an alias loads as written out in full.
+    scenario = LoadLab5Scenario(data="tool_rpy_at_b: &down [1.57, 0.0, 0.1]\n"
+                                     "tool_rpy_at_bell: *down\nfree_tool_yaw: false\n")
+    assert scenario.tool_rpy_at_bell == scenario.tool_rpy_at_b == [1.57, 0.0, 0.1]
+    # Nine levels of nine aliases (9^9 leaves if walked naively) and a self-reference: quick,
+    # and the error quotes the value cut short.
+    nested = "[&l0 [1, 2, 3, 4, 5, 6, 7, 8, 9], " + ", ".join(
+        f"&l{i} [" + ", ".join([f"*l{i - 1}"] * 9) + "]" for i in range(1, 10)) + "]"
+    for text in (f"waypoint_b: {nested}", "waypoint_b: &x [0.26, *x, 0.08]",
+                 "duration: '" + "x" * 100_000 + "'"):
+        with pytest.raises(ScenarioError) as error:
+            LoadLab5Scenario(data=text)
+        assert len(str(error.value)) < 200 and "\n" not in str(error.value)
