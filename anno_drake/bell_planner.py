@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.math import BsplineBasis
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
 from pydrake.planning import KinematicTrajectoryOptimization
-from pydrake.solvers import Solve
+from pydrake.solvers import SnoptSolver, Solve, SolverOptions
 from pydrake.trajectories import BsplineTrajectory
 
 from anno_drake.kinematics import UnreachablePoseError, ik_nearest, pose_to_transform
@@ -49,6 +49,9 @@ INFLUENCE_OFFSET = 0.02
 CHECK_STEP = 0.005
 # An ee via point is put this far beyond the obstacle's surface (m): room for the wrist.
 VIA_STANDOFF = 0.06
+# The solver's major iterations per solve: the time-optimal solves that succeed take far fewer,
+# and a route the solver cannot make feasible then fails in seconds instead of minutes.
+MAJOR_ITERATIONS_LIMIT = 200
 # A path that slips under the margin between the constraint's samples is solved once more
 # with this many times the samples, from where the first solve ended.
 REFINE_FACTOR = 3
@@ -394,7 +397,9 @@ def _solve_segment(
                          final_parameter_value=duration_guess),
             [points[:, [i]] for i in range(num_control_points)],
         ))
-    result = Solve(program)
+    options = SolverOptions()
+    options.SetOption(SnoptSolver.id(), "Major iterations limit", MAJOR_ITERATIONS_LIMIT)
+    result = Solve(program, None, options)
     if not result.is_success():
         return None
     return optimization.ReconstructTrajectory(result)

@@ -1,0 +1,211 @@
+"""The Lab 5 planner against closed-form bounds, finite differences and SceneGraph's distances.
+
+Every scene is planned for real (about a second each); nothing is simulated here (tests/test_lab5.py
+runs the plans).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from anno_drake.bell_planner import (
+    CHECK_STEP,
+    PlanBellRinging,
+    PlanningError,
+    Segment,
+    _plan_route,
+    _via_guesses,
+)
+from anno_drake.lab5_scene import MakeLab5Geometry
+from anno_drake.scenario import Lab5Scenario, LoadLab5Scenario, ScenarioJointTargets
+
+# The issue's targets: a swing within 1 % of its bound where the obstacle is not in the way
+# (none of these scenes' obstacles is), the first approach within 3 %.
+SWING_TARGET = 1.01
+APPROACH_TARGET = 1.03
+# The independent clearance check's step: a fifth of the planner's own.
+FINE_STEP = 1e-3
+
+SCENES = {
+    "default": "{}",
+    # B and the bell moved, the obstacle on the straight line between them (as in test_lab5).
+    "obstacle between": """
+waypoint_b: [0.20, 0.20, 0.07]
+bell:
+  center: [0.32, -0.12, 0.10]
+obstacle:
+  center: [0.26, 0.04, 0.09]
+  radius: 0.025
+  height: 0.18
+""",
+    # B and the bell moved, the obstacle moved aside, behind the arm.
+    "obstacle behind": """
+waypoint_b: [0.22, 0.18, 0.09]
+bell:
+  center: [0.30, -0.15, 0.07]
+obstacle:
+  center: [-0.25, 0.25, 0.11]
+""",
+    # B and the bell moved, the obstacle moved aside, beyond B.
+    "obstacle beyond": """
+waypoint_b: [0.30, 0.05, 0.10]
+bell:
+  center: [0.18, -0.25, 0.06]
+obstacle:
+  center: [0.35, 0.30, 0.11]
+""",
+    # The default scene with every joint's speed limited to 0.3 rad/s: joint 1's swing of
+    # 1.2319 rad then cruises at the limit (0.3^2 / 0.3491 = 0.26 rad < 1.2319 rad).
+    "velocity bound": """
+limits:
+  velocity: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
+""",
+}
+
+
+def _closed_form_bound(q_from, q_to, velocity_limit, acceleration_limit) -> float:
+    """The slowest joint's bang-bang time: a triangle, or a trapezoid once v_max is reached."""
+    times = []
+    for d, v, a in zip(np.abs(np.subtract(q_to, q_from)), velocity_limit, acceleration_limit):
+        times.append(2.0 * math.sqrt(d / a) if d <= v * v / a else d / v + v / a)
+    return max(times)
+
+
+@pytest.fixture(scope="module", params=list(SCENES))
+def planned(request):
+    scenario = LoadLab5Scenario(data=SCENES[request.param])
+    geometry = MakeLab5Geometry(scenario)
+    return request.param, scenario, geometry, PlanBellRinging(scenario, geometry)
+
+
+def test_bounds_are_the_closed_form_bang_bang_times(planned):
+    name, scenario, _, plan = planned
+    v_max, a_max = scenario.limits.validated()
+    q = plan.targets
+    assert plan.swing_lower_bound == pytest.approx(
+        _closed_form_bound(q["B"], q["bell"], v_max, a_max), rel=1e-12)
+    assert plan.approach_lower_bound == pytest.approx(
+        _closed_form_bound(q["A"], q["B"], v_max, a_max), rel=1e-12)
+    if name == "default":
+        # SPEC.md: 2 sqrt(1.2319 / 0.3491) and 2 sqrt(1.2835 / 0.2618).
+        assert plan.swing_lower_bound == pytest.approx(3.757, abs=1e-3)
+        assert plan.approach_lower_bound == pytest.approx(4.428, abs=1e-3)
+    if name == "velocity bound":
+        # Joint 1 cruises: 1.2319 / 0.3 + 0.3 / 0.3491 s, far above its triangle 3.757 s.
+        assert plan.swing_lower_bound == pytest.approx(1.2319 / 0.3 + 0.3 / 0.3491, abs=1e-3)
+
+
+def test_swing_and_approach_are_close_to_their_bounds(planned):
+    _, _, _, plan = planned
+    # Nothing beats a bound; the spline's smoothness costs a little above it.
+    assert plan.swing_lower_bound <= plan.swing.duration <= SWING_TARGET * plan.swing_lower_bound
+    assert (plan.approach_lower_bound <= plan.approach.duration
+            <= APPROACH_TARGET * plan.approach_lower_bound)
+
+
+def test_plan_starts_at_rest_and_meets_the_swing_c2_at_b(planned):
+    _, _, _, plan = planned
+    q, approach, swing = plan.targets, plan.approach, plan.swing
+    np.testing.assert_allclose(approach.value(0.0), q["A"], atol=1e-9)
+    np.testing.assert_allclose(approach.value(approach.duration), q["B"], atol=1e-9)
+    np.testing.assert_allclose(swing.value(0.0), q["B"], atol=1e-9)
+    np.testing.assert_allclose(swing.value(swing.duration), q["bell"], atol=1e-9)
+    # At rest at A with zero acceleration (AlignPlanToSteps may then wait there).
+    np.testing.assert_allclose(approach.velocity(0.0), 0.0, atol=1e-9)
+    np.testing.assert_allclose(approach.acceleration(0.0), 0.0, atol=1e-9)
+    for t in (approach.duration, 0.0):
+        np.testing.assert_allclose((approach if t else swing).velocity(t), 0.0, atol=1e-9)
+    # The swing starts with the acceleration the approach ends with (continuous at B).
+    np.testing.assert_allclose(approach.acceleration(approach.duration),
+                               swing.acceleration(0.0), atol=1e-6)
+
+
+def _finite_difference_peaks(segment: Segment, step: float = 1e-3):
+    """Peak |qdot| and |qddot| per joint from differences of positions alone.
+
+    A difference quotient is a mean of the derivative over its interval, so it can never
+    exceed the derivative's own peak: a limit the spline breaks anywhere shows up here too.
+    """
+    times = np.linspace(0.0, segment.duration, int(segment.duration / step) + 1)
+    h = times[1] - times[0]
+    q = np.array([segment.value(t) for t in times])
+    velocity = np.abs(np.diff(q, axis=0)).max(axis=0) / h
+    acceleration = np.abs(q[2:] - 2.0 * q[1:-1] + q[:-2]).max(axis=0) / h**2
+    return velocity, acceleration
+
+
+def test_plan_stays_within_the_limits_by_finite_differences(planned):
+    name, scenario, _, plan = planned
+    v_max, a_max = scenario.limits.validated()
+    assert plan.velocity_ratio <= 1.0 and plan.acceleration_ratio <= 1.0
+    ratios = []
+    for segment in (plan.approach, plan.swing):
+        velocity, acceleration = _finite_difference_peaks(segment)
+        assert np.all(velocity <= v_max * (1.0 + 1e-9)), name
+        assert np.all(acceleration <= a_max * (1.0 + 1e-6)), name
+        ratios.append((np.max(velocity / v_max), np.max(acceleration / a_max)))
+    # Time-optimal: the binding limit is reached (the acceleration limit in every scene, as
+    # joint 1 must start and stop; the velocity limit where it cruises).
+    assert max(a for _, a in ratios) >= 0.99
+    if name == "velocity bound":
+        assert ratios[1][0] >= 0.99 and plan.velocity_ratio >= 0.99
+    assert plan.velocity_ratio == pytest.approx(max(v for v, _ in ratios), abs=0.02)
+
+
+def _fine_clearance(geometry, segment: Segment) -> tuple[float, float]:
+    times = np.linspace(0.0, segment.duration, int(segment.duration / FINE_STEP) + 1)
+    distances = np.array([geometry.Clearances(segment.value(t)) for t in times])
+    return float(distances[:, 0].min()), float(distances[:, 1].min())
+
+
+def test_plan_keeps_the_margin_on_a_finer_check(planned):
+    _, scenario, geometry, plan = planned
+    assert FINE_STEP < CHECK_STEP
+    least = [_fine_clearance(geometry, segment) for segment in (plan.approach, plan.swing)]
+    obstacle, table = min(c for c, _ in least), min(t for _, t in least)
+    assert obstacle >= scenario.clearance_margin
+    assert table >= scenario.clearance_margin
+    # The planner's own figures are from a coarser grid: no lower than the finer one's by
+    # more than the distance's change over a step (well under a millimetre).
+    assert plan.min_clearance == pytest.approx(obstacle, abs=5e-4)
+    assert plan.min_table_clearance == pytest.approx(table, abs=5e-4)
+
+
+def test_every_route_the_planner_accepts_keeps_the_margin():
+    # Each of the default scene's initial guesses solved as the planner solves it (the planner
+    # itself stops at the first within 1 % of the bound): what its own check accepts must pass
+    # the finer one.
+    scenario = Lab5Scenario()
+    geometry = MakeLab5Geometry(scenario)
+    q = ScenarioJointTargets(scenario)
+    accepted = []
+    for route, q_via in _via_guesses(scenario, q["B"], q["bell"]).items():
+        candidate = _plan_route(geometry, scenario, route, q["B"], q["bell"], q_via, 4.1)
+        if candidate.Keeps(scenario.clearance_margin):
+            accepted.append(route)
+            assert min(_fine_clearance(geometry, candidate.segment)) >= \
+                scenario.clearance_margin, route
+    assert len(accepted) >= 3, accepted
+
+
+def test_no_collision_free_route_is_a_one_line_error():
+    # A valid scene (B, the bell and A clear of everything) whose obstacle, 0.32 m tall and
+    # 0.28 m wide right beside the arm's base, leaves no way round.
+    scenario = LoadLab5Scenario(data="""
+waypoint_b: [0.20, 0.24, 0.10]
+bell:
+  center: [0.20, -0.24, 0.10]
+obstacle:
+  center: [0.32, 0.0, 0.16]
+  radius: 0.14
+  height: 0.32
+""")
+    with pytest.raises(PlanningError) as error:
+        PlanBellRinging(scenario)
+    message = str(error.value)
+    assert "\n" not in message
+    assert message.startswith("no collision-free swing between B and the bell")
+    assert "0.01 m" in message
+    assert "straight (no solution)" in message and "over the top" in message
+
