@@ -369,7 +369,7 @@ def CheckLab5Scenario(scenario: Lab5Scenario) -> None:
     Beyond the kinds and sizes of the fields: the obstacle stands on the table, clear of the
     arm's base by `clearance_margin`; B and the bell lie outside the obstacle and the base box;
     `strike_tolerance` is at most MAX_STRIKE_TOLERANCE and less than half the distance from B
-    to the bell (the two zones apart); and the arm, standing at B and at the bell
+    to the bell (the two zones apart); and the arm, standing at A, at B and at the bell
     (`ScenarioJointTargets`), is reachable within the joint limits and keeps the margin from
     the obstacle, from the table and from its own base, measured by SceneGraph on the
     collision geometry the run uses.
@@ -459,14 +459,15 @@ def _CheckingGeometry(obstacle: tuple):
 
 
 def _CheckPoseClearances(scenario: Lab5Scenario, targets: dict) -> None:
-    """Refuses B or the bell where the arm, standing there, is closer than the margin to the
+    """Refuses A, B or the bell where the arm, standing there, is closer than the margin to the
     obstacle, the table or its own base (SceneGraph's distances, the run's geometry)."""
     obstacle = scenario.obstacle
     geometry = _CheckingGeometry((tuple(float(x) for x in obstacle.center),
                                   float(obstacle.radius), float(obstacle.height)))
     margin = scenario.clearance_margin
     things = {"obstacle": "the obstacle", "table": "the table", "base": "the arm's base"}
-    for name, key, where in (("waypoint_b", "B", "at B"), ("bell.center", "bell", "at the bell")):
+    for name, key, where in (("start_pose", "A", "at A"), ("waypoint_b", "B", "at B"),
+                             ("bell.center", "bell", "at the bell")):
         clearances = geometry.SceneClearances(targets[key], max_distance=2.0 * margin + 0.01)
         for kind, thing in things.items():
             distance = clearances[kind]

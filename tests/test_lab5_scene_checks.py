@@ -394,3 +394,14 @@ def test_report_row_uses_the_scenes_bound(tmp_path):
     assert ["least clearance, every monitored pair (m)", "-0.0030", "-", "-"] in rows
     assert ["collided: link5 - obstacle (first at 12.35 s)", "deepest 0.0030 m", "-",
             "-"] in rows
+
+
+def test_start_pose_over_the_obstacle():
+    # A 5 mm above the bottle's top (0.22), tool down: the flange's rim is the nearest part.
+    pose = [0.27, 0.0, 0.225, 1.57, 0.0, 0.0]
+    q_a = ScenarioJointTargets(Lab5Scenario(start_pose=pose))["A"]
+    expected = _flange_lowest_z(q_a) - 0.22
+    assert 0.0 < expected < 0.01
+    with pytest.raises(ScenarioError, match=rf"^start_pose: at A the arm is {expected:.4f} m "
+                                            r"from the obstacle, less than clearance_margin"):
+        LoadLab5Scenario(data=f"start_pose: {pose}")
