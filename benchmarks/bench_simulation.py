@@ -4,7 +4,9 @@
 For each lab: the simulated seconds (all of its simulations: Lab 1 has six, Labs 2 and 4 a
 closed- and an open-loop run), the wall seconds spent advancing them (building the diagrams
 and computing the figures are not counted), and the real-time factor, their ratio; for Lab 5
-also the planning time, which comes before its simulation. The median of several runs.
+also the planning time, measured on its own: `PlanBellRinging` of the default scene with the
+geometry it plans in, wall and process CPU seconds (the CPU figure is the one that carries over
+on a shared machine). The median of several runs.
 Lab 5 is measured at its own plant step (2 ms) and, as "lab5_1ms", at the other labs' 1 ms.
 
 For scale on a machine whose speed varies, two references without any lab: the arm's plant
@@ -30,6 +32,7 @@ from anno_drake.arm import (
     SetArmPositions,
     StationConfig,
 )
+from anno_drake.bell_planner import PlanBellRinging
 from anno_drake.cli import FormatTable
 from anno_drake.lab1_kinematics import RunLab1
 from anno_drake.lab2_velocity import RunLab2
@@ -87,28 +90,39 @@ LABS = {
 
 
 def MeasureLab(name: str) -> dict:
-    """One run of a lab: {"sim_s", "wall_s", "rtf", "step_s"} (and "planning_s" for Lab 5)."""
+    """One run of a lab: {"sim_s", "wall_s", "rtf", "step_s"}."""
     timer = SimulationTimer()
     run, step = LABS[name]
-    results = run(SimulationProgress(enabled=False, observers=[timer]))
+    run(SimulationProgress(enabled=False, observers=[timer]))
     simulated, wall = timer.Totals()
-    figures = {"sim_s": simulated, "wall_s": wall, "rtf": simulated / wall, "step_s": step}
-    if name.startswith("lab5"):
-        figures["planning_s"] = results["planning_time"]
-    return figures
+    return {"sim_s": simulated, "wall_s": wall, "rtf": simulated / wall, "step_s": step}
+
+
+def MeasurePlanning(runs: int = DEFAULT_RUNS) -> dict:
+    """{"planning_s", "planning_cpu_s"}: wall and process CPU seconds of `PlanBellRinging` on
+    the default scene, building its planning geometry included, medians of `runs` runs."""
+    walls, cpus = [], []
+    for _ in range(runs):
+        scenario = LoadLab5Scenario()
+        wall, cpu = time.perf_counter(), time.process_time()
+        PlanBellRinging(scenario)
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+    return {"planning_s": statistics.median(walls), "planning_cpu_s": statistics.median(cpus)}
 
 
 def Measure(runs: int = DEFAULT_RUNS, labs=tuple(LABS)) -> dict:
-    """{"lab1": {"sim_s", "wall_s", "rtf", "step_s"}, ..., "lab5": {..., "planning_s"}}, each
-    figure the median of `runs` runs (the real-time factor from the median wall time)."""
+    """{"lab1": {"sim_s", "wall_s", "rtf", "step_s"}, ..., "lab5": {..., "planning_s",
+    "planning_cpu_s"}}, each figure the median of `runs` runs (the real-time factor from the
+    median wall time; the planning from `MeasurePlanning`)."""
     figures = {}
     for name in labs:
         samples = [MeasureLab(name) for _ in range(runs)]
         wall = statistics.median(sample["wall_s"] for sample in samples)
         figures[name] = {"sim_s": samples[0]["sim_s"], "wall_s": wall,
                          "rtf": samples[0]["sim_s"] / wall, "step_s": samples[0]["step_s"]}
-        if name.startswith("lab5"):
-            figures[name]["planning_s"] = statistics.median(s["planning_s"] for s in samples)
+        if name == "lab5":
+            figures[name].update(MeasurePlanning(runs))
     return figures
 
 
@@ -175,14 +189,22 @@ def ReferenceRows(references: dict) -> list[list[str]]:
     return [[REFERENCE_NAMES[key], f"{value:.1f}"] for key, value in references.items()]
 
 
+def _Planning(lab: dict) -> str:
+    if "planning_s" not in lab:
+        return "-"
+    return f"{lab['planning_s']:.2f} ({lab['planning_cpu_s']:.2f} CPU)"
+
+
 def Rows(figures: dict) -> list[list[str]]:
-    """Table rows: lab, plant step ms, simulated s, wall s, real-time factor, planning s."""
+    """Table rows: lab, plant step ms, simulated s, wall s, real-time factor, planning s (wall,
+    and CPU)."""
     return [[name, f"{1e3 * lab['step_s']:g}", f"{lab['sim_s']:.1f}", f"{lab['wall_s']:.2f}",
-             f"{lab['rtf']:.1f}", f"{lab['planning_s']:.2f}" if "planning_s" in lab else "-"]
+             f"{lab['rtf']:.1f}", _Planning(lab)]
             for name, lab in figures.items()]
 
 
-HEADER = ["lab", "step (ms)", "simulated (s)", "wall (s)", "real-time factor", "planning (s)"]
+HEADER = ["lab", "step (ms)", "simulated (s)", "wall (s)", "real-time factor",
+          "planning (s)"]
 
 
 def main() -> None:

@@ -3,12 +3,14 @@
 `make bench` runs them: one table, and with --json the figures in one file:
 
     {"ik_batch_poses_per_s", "ik_nearest_us", "drake_ik_ms", "drake_ik_success", "fk_us",
-     "jacobian_us", "labs": {"lab1": {"sim_s", "wall_s", "rtf"}, ..., "lab5": {"sim_s",
-     "wall_s", "rtf", "planning_s"}, "lab5_1ms": {...}}, "references": {
-     "plant_pd_servos_1ms_rtf", "station_1ms_rtf"}}
+     "jacobian_us", "labs": {"lab1": {"sim_s", "wall_s", "rtf", "step_s"}, ..., "lab5": {"sim_s",
+     "wall_s", "rtf", "step_s", "planning_s", "planning_cpu_s"}, "lab5_1ms": {"sim_s", "wall_s",
+     "rtf", "step_s"}}, "references": {"plant_pd_servos_1ms_rtf", "station_1ms_rtf"}}
 
-(microseconds, milliseconds and seconds as the names say; successes as fractions). The
-machine's other load shows in every figure: the ratios are what carry over.
+(microseconds, milliseconds and seconds as the names say; successes as fractions;
+"planning_s" and "planning_cpu_s" are the wall and process CPU seconds of planning Lab 5's
+default scene, its planning geometry included). The machine's other load shows in every
+figure: the ratios and the CPU seconds are what carry over.
 """
 
 import argparse

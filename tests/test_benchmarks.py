@@ -20,7 +20,7 @@ def test_simulation_timer_adds_up_every_simulation_of_a_lab():
 
 def test_bench_json_has_exactly_the_issue_s_keys():
     labs = {f"lab{n}": {"sim_s": 1.0, "wall_s": 0.5, "rtf": 2.0} for n in range(1, 6)}
-    labs["lab5"]["planning_s"] = 3.0
+    labs["lab5"].update(planning_s=3.0, planning_cpu_s=2.0)
     figures = run_benchmarks.Figures(
         {"fk_us": 1.0, "jacobian_us": 2.0, "drake_fk_us": 3.0, "drake_jacobian_us": 4.0,
          "fk_batch_us": 0.5},
@@ -33,4 +33,15 @@ def test_bench_json_has_exactly_the_issue_s_keys():
     assert set(figures["labs"]) == {"lab1", "lab2", "lab3", "lab4", "lab5"}
     assert all(set(lab) == {"sim_s", "wall_s", "rtf"} for name, lab in figures["labs"].items()
                if name != "lab5")
-    assert set(figures["labs"]["lab5"]) == {"sim_s", "wall_s", "rtf", "planning_s"}
+    assert set(figures["labs"]["lab5"]) == {"sim_s", "wall_s", "rtf", "planning_s",
+                                            "planning_cpu_s"}
+
+
+def test_planning_is_timed_on_its_own_in_wall_and_cpu_seconds():
+    # One run: the default scene's plan, its geometry built too.
+    figures = bench_simulation.MeasurePlanning(runs=1)
+    assert set(figures) == {"planning_s", "planning_cpu_s"}
+    assert 0.0 < figures["planning_cpu_s"] and 0.0 < figures["planning_s"]
+    row = bench_simulation.Rows({"lab5": {"sim_s": 100.0, "wall_s": 4.0, "rtf": 25.0,
+                                          "step_s": 0.002, **figures}})[0]
+    assert row[-1] == f"{figures['planning_s']:.2f} ({figures['planning_cpu_s']:.2f} CPU)"
