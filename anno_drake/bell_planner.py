@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.geometry import Box, Capsule, Cylinder, Sphere
 from pydrake.math import BsplineBasis
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
 from pydrake.planning import KinematicTrajectoryOptimization
@@ -405,14 +406,74 @@ def _solve_segment(
     return optimization.ReconstructTrajectory(result)
 
 
-def _dense_clearance(geometry: Lab5Geometry, segment: Segment) -> tuple[float, float]:
-    times = np.arange(0.0, segment.duration + 0.5 * CHECK_STEP, CHECK_STEP)
-    obstacle, table = np.inf, np.inf
-    for t in np.append(times, segment.duration):
+def _shape_corners(shape) -> np.ndarray | None:
+    """The corners of a box around a primitive, in its own frame; None for other shapes."""
+    if isinstance(shape, Box):
+        half = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+    elif isinstance(shape, Cylinder):
+        half = np.array([shape.radius(), shape.radius(), 0.5 * shape.length()])
+    elif isinstance(shape, Capsule):
+        half = np.array([shape.radius(), shape.radius(), 0.5 * shape.length() + shape.radius()])
+    elif isinstance(shape, Sphere):
+        half = np.full(3, shape.radius())
+    else:
+        return None
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    return signs * half
+
+
+def _joint_reaches(geometry: Lab5Geometry) -> np.ndarray:
+    """For each joint, a bound on the distance from its axis of any collision point it moves.
+
+    A body's extent is the farthest of its collision geometry's box corners and of the origins
+    of the joints it carries, from the origin of the joint that carries it (a revolute joint's
+    origin lies on its axis, and the frames on either side share it). Any point moved by joint
+    j is then within the sum of the extents of the bodies joint j moves. Infinite when a body
+    has a shape this does not bound.
+    """
+    plant = geometry.plant
+    inspector = geometry.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    joints = [plant.get_joint(index) for index in plant.GetJointIndices()
+              if plant.get_joint(index).num_velocities() == 1]
+    extents = {}
+    for joint in joints:
+        body = joint.child_body()
+        origin = joint.frame_on_child().GetFixedPoseInBodyFrame().translation()
+        points = [other.frame_on_parent().GetFixedPoseInBodyFrame().translation()
+                  for other in joints if other.parent_body().index() == body.index()]
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            corners = _shape_corners(inspector.GetShape(geometry_id))
+            if corners is None:
+                return np.full(len(joints), np.inf)
+            points.extend(inspector.GetPoseInFrame(geometry_id).multiply(corners.T).T)
+        extents[body.index()] = max((np.linalg.norm(point - origin) for point in points),
+                                    default=0.0)
+    return np.array([sum(extents.get(index, 0.0)
+                         for index in plant.GetBodiesKinematicallyAffectedBy([joint.index()]))
+                     for joint in joints])
+
+
+def _dense_clearance(geometry: Lab5Geometry, segment: Segment, margin: float,
+                     reaches: np.ndarray) -> tuple[float, float]:
+    """The least clearances (obstacle, table) along a segment, checked at least every
+    CHECK_STEP and certified in between wherever the arm is farther than that from the margin.
+
+    No collision point moves faster than sum_j |qdot_j| reach_j, and a distance changes no
+    faster than the points move: from a sample at distance d the arm keeps the margin for
+    (d - margin) / that speed, so the check only steps further than CHECK_STEP where it is
+    sure of that.
+    """
+    peak_velocity, _ = segment.control_point_bounds()
+    speed = float(np.dot(peak_velocity, reaches))
+    obstacle, table, t = np.inf, np.inf, 0.0
+    while True:
         distances = geometry.Clearances(segment.value(t))
-        obstacle = min(obstacle, distances[0])
-        table = min(table, distances[1])
-    return obstacle, table
+        obstacle, table = min(obstacle, distances[0]), min(table, distances[1])
+        if t >= segment.duration:
+            return obstacle, table
+        slack = min(distances) - margin
+        step = max(CHECK_STEP, slack / speed) if speed > 0.0 else segment.duration
+        t = min(t + step, segment.duration)
 
 
 @dataclass
@@ -447,7 +508,7 @@ def _plan_route(geometry, scenario, route, q_from, q_to, guess, duration_guess,
             return candidate
         candidate.segment = Segment(spline)
         candidate.clearance, candidate.table_clearance = _dense_clearance(
-            geometry, candidate.segment)
+            geometry, candidate.segment, scenario.clearance_margin, _joint_reaches(geometry))
         if candidate.Keeps(scenario.clearance_margin):
             return candidate
         guess, duration_guess = spline, candidate.segment.duration

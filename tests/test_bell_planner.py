@@ -14,6 +14,7 @@ from anno_drake.bell_planner import (
     PlanBellRinging,
     PlanningError,
     Segment,
+    _joint_reaches,
     _plan_route,
     _via_guesses,
 )
@@ -209,3 +210,40 @@ obstacle:
     assert "0.01 m" in message
     assert "straight (no solution)" in message and "over the top" in message
 
+
+
+def test_joint_reaches_bound_the_speed_of_every_collision_point():
+    # The certified steps of the planner's clearance check rest on this bound: every corner of
+    # every box the arm collides with, moved by finite differences of random joint motions,
+    # is no faster than sum_j |qdot_j| reach_j.
+    geometry = MakeLab5Geometry(Lab5Scenario())
+    reaches = _joint_reaches(geometry)
+    plant, context = geometry.plant, geometry.plant_context
+    inspector = geometry.diagram.GetSubsystemByName("scene_graph").model_inspector()
+    arm_bodies = {plant.get_joint(index).child_body() for index in plant.GetJointIndices()
+                  if plant.get_joint(index).num_velocities() == 1}
+    corners = []
+    for body in arm_bodies:
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            shape = inspector.GetShape(geometry_id)
+            half = (0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+                    if hasattr(shape, "width")
+                    else np.array([shape.radius(), shape.radius(), 0.5 * shape.length()]))
+            box = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+            corners.append((body, inspector.GetPoseInFrame(geometry_id).multiply(box.T)))
+
+    def world_points(q):
+        plant.SetPositions(context, q)
+        return np.hstack([plant.EvalBodyPoseInWorld(context, body).multiply(points)
+                          for body, points in corners])
+
+    rng = np.random.default_rng(12)
+    epsilon, ratios = 1e-7, []
+    for _ in range(200):
+        q = rng.uniform(-2.0, 2.0, 6)
+        qdot = rng.uniform(-1.0, 1.0, 6)
+        speeds = np.linalg.norm(world_points(q + epsilon * qdot) - world_points(q), axis=0)
+        ratios.append(speeds.max() / epsilon / np.dot(np.abs(qdot), reaches))
+    assert max(ratios) <= 1.0
+    # A bound, not a wild one: the fastest corner reaches a fair share of it.
+    assert max(ratios) >= 0.3
