@@ -40,9 +40,35 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 from anno_drake.progress import DEFAULT_CHUNK, SimulationProgress
+
+
+def _QuietInterruptHook(kind, value, traceback) -> None:
+    if issubclass(kind, KeyboardInterrupt):
+        print("interrupted", file=sys.stderr, flush=True)  # (Python still exits with 130)
+        return
+    cause = value
+    while cause is not None and not isinstance(cause, KeyboardInterrupt):
+        cause = cause.__cause__ or cause.__context__
+    if cause is not None:
+        # (Ctrl-C inside an extension's initialization comes back as an ImportError)
+        print("interrupted", file=sys.stderr, flush=True)
+        os._exit(EXIT_INTERRUPTED)
+    sys.__excepthook__(kind, value, traceback)
+
+
+def _IsProjectScript(module) -> bool:
+    path = getattr(module, "__file__", None)
+    scripts = Path(__file__).resolve().parent.parent / "diagrams"
+    return path is not None and Path(path).resolve().parent == scripts
+
+
+# Ctrl-C while one of the project's own scripts is still importing numpy and Drake (a second
+# or more) ends it with one line too, as RunScript does once main runs; this module imports
+# nothing heavy itself, so that the hook is in place first. Only for those scripts: a program
+# that merely imports this module keeps its own traceback.
+if _IsProjectScript(sys.modules.get("__main__")) and sys.excepthook is sys.__excepthook__:
+    sys.excepthook = _QuietInterruptHook
 
 
 def _AddOutputOptions(parser: argparse.ArgumentParser) -> None:
@@ -581,6 +607,8 @@ def RunScript(main, argv=None) -> int:
 
 
 def _to_builtin(value):
+    import numpy as np
+
     if isinstance(value, dict):
         return {key: _to_builtin(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):

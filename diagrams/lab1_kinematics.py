@@ -19,7 +19,6 @@ distance to each target over time).
 
 import sys
 
-from anno_drake.arm import StationConfig
 from anno_drake.cli import (
     MIN_STEPS,
     CheckCoversSteps,
@@ -37,7 +36,6 @@ from anno_drake.lab1_kinematics import (
     SEED_MAX_ORIENTATION_ERROR,
     RunLab1,
 )
-from anno_drake.lab_visuals import Lab1Visuals
 
 TRACE_PERIOD = 0.005
 
@@ -72,6 +70,13 @@ def Report(results: dict) -> str:
     ])
 
 
+def _Visuals(results, trace):
+    # (matplotlib is imported only when plots or a view are asked for)
+    from anno_drake.lab_visuals import Lab1Visuals
+
+    return Lab1Visuals(results, trace)
+
+
 def main(argv=None) -> int:
     parser = MakeLabArgumentParser(__doc__, roles=("ik",))
     parser.add_argument("--settle-time", type=TimeArgument(0.0, MaxDuration()),
@@ -79,6 +84,8 @@ def main(argv=None) -> int:
                         help="simulated seconds each command is held (default %(default)s; "
                              f"at most {MaxDuration():g}, at least {MIN_STEPS} plant steps)")
     args = parser.parse_args(argv)
+    from anno_drake.arm import StationConfig
+
     CheckCoversSteps(parser, "--settle-time", args.settle_time, StationConfig().time_step)
     # Lab 1 logs nothing itself: the session samples the arm every 5 ms for plots and views.
     session = LabSession(args, trace_period=TRACE_PERIOD)
@@ -86,7 +93,7 @@ def main(argv=None) -> int:
     if results is None:
         return session.status
     return session.Finish(results, Report(results), results,
-                          lambda: Lab1Visuals(results, session.trace))
+                          lambda: _Visuals(results, session.trace))
 
 
 if __name__ == "__main__":

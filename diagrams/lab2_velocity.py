@@ -25,7 +25,6 @@ from anno_drake.lab2_velocity import (
     SEED_SIMULATED_STOP,
     RunLab2,
 )
-from anno_drake.lab_visuals import Lab2Visuals
 
 JSON_KEYS = ("theoretical_stop", "simulated_stop", "stop_error", "max_path_deviation",
              "max_joint_speed", "open_loop_stop_error")
@@ -54,8 +53,15 @@ def Report(results: dict) -> str:
     ])
 
 
+def _Visuals(results):
+    # (matplotlib is imported only when plots or a view are asked for)
+    from anno_drake.lab_visuals import Lab2Visuals
+
+    return Lab2Visuals(results)
+
+
 def main(argv=None) -> int:
-    return VelocityLabMain(__doc__, RunLab2, Report, JSON_KEYS, Lab2Visuals, argv)
+    return VelocityLabMain(__doc__, RunLab2, Report, JSON_KEYS, _Visuals, argv)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,6 @@ import sys
 
 from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser, RunScript
 from anno_drake.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS, RunLab3
-from anno_drake.lab_visuals import Lab3Visuals
 
 JSON_KEYS = ("waypoints", "duration", "max_velocity_ratio", "max_acceleration_ratio")
 
@@ -53,6 +52,13 @@ def Report(results: dict) -> str:
     ])
 
 
+def _Visuals(results):
+    # (matplotlib is imported only when plots or a view are asked for)
+    from anno_drake.lab_visuals import Lab3Visuals
+
+    return Lab3Visuals(results)
+
+
 def main(argv=None) -> int:
     parser = MakeLabArgumentParser(__doc__, roles=("trajectory",))
     args = parser.parse_args(argv)
@@ -61,7 +67,7 @@ def main(argv=None) -> int:
     if results is None:
         return session.status
     return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
-                          lambda: Lab3Visuals(results))
+                          lambda: _Visuals(results))
 
 
 if __name__ == "__main__":

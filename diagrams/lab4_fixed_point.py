@@ -22,7 +22,6 @@ import sys
 
 from anno_drake.cli import FormatTable, RunScript, VelocityLabMain
 from anno_drake.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
-from anno_drake.lab_visuals import Lab4Visuals
 
 JSON_KEYS = ("max_drift", "rotation_deg", "final_orientation_error", "open_loop_max_drift")
 
@@ -43,8 +42,15 @@ def Report(results: dict) -> str:
     ])
 
 
+def _Visuals(results):
+    # (matplotlib is imported only when plots or a view are asked for)
+    from anno_drake.lab_visuals import Lab4Visuals
+
+    return Lab4Visuals(results)
+
+
 def main(argv=None) -> int:
-    return VelocityLabMain(__doc__, RunLab4, Report, JSON_KEYS, Lab4Visuals, argv)
+    return VelocityLabMain(__doc__, RunLab4, Report, JSON_KEYS, _Visuals, argv)
 
 
 if __name__ == "__main__":

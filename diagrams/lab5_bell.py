@@ -46,7 +46,6 @@ terminal.
 import sys
 from pathlib import Path
 
-from anno_drake.arm import StationConfig
 from anno_drake.cli import (
     EXIT_BAD_INPUT,
     MIN_STEPS,
@@ -65,7 +64,6 @@ from anno_drake.lab5_bell import (
     SEED_STRIKES,
     RunLab5,
 )
-from anno_drake.lab_visuals import Lab5Visuals
 from anno_drake.scenario import DEFAULT_SCENARIO_PATH, LoadLab5Scenario, ScenarioError
 
 JSON_KEYS = ("strikes", "strike_bound", "on_schedule", "route", "strike_times",
@@ -132,6 +130,13 @@ def Report(results: dict) -> str:
     return "\n".join(lines)
 
 
+def _Visuals(results, scenario):
+    # (matplotlib is imported only when plots or a view are asked for)
+    from anno_drake.lab_visuals import Lab5Visuals
+
+    return Lab5Visuals(results, scenario)
+
+
 def main(argv=None) -> int:
     parser = MakeLabArgumentParser(__doc__, roles=("bell_ringer",))
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO_PATH, metavar="FILE",
@@ -145,6 +150,8 @@ def main(argv=None) -> int:
                         help="the plant's step (default %(default)g s; 0.001 is the other "
                              f"labs'; at least {MIN_TIME_STEP:g})")
     args = parser.parse_args(argv)
+    from anno_drake.arm import StationConfig
+
     try:
         StationConfig(interface="velocity", time_step=args.time_step).check()
     except ValueError as error:
@@ -165,7 +172,7 @@ def main(argv=None) -> int:
     if results is None:
         return session.status
     return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
-                          lambda: Lab5Visuals(results, scenario))
+                          lambda: _Visuals(results, scenario))
 
 
 if __name__ == "__main__":

@@ -488,3 +488,18 @@ def test_help_lists_the_exit_statuses(capsys, script):
     assert "exit status: 0 done; 2 " in text and "130 interrupted" in text
     if script != "report.py":
         assert "3 a replacement's output stopped the run; 4 a replacement raised" in text
+
+
+def test_ctrl_c_while_a_script_loads_is_one_line(capsys, monkeypatch):
+    # The hook the scripts get while they import Drake: Ctrl-C is one line (Python then exits
+    # with 130 itself); any other exception keeps its traceback.
+    cli._QuietInterruptHook(KeyboardInterrupt, KeyboardInterrupt(), None)
+    assert _one_line(capsys.readouterr().err) == "interrupted"
+    seen = []
+    monkeypatch.setattr("sys.__excepthook__", lambda *args: seen.append(args[0]))
+    cli._QuietInterruptHook(ValueError, ValueError("x"), None)
+    assert seen == [ValueError]
+    # Only the project's own scripts get it, not a program that imports the module.
+    import sys
+
+    assert sys.excepthook is not cli._QuietInterruptHook
