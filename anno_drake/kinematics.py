@@ -755,13 +755,14 @@ def _solve_arms(R, p, q_near, math_):
         math_: `_ScalarMath` or `_ArrayMath`.
 
     Returns:
-        (reachable, distance, arms, reference): reachable within REACH_TOLERANCE; the
+        (reachable, distance, arms, reference, off_axis): reachable within REACH_TOLERANCE; the
         shoulder-to-wrist distance (see `_explain_failure`); for arm branch k = 2 shoulder +
         elbow, arms[k] =
         (three (wrapped angle, within limits) pairs, cos and sin of theta23, a, b) (see M
         below); what the wrist needs of q_near (see `_solve_wrist`). On arrays arms holds a
         single entry that stands for all four: its arrays have the axes (shoulder, elbow) before
-        the poses' (see `_ArrayMath.alternatives`; length 1 where they do not depend on one).
+        the poses' (see `_ArrayMath.alternatives`; length 1 where they do not depend on one);
+        whether the wrist centre is off joint 1's axis (on it joint 1 is q_near's).
     """
     sqrt, atan2, where, wrap = math_.sqrt, math_.atan2, math_.where, math_.wrap
     (r00, r01, r02), (r10, r11, r12), _ = R
@@ -839,7 +840,7 @@ def _solve_arms(R, p, q_near, math_):
     # sine, and the references of joints 4 to 6.
     near_a = -q4_near
     reference = (near_a, math_.cos(near_a), math_.sin(near_a), q4_near, q5_near, q6_near)
-    return reachable, distance, arms, reference
+    return reachable, distance, arms, reference, off_axis
 
 
 def _solve_branches(R, p, q_near, math_):
@@ -851,7 +852,7 @@ def _solve_branches(R, p, q_near, math_):
         share their first three angles (the same objects). On arrays, branches[wrist] stands
         for the four arm branches (see `_solve_arms`).
     """
-    reachable, distance, arms, reference = _solve_arms(R, p, q_near, math_)
+    reachable, distance, arms, reference, _ = _solve_arms(R, p, q_near, math_)
     branches = []
     for arm in arms:
         branches.extend(_solve_wrist(arm, R, reference, math_))
@@ -1103,17 +1104,18 @@ def ik_batch(X, q_near=None) -> tuple[np.ndarray, np.ndarray]:
     # poses fail the rotation check or are out of reach.)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         solutions, valid = _solve_batch(X, references)
-        # Where no branch is valid the wrist centre may lie on the base axis, joint 1 free and
-        # q_near's a bad choice: those poses again, one by one, as ik_all. (A first sieve on
-        # the given rotations, which may differ from the nearest ones by ROTATION_TOLERANCE.)
-        none_valid = np.flatnonzero(~valid.any(axis=1))
+        # Where no front-shoulder branch (0 to 3) is valid the wrist centre may lie on the base
+        # axis, joint 1 free and q_near's a bad choice: those poses again, one by one, as
+        # ik_all. (A first sieve on the given rotations, which may differ from the nearest
+        # ones by ROTATION_TOLERANCE.)
+        none_valid = np.flatnonzero(~valid[:, :NUM_BRANCHES // 2].any(axis=1))
         wrist = X[none_valid, :2, 3] + _D6 * X[none_valid, :2, 1]
         near_axis = np.hypot(wrist[:, 0], wrist[:, 1]) <= 1e-6
         for index in none_valid[near_axis].tolist():
             _, _, p, R = _as_transform(X[index], f"X[{index}]")
             reference = references[index].tolist() if isinstance(references, np.ndarray) \
                 else references
-            chosen = _free_joint_1(R, p, reference)
+            chosen = _moved_joint_1(R, p, reference, _solutions(R, p, reference, reference))
             if chosen is not None:
                 solutions[index:index + 1], valid[index:index + 1] = _solve_batch(
                     X[index:index + 1], chosen[0]
@@ -1235,13 +1237,22 @@ def _solutions(R, p, q_near, order_near) -> list:
 
 def _all_solutions(R, p, q_near) -> list:
     """ik_all's solutions as lists of floats, joint 1 chosen by `_free_joint_1` where it is
-    free and q_near's leaves none."""
+    free and q_near's is not joint 1 of any solution (the back shoulder's, at q_near's + pi,
+    may be)."""
     kept = _solutions(R, p, q_near, q_near)
-    if not kept:
-        chosen = _free_joint_1(R, p, q_near)
-        if chosen is not None:
-            kept = chosen[1]
-    return kept
+    moved = _moved_joint_1(R, p, q_near, kept)
+    return kept if moved is None else moved[1]
+
+
+def _moved_joint_1(R, p, q_near, kept):
+    """`_free_joint_1` where the wrist centre is on the base axis and q_near's joint 1 is not
+    joint 1 of any of the solutions `kept` there; else None."""
+    if not _on_base_axis(R, p):
+        return None
+    q1 = _ScalarMath.wrap(q_near[0], q_near[0], 0)[0]  # as `_solve_arms` has it
+    if any(q[0] == q1 for q in kept):
+        return None
+    return _free_joint_1(R, p, q_near)
 
 
 def _on_base_axis(R, p) -> bool:
@@ -1262,8 +1273,8 @@ _THETA5_BOUNDS = (float(POSITION_UPPER[4]) - math.pi / 2 - _THETA5_MARGIN,
 
 def _free_joint_1(R, p, q_near):
     """With the wrist centre on the base axis, joint 1 is free; `_solve_arms` takes q_near's.
-    Where that leaves no branch within the limits: the value of joint 1 nearest to q_near's
-    that does.
+    Where that is joint 1 of no solution within the limits: the value nearest to q_near's
+    that is.
 
     On the axis joints 2 and 3 do not depend on joint 1 and joints 4 and 6 always have a
     representative within their limits (they span a turn), so only joint 5 can rule a value
@@ -1275,11 +1286,12 @@ def _free_joint_1(R, p, q_near):
 
     Returns:
         (q_near with joint 1 replaced, the solutions there as `_solutions` sorts them by
-        q_near), or None when the wrist centre is off the axis or no joint 1 helps.
+        q_near: those of the front shoulder have that joint 1, the back shoulder's joint 1 is
+        pi away), or None when the wrist centre is off the axis or no joint 1 helps.
     """
     if not _on_base_axis(R, p):
         return None
-    reachable, _, arms, _ = _solve_arms(R, p, q_near, _ScalarMath)
+    reachable, _, arms, _, _ = _solve_arms(R, p, q_near, _ScalarMath)
     if not reachable:
         return None
     r01, r11, r21 = R[0][1], R[1][1], R[2][1]
@@ -1301,7 +1313,7 @@ def _free_joint_1(R, p, q_near):
     for _, q1 in sorted(candidates):
         reference = [q1, *q_near[1:]]
         kept = _solutions(R, p, reference, q_near)
-        if kept:
+        if any(q[0] == q1 for q in kept):
             return reference, kept
     return None
 
@@ -1346,14 +1358,15 @@ def ik_nearest(X, q_near) -> np.ndarray:
     if q_near is None:
         raise ValueError("q_near must be six joint positions, got None")
     R, p, q_near = _check_one(X, q_near)
-    reachable, distance, arms, reference = _solve_arms(R, p, q_near, _ScalarMath)
+    reachable, distance, arms, reference, off_axis = _solve_arms(R, p, q_near, _ScalarMath)
     q = _nearest_within_limits(arms, q_near, R, reference) if reachable else None
-    if q is not None and _reproduces(q, R, p):
+    # (On the axis an answer with the back shoulder's joint 1, or none, leaves joint 1 to
+    # ik_all's choice.)
+    if q is not None and (off_axis or q[0] == arms[0][0][0][0]) and _reproduces(q, R, p):
         return np.array(q)
     if reachable:
         # The forward kinematics does not confirm the nearest branch (the pose is at the edge
-        # of the workspace), or no branch lies within the limits (joint 1 may be free): the
-        # first of ik_all.
+        # of the workspace), or joint 1 is free: the first of ik_all.
         solutions = _all_solutions(R, p, q_near)
         if solutions:
             return np.array(solutions[0])
