@@ -274,24 +274,41 @@ def _via_guesses(scenario: Lab5Scenario, q_from, q_to) -> dict:
     return guesses
 
 
-def _swing_start_push(approach_times, swing_times, q_a, q_b, acceleration_limit):
+def _approach_guesses(scenario: Lab5Scenario, q_a, q_b) -> dict:
+    """The approach's initial guesses: as the swing's, with a turn of the base first (A's pose
+    turned to B's azimuth, then lowered) second, for an arm that starts high above the
+    obstacle."""
+    guesses = _via_guesses(scenario, q_a, q_b)
+    turned = np.array(q_a, dtype=float)
+    turned[0] = q_b[0]
+    return {"straight": guesses.pop("straight"), "turn first": turned, **guesses}
+
+
+def _swing_start_push(approach_times, swing_times, q_a, q_b, q_bell, acceleration_limit):
     """The starting joint accelerations the swing owes the approach.
 
-    The approach arrives at B at rest with the swing's starting acceleration (C2). Its bang-bang
-    optimum arrives braking at the full limit, its acceleration of the sign opposite to the
-    joint's travel d from A; anything else costs the approach a ramp (the spline's acceleration
-    is continuous) or, with the other sign, an overshoot past B and back. So each joint that
-    bounds the approach (its rest-to-rest time within APPROACH_TIGHT of the approach's bound)
-    starts the swing braking for the approach, at START_PUSH of the limit, unless it also bounds
-    the swing (within SWING_TIGHT), where that would cost a swing every cycle.
+    The approach arrives at B at rest with the swing's starting acceleration (C2). A joint that
+    travelled d from A arrives braking, its acceleration of the sign opposite to d; the other
+    sign would mean overshooting B and coming back. So the swing starts each joint with the
+    braking sign: free for a joint that turns back at B (the swing's own start), and for one
+    with time to spare in the swing (its rest-to-rest time under SWING_TIGHT of the swing's
+    bound); only a joint that bounds the swing and carries on through B keeps its freedom (it
+    would cost a swing every cycle). And since the approach's bang-bang optimum arrives braking
+    at the full limit, and anything less costs it a ramp of the spline's continuous
+    acceleration, each joint of those that bounds the approach too (within APPROACH_TIGHT of
+    its bound) starts the swing braking at START_PUSH of the limit.
 
     Returns:
-        Per joint, the least starting acceleration in its sign (rad/s^2; 0: unconstrained).
+        (signs, least): per joint the sign the swing's starting acceleration must have (0:
+        free) and its least magnitude (rad/s^2).
     """
-    d = np.asarray(q_b) - q_a
-    tight = ((approach_times >= APPROACH_TIGHT * approach_times.max())
-             & (swing_times <= SWING_TIGHT * swing_times.max()) & (np.abs(d) > 1e-9))
-    return np.where(tight, -np.sign(d) * START_PUSH * acceleration_limit, 0.0)
+    d_approach, d_swing = np.asarray(q_b) - q_a, np.asarray(q_bell) - q_b
+    turns = d_approach * d_swing <= 0.0
+    constrained = (np.abs(d_approach) > 1e-9) & (
+        turns | (swing_times < SWING_TIGHT * swing_times.max()))
+    signs = np.where(constrained, -np.sign(d_approach), 0.0)
+    pushed = constrained & (approach_times >= APPROACH_TIGHT * approach_times.max())
+    return signs, np.where(pushed, START_PUSH * acceleration_limit, 0.0)
 
 
 def _second_derivative_weights(basis: BsplineBasis, at_end: bool) -> np.ndarray:
@@ -331,8 +348,8 @@ def _solve_segment(
             [0.5, 4] times it.
         start_at_rest: zero acceleration at the start too.
         end_acceleration: joint accelerations at the end (rad/s^2), or None for free.
-        start_push: per joint, the least acceleration at the start in its sign (rad/s^2; 0:
-            free), or None.
+        start_push: (signs, least): per joint the sign of the acceleration at the start (0:
+            free) and its least magnitude (rad/s^2), or None.
         num_samples: path samples of the clearance constraint.
         num_control_points: the spline's control points.
 
@@ -360,13 +377,13 @@ def _solve_segment(
     # variable: the ends' accelerations are small nonlinear constraints, so that the duration
     # stays free (with a fixed duration the least one would need a search).
     duration = optimization.duration()
-    if start_push is not None and np.any(start_push):
-        pushed = np.flatnonzero(start_push)
+    if start_push is not None and np.any(start_push[0]):
+        pushed = np.flatnonzero(start_push[0])
         weights = _second_derivative_weights(optimization.basis(), at_end=False)
-        sign, push = np.sign(start_push[pushed]), np.abs(start_push[pushed])
+        sign, least = start_push[0][pushed], start_push[1][pushed]
 
         def push_shortfall(x):
-            return push * x[-1] ** 2 - sign * (x[:-1].reshape(len(pushed), 3) @ weights)
+            return least * x[-1] ** 2 - sign * (x[:-1].reshape(len(pushed), 3) @ weights)
 
         first = optimization.control_points()[pushed, :3]
         program.AddConstraint(push_shortfall, np.full(len(pushed), -np.inf),
@@ -568,9 +585,10 @@ def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None
     swing, swing_tried = _plan_fastest(
         geometry, scenario, "swing between B and the bell", _via_guesses(scenario, q_b, q_bell),
         q_b, q_bell, swing_bound, SWING_GOOD_ENOUGH,
-        start_push=_swing_start_push(approach_times, swing_times, q_a, q_b, acceleration_limit))
+        start_push=_swing_start_push(approach_times, swing_times, q_a, q_b, q_bell,
+                                     acceleration_limit))
     approach, approach_tried = _plan_fastest(
-        geometry, scenario, "approach from A to B", _via_guesses(scenario, q_a, q_b),
+        geometry, scenario, "approach from A to B", _approach_guesses(scenario, q_a, q_b),
         q_a, q_b, approach_bound, APPROACH_GOOD_ENOUGH,
         start_at_rest=True, end_acceleration=swing.segment.acceleration(0.0))
 

@@ -63,6 +63,21 @@ limits:
   velocity: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
 """,
 }
+# A scene whose obstacle is in the way of every fast swing: 0.30 m tall and 0.24 m wide beside
+# the base, B and the bell on either side. The swing goes over the top, much slower than its
+# bound, and starts off with joint 1 turning away from the bell: the approach must still arrive
+# at B with the swing's starting acceleration and stay within 3 % of its own bound.
+OBSTRUCTED = {
+    "tall obstacle between": """
+waypoint_b: [0.22, 0.22, 0.08]
+bell:
+  center: [0.22, -0.22, 0.08]
+obstacle:
+  center: [0.30, 0.0, 0.15]
+  radius: 0.12
+  height: 0.30
+""",
+}
 
 
 def _closed_form_bound(q_from, q_to, velocity_limit, acceleration_limit) -> float:
@@ -73,9 +88,9 @@ def _closed_form_bound(q_from, q_to, velocity_limit, acceleration_limit) -> floa
     return max(times)
 
 
-@pytest.fixture(scope="module", params=list(SCENES))
+@pytest.fixture(scope="module", params=[*SCENES, *OBSTRUCTED])
 def planned(request):
-    scenario = LoadLab5Scenario(data=SCENES[request.param])
+    scenario = LoadLab5Scenario(data={**SCENES, **OBSTRUCTED}[request.param])
     geometry = MakeLab5Geometry(scenario)
     return request.param, scenario, geometry, PlanBellRinging(scenario, geometry)
 
@@ -98,9 +113,11 @@ def test_bounds_are_the_closed_form_bang_bang_times(planned):
 
 
 def test_swing_and_approach_are_close_to_their_bounds(planned):
-    _, _, _, plan = planned
+    name, _, _, plan = planned
     # Nothing beats a bound; the spline's smoothness costs a little above it.
-    assert plan.swing_lower_bound <= plan.swing.duration <= SWING_TARGET * plan.swing_lower_bound
+    assert plan.swing_lower_bound <= plan.swing.duration
+    if name in SCENES:
+        assert plan.swing.duration <= SWING_TARGET * plan.swing_lower_bound
     assert (plan.approach_lower_bound <= plan.approach.duration
             <= APPROACH_TARGET * plan.approach_lower_bound)
 
@@ -191,25 +208,18 @@ def test_every_route_the_planner_accepts_keeps_the_margin():
 
 
 def test_no_collision_free_route_is_a_one_line_error():
-    # A valid scene (B, the bell and A clear of everything) whose obstacle, 0.32 m tall and
-    # 0.28 m wide right beside the arm's base, leaves no way round.
-    scenario = LoadLab5Scenario(data="""
-waypoint_b: [0.20, 0.24, 0.10]
-bell:
-  center: [0.20, -0.24, 0.10]
-obstacle:
-  center: [0.32, 0.0, 0.16]
-  radius: 0.14
-  height: 0.32
-""")
+    # A margin of 0.09 m, more than the 0.08 m the arm's links keep from the table at B: no
+    # route can start. The loader refuses such a scene; the planner, handed it directly, says
+    # in one line which part failed and what it tried.
+    scenario = Lab5Scenario(clearance_margin=0.09)
     with pytest.raises(PlanningError) as error:
         PlanBellRinging(scenario)
     message = str(error.value)
     assert "\n" not in message
-    assert message.startswith("no collision-free swing between B and the bell")
-    assert "0.01 m" in message
-    assert "straight (no solution)" in message and "over the top" in message
-
+    assert message.startswith("no collision-free swing between B and the bell keeps the "
+                              "clearance margin of 0.09 m")
+    assert "(its bound 3.757 s)" in message
+    assert "tried: straight (no solution)" in message and "over the top (no solution)" in message
 
 
 def test_joint_reaches_bound_the_speed_of_every_collision_point():
