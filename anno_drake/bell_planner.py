@@ -36,7 +36,8 @@ from anno_drake.scenario import Lab5Scenario, ScenarioJointTargets
 from anno_drake.strike_bound import RestToRestTimes
 
 # 32 cubic pieces: fine enough that the bang-bang optimum of the binding joint loses about
-# 1 ms a swing to the spline's smoothness; 48 gains 0.4 ms and costs minutes of planning.
+# 1 ms a swing to the spline's smoothness (48 gains 0.4 ms); the approach loses a ramp of one
+# piece at its start, where it must begin at rest (about 1.8 % of its bound).
 NUM_CONTROL_POINTS = 32
 # The optimiser's bounds are the limits times this, so that its constraint tolerance (about
 # 1e-6) cannot leave a planned peak above the limit.
@@ -47,6 +48,8 @@ NUM_COLLISION_SAMPLES = 60
 CLEARANCE_BUFFER = 0.0015
 # Distances beyond margin + this are not evaluated by the constraint (culling).
 INFLUENCE_OFFSET = 0.02
+# The dense clearance check samples at least this often (s), and more sparsely only where a
+# bound on the arm's speed certifies the margin in between (see `_dense_clearance`).
 CHECK_STEP = 0.005
 # An ee via point is put this far beyond the obstacle's surface (m): room for the wrist.
 VIA_STANDOFF = 0.06
@@ -68,6 +71,7 @@ APPROACH_TIGHT = 0.9
 SWING_TIGHT = 0.95
 # The swing starts a joint that bounds the approach braking for it at this fraction of the limit.
 START_PUSH = 0.99
+
 
 class PlanningError(RuntimeError):
     """No collision-free motion within the limits was found; the message says which part."""

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from anno_drake import bell_planner
 from anno_drake.bell_planner import (
     CHECK_STEP,
     PlanBellRinging,
@@ -257,3 +258,26 @@ def test_joint_reaches_bound_the_speed_of_every_collision_point():
     assert max(ratios) <= 1.0
     # A bound, not a wild one: the fastest corner reaches a fair share of it.
     assert max(ratios) >= 0.3
+
+
+def test_a_route_that_slips_under_the_margin_is_solved_again_with_more_samples(monkeypatch):
+    # With the clearance constraint on only 6 samples, the far-side swing of the default scene
+    # dips under the margin between them (the dense check finds it); the planner solves it once
+    # more with 18 samples from there, and that one keeps the margin on the finer check too.
+    scenario = Lab5Scenario()
+    geometry = MakeLab5Geometry(scenario)
+    q = ScenarioJointTargets(scenario)
+    samples = []
+    solve = bell_planner._solve_segment
+
+    def counted(*args, **kwargs):
+        samples.append(kwargs["num_samples"])
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(bell_planner, "NUM_COLLISION_SAMPLES", 6)
+    monkeypatch.setattr(bell_planner, "_solve_segment", counted)
+    q_via = _via_guesses(scenario, q["B"], q["bell"])["far side"]
+    candidate = _plan_route(geometry, scenario, "far side", q["B"], q["bell"], q_via, 4.1)
+    assert samples == [6, 6 * bell_planner.REFINE_FACTOR]
+    assert candidate.Keeps(scenario.clearance_margin)
+    assert min(_fine_clearance(geometry, candidate.segment)) >= scenario.clearance_margin
