@@ -47,10 +47,11 @@ def _QuietInterruptHook(kind, value, traceback) -> None:
     if issubclass(kind, KeyboardInterrupt):
         print("interrupted", file=sys.stderr, flush=True)  # (Python still exits with 130)
         return
-    cause = value
-    while cause is not None and not isinstance(cause, KeyboardInterrupt):
+    cause, seen = value, set()
+    while cause is not None and id(cause) not in seen and not isinstance(cause, KeyboardInterrupt):
+        seen.add(id(cause))
         cause = cause.__cause__ or cause.__context__
-    if cause is not None:
+    if isinstance(cause, KeyboardInterrupt):
         # (Ctrl-C inside an extension's initialization comes back as an ImportError)
         print("interrupted", file=sys.stderr, flush=True)
         os._exit(EXIT_INTERRUPTED)
@@ -455,17 +456,23 @@ class LabSession:
                 asked for.
 
         Returns:
-            The script's exit status (0).
+            The script's exit status: 0; EXIT_INTERRUPTED for Ctrl-C while drawing or at the
+            prompt; EXIT_BAD_INPUT when an output checked writable before the run could not be
+            written after all (a full disk, a folder removed meanwhile), with one line.
         """
         self.progress.Finish()
         self._Print(report)
-        if self.args.json is not None:
-            WriteJson(self.args.json, json_results)
         try:
+            if self.args.json is not None:
+                WriteJson(self.args.json, json_results)
             self._WriteVisuals(make_visuals)
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr, flush=True)
             return EXIT_INTERRUPTED
+        except OSError as error:
+            print(f"error: cannot write {error.filename or 'an output'}: {error.strerror}",
+                  file=sys.stderr, flush=True)
+            return EXIT_BAD_INPUT
         return 0
 
     def _WriteVisuals(self, make_visuals) -> None:

@@ -503,3 +503,15 @@ def test_ctrl_c_while_a_script_loads_is_one_line(capsys, monkeypatch):
     import sys
 
     assert sys.excepthook is not cli._QuietInterruptHook
+
+
+def test_output_that_fails_after_the_run_is_one_line(capsys, tmp_path):
+    # Checked writable before the run; the folder then turns into a file before the end.
+    target = tmp_path / "sub" / "figures.json"
+    args = cli.MakeLabArgumentParser("x").parse_args(["--quiet", "--json", str(target)])
+    session = cli.LabSession(args)
+    (tmp_path / "sub").write_text("in the way\n")
+    assert session.Finish({}, "report", {"a": 1.0}) == cli.EXIT_BAD_INPUT
+    line = _one_line(capsys.readouterr().err)
+    assert line.startswith("error: cannot write ") and "sub" in line
+    assert (tmp_path / "sub").read_text() == "in the way\n"
