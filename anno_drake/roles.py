@@ -11,7 +11,10 @@ system. The lab calls it with those of the role's `factory_arguments` that the c
 signature names (for example `velocity_limit` or `plan`), so a factory takes only what it needs.
 
 `LoadReplacement("package.module:Name")` or `LoadReplacement("path/to/file.py:Name")` imports
-one, which is what the lab scripts' `--use ROLE=...` does.
+one, which is what the lab scripts' `--use ROLE=...` does; `CheckFactory` then checks, before
+anything is built, that the lab can call it. A factory that raises is reported as a
+`ReplacementError` naming the role, the exception and the line of the replacement's own file
+(`DescribeRaised`, which the scripts also use for an exception raised during the run).
 """
 
 import importlib
@@ -277,7 +280,7 @@ def _ImportFile(path: Path, spec: str):
     try:
         module_spec.loader.exec_module(module)
     except BaseException:
-        del sys.modules[module_name]
+        sys.modules.pop(module_name, None)
         raise
     return module
 
