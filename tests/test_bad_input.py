@@ -515,3 +515,17 @@ def test_output_that_fails_after_the_run_is_one_line(capsys, tmp_path):
     line = _one_line(capsys.readouterr().err)
     assert line.startswith("error: cannot write ") and "sub" in line
     assert (tmp_path / "sub").read_text() == "in the way\n"
+
+
+def test_report_on_a_folder_named_like_a_lab_json(capsys, tmp_path):
+    (tmp_path / "lab3_trajectory.json").mkdir()
+    status, line = _status(capsys, "report.py", [str(tmp_path)])
+    assert status == cli.EXIT_BAD_INPUT
+    assert line == f"error: {tmp_path / 'lab3_trajectory.json'}: cannot be read: Is a directory"
+
+
+def test_report_that_cannot_be_written(capsys):
+    # (sysfs refuses new files even to root)
+    status, line = _status(capsys, "report.py", ["/sys"])
+    assert status == cli.EXIT_BAD_INPUT
+    assert line == "error: cannot write the report in /sys: Permission denied"
