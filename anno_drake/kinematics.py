@@ -18,9 +18,9 @@ At the edges of the closed form:
   about 1e-7). One that is not orthonormal to rounding (EXACT_ROTATION_TOLERANCE) is replaced by
   the rotation nearest to it before solving, and every answer is checked against that rotation,
   so its fk reproduces the given one to about the given one's own defect.
-- With the wrist centre on the base axis joint 1 is free. It is q_near's joint 1 when some
-  branch then lies within the limits; otherwise the value nearest to it that brings joint 5
-  (the only joint whose range this choice moves out of its limits) inside them.
+- With the wrist centre on the base axis joint 1 is free. It is q_near's joint 1 when that is
+  joint 1 of a solution within the limits; otherwise the value nearest to it that is (joint 5
+  is the only joint this choice can move out of its limits).
 - At the stretched elbow the two elbow branches are one solution (ELBOW_MERGE_COSINE).
 
 Poses as 6-vectors are `[x, y, z, roll, pitch, yaw]` with R = Rz(yaw) Ry(pitch) Rx(roll).
@@ -121,9 +121,15 @@ def _as_joint_batch(q, name: str) -> np.ndarray:
     array = _as_float_array(q, name)
     if array.ndim != 2 or array.shape[1] != NUM_JOINTS:
         raise ValueError(f"{name} must have shape (N, {NUM_JOINTS}), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite")
+    _check_finite_entries(array, name)
     return array
+
+
+def _check_finite_entries(array: np.ndarray, name: str) -> None:
+    """Raises ValueError naming the first entry (along the first axis) that is not finite."""
+    if not np.all(np.isfinite(array)):
+        index = int(np.flatnonzero(~np.isfinite(array.reshape(len(array), -1)).all(axis=1))[0])
+        raise ValueError(f"{name} must be finite, got {name}[{index}] = {array[index].tolist()}")
 
 
 def _as_transform_batch(X, name: str) -> np.ndarray:
@@ -132,8 +138,7 @@ def _as_transform_batch(X, name: str) -> np.ndarray:
     array = _as_float_array(X, name)
     if array.ndim != 3 or array.shape[1:] != (4, 4):
         raise ValueError(f"{name} must have shape (N, 4, 4), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite")
+    _check_finite_entries(array, name)
     return array
 
 
@@ -159,9 +164,9 @@ def _check_transforms(R, last_row, name: str, first_index: int = 0):
         name: the argument's name for the message; `first_index` numbers array entries.
 
     Returns:
-        Where the rotations are accepted but not orthonormal to EXACT_ROTATION_TOLERANCE: a
-        bool for floats; for arrays None when nowhere, else a bool array. (`_nearest_rotation`
-        needs the defects, returned with it: (where, defects).)
+        (inexact, defects): where the rotations are accepted but not orthonormal to
+        EXACT_ROTATION_TOLERANCE (a bool for floats; for arrays None when nowhere, else a bool
+        array), and the six entries of R^T R - I that `_nearest_rotation` starts from.
     """
     defects, determinant = _rotation_defects(R)
     inexact = None
@@ -1089,7 +1094,7 @@ def ik_batch(X, q_near=None) -> tuple[np.ndarray, np.ndarray]:
         q_near: joint positions, shape (6,) for every pose or (N, 6) one per pose; default
             q = 0. As in `ik_all`: each angle's representative modulo 2 pi is the one nearest
             to it, and at the wrist and shoulder singularities joints 4 and 1 are taken from
-            it (joint 1 as `ik_all` chooses it where q_near's leaves no branch valid).
+            it (on the base axis joint 1 as `ik_all` chooses it).
 
     Returns:
         (solutions, valid): solutions (N, 8, 6), each angle wrapped into the joint limits,
@@ -1108,7 +1113,8 @@ def ik_batch(X, q_near=None) -> tuple[np.ndarray, np.ndarray]:
         # axis, joint 1 free and q_near's a bad choice: those poses again, one by one, as
         # ik_all. (A first sieve on the given rotations, which may differ from the nearest
         # ones by ROTATION_TOLERANCE.)
-        none_valid = np.flatnonzero(~valid[:, :NUM_BRANCHES // 2].any(axis=1))
+        # (valid's rows are 8 contiguous bools: the first 4 read as one 32-bit word.)
+        none_valid = np.flatnonzero(valid.view(np.uint32)[:, 0] == 0)
         wrist = X[none_valid, :2, 3] + _D6 * X[none_valid, :2, 1]
         near_axis = np.hypot(wrist[:, 0], wrist[:, 1]) <= 1e-6
         for index in none_valid[near_axis].tolist():
@@ -1133,9 +1139,7 @@ def _as_reference_batch(q_near, count: int):
     if array.shape != (count, NUM_JOINTS):
         raise ValueError(f"q_near must have shape ({NUM_JOINTS},) or ({count}, {NUM_JOINTS}) "
                          f"(one per pose), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        row = int(np.flatnonzero(~np.all(np.isfinite(array), axis=1))[0])
-        raise ValueError(f"q_near must be finite, got q_near[{row}] = {array[row].tolist()}")
+    _check_finite_entries(array, "q_near")
     return array
 
 
@@ -1282,7 +1286,8 @@ def _free_joint_1(R, p, q_near):
     sinusoid in theta1. Each wrist branch is within joint 5's limits where cos theta5 >=
     cos(bound), an arc of theta1; the nearest point of an arc to q_near's (not in it) is one
     of its ends. Every end is tried, nearest first, the front shoulder's two elbows standing
-    for every branch (the back shoulder at theta1 is the front one at theta1 + pi).
+    for every branch (a back-shoulder branch at theta1 is a front-shoulder one at
+    theta1 + pi).
 
     Returns:
         (q_near with joint 1 replaced, the solutions there as `_solutions` sorts them by
@@ -1328,9 +1333,9 @@ def ik_all(X, q_near=None) -> np.ndarray:
             then reproduce.
         q_near: six joint positions used to pick each angle's representative modulo 2 pi, to fix
             joint 4 at a wrist singularity, and to sort the solutions; default q = 0 (home).
-            With the wrist centre on the base axis joint 1 is free and taken from q_near, or,
-            where no branch then lies within the limits, is the value nearest to q_near's for
-            which one does.
+            With the wrist centre on the base axis joint 1 is free: it is q_near's where that
+            is joint 1 of a solution within the limits, else the value nearest to q_near's
+            that is (the back shoulder's solutions there have it turned by pi).
 
     Returns:
         Array (n, 6), n <= 8, sorted by Euclidean distance to q_near, each solution checked by

@@ -461,6 +461,18 @@ def test_bad_transforms_give_one_line(function, X, message):
     assert not isinstance(error.value, UnreachablePoseError)
 
 
+def test_non_finite_batch_entries_are_named():
+    X = fk_batch(np.zeros((4, 6)))
+    X[2, 1, 3] = np.nan
+    with pytest.raises(ValueError, match=r"X must be finite, got X\[2\] = \[\[.*nan") as error:
+        ik_batch(X)
+    assert "\n" not in str(error.value)
+    q = np.zeros((3, 6))
+    q[1, 4] = -np.inf
+    with pytest.raises(ValueError, match=r"q must be finite, got q\[1\] = \[0\.0, .*-inf"):
+        fk_batch(q)
+
+
 @pytest.mark.parametrize("shape", [(3, 3), (4, 4, 1), (16,)])
 def test_wrong_shapes_give_one_line(shape):
     for call, name in ((ik_all, r"X must have shape \(4, 4\)"),
