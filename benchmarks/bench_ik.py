@@ -5,7 +5,8 @@
 The poses are fk of joint vectors drawn uniformly within the joint limits, so every one is
 reachable. `ik_batch` solves all eight branches of all 100,000 with the joint limits applied;
 `ik_nearest` is timed a call at a time, its reference a random joint vector, and counted a
-success when its answer reproduces the pose to 1e-9; Drake's solver gets 200 of the poses,
+success when its answer reproduces the pose to 1e-9; `ik_all` (every solution, checked and
+sorted) is timed on the same poses and references; Drake's solver gets 200 of the poses,
 its time is the `Solve` call alone (building the program is not counted), and a success is a
 solution it reports successful that reproduces the pose to 1e-6. Each time is the median of
 several repetitions.
@@ -22,7 +23,7 @@ from pydrake.solvers import SnoptSolver
 
 from anno_drake.arm import EE_FRAME_NAME, MakeArmControlPlant
 from anno_drake.cli import FormatTable
-from anno_drake.kinematics import fk, fk_batch, ik_batch, ik_nearest, rotation_angle
+from anno_drake.kinematics import fk, fk_batch, ik_all, ik_batch, ik_nearest, rotation_angle
 from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
 
 BATCH_POSES = 100_000
@@ -70,6 +71,18 @@ def MeasureIkNearest(X: np.ndarray, q_near: np.ndarray,
     return statistics.median(times) / len(X_list) * 1e6, successes / len(X_list)
 
 
+def MeasureIkAll(X: np.ndarray, q_near: np.ndarray, repetitions: int = REPETITIONS) -> float:
+    """Microseconds per `ik_all` call (median of the repetitions)."""
+    X_list, q_list = list(X), list(q_near)
+    times = []
+    for _ in range(repetitions):
+        start = time.perf_counter()
+        for X_i, q_i in zip(X_list, q_list):
+            ik_all(X_i, q_i)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) / len(X_list) * 1e6
+
+
 def MeasureDrakeIk(X: np.ndarray, seed: int = SEED) -> tuple[float, float]:
     """(milliseconds per SNOPT solve, median over the poses; fraction of successes)."""
     plant = MakeArmControlPlant()
@@ -96,17 +109,19 @@ def MeasureDrakeIk(X: np.ndarray, seed: int = SEED) -> tuple[float, float]:
 
 
 def Measure() -> dict:
-    """The IK figures: ik_batch_poses_per_s, ik_nearest_us, ik_nearest_success, drake_ik_ms,
-    drake_ik_success."""
+    """The IK figures: ik_batch_poses_per_s, ik_nearest_us, ik_nearest_success, ik_all_us,
+    drake_ik_ms, drake_ik_success."""
     q, X = RandomReachablePoses(BATCH_POSES)
     rng = np.random.default_rng(SEED + 2)
     q_near = rng.uniform(POSITION_LOWER, POSITION_UPPER, size=(NEAREST_POSES, 6))
     nearest_us, nearest_success = MeasureIkNearest(X[:NEAREST_POSES], q_near)
+    all_us = MeasureIkAll(X[:NEAREST_POSES], q_near)
     drake_ms, drake_success = MeasureDrakeIk(X[:DRAKE_POSES])
     return {
         "ik_batch_poses_per_s": MeasureIkBatch(X),
         "ik_nearest_us": nearest_us,
         "ik_nearest_success": nearest_success,
+        "ik_all_us": all_us,
         "drake_ik_ms": drake_ms,
         "drake_ik_success": drake_success,
     }
@@ -120,6 +135,8 @@ def Rows(figures: dict) -> list[list[str]]:
          f"{figures['ik_batch_poses_per_s']:,.0f} poses/s"],
         [f"ik_nearest, {NEAREST_POSES:,} poses", f"{figures['ik_nearest_us']:.1f} us/pose, "
          f"{100 * figures['ik_nearest_success']:.0f} % success"],
+        [f"ik_all, {NEAREST_POSES:,} poses, every solution checked and sorted",
+         f"{figures['ik_all_us']:.1f} us/pose"],
         [f"Drake InverseKinematics + SNOPT, {DRAKE_POSES} poses, random guess",
          f"{figures['drake_ik_ms']:.2f} ms/pose, "
          f"{100 * figures['drake_ik_success']:.0f} % success"],
