@@ -175,6 +175,17 @@ def test_chattering_controller_in_lab_2_stays_within_the_velocity_limit():
     assert np.abs(run.v).max() > 2.9
 
 
+def test_built_in_controller_at_a_huge_gain_stays_within_the_velocity_limit():
+    # The issue's case through the library (the scripts refuse the gain): at K = 1e12 the
+    # command flips between the limits at every step, and the arm was logged at 3.53 rad/s
+    # within the first 0.5 s. Shortened to those 0.5 s.
+    from anno_drake.lab2_velocity import HOME, MakeLab2Diagram
+    from anno_drake.velocity_control import SimulateVelocityLab
+
+    run = SimulateVelocityLab(MakeLab2Diagram(gain=1e12), HOME, 0.5)
+    assert np.abs(run.v).max() <= 3.0 + 1e-9
+
+
 # 2. A replacement that raises: one line naming the role, the exception and file:line.
 
 RAISING_ROLES = '''
