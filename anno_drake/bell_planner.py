@@ -288,30 +288,33 @@ def _approach_guesses(scenario: Lab5Scenario, q_a, q_b) -> dict:
     return {"straight": guesses.pop("straight"), "turn first": turned, **guesses}
 
 
-def _swing_start_push(approach_times, swing_times, q_a, q_b, q_bell, acceleration_limit):
+def _swing_start_push(approach_times, swing_times, q_a, q_b, q_bell, acceleration_limit,
+                      strict: bool = False):
     """The starting joint accelerations the swing owes the approach.
 
     The approach arrives at B at rest with the swing's starting acceleration (C2). A joint that
     travelled d from A arrives braking, its acceleration of the sign opposite to d; the other
-    sign would mean overshooting B and coming back. So the swing starts each joint with the
-    braking sign: free for a joint that turns back at B (the swing's own start), and for one
-    with time to spare in the swing (its rest-to-rest time under SWING_TIGHT of the swing's
-    bound); only a joint that bounds the swing and carries on through B keeps its freedom (it
-    would cost a swing every cycle). And since the approach's bang-bang optimum arrives braking
-    at the full limit, and anything less costs it a ramp of the spline's continuous
-    acceleration, each joint of those that bounds the approach too (within APPROACH_TIGHT of
-    its bound) starts the swing braking at START_PUSH of the limit.
+    sign would mean overshooting B and coming back. The approach's bang-bang optimum arrives
+    braking at the full limit, and anything less costs it a ramp of the spline's continuous
+    acceleration. So a joint that bounds the approach (its rest-to-rest time within
+    APPROACH_TIGHT of the approach's bound) starts the swing braking for it at START_PUSH of the
+    limit, unless it also bounds the swing (within SWING_TIGHT of its bound) and carries on
+    through B: there that would cost a swing every cycle.
+
+    The other joints have time to spare in the approach for an overshoot, and are left free,
+    unless `strict`: then every joint that moves in the approach starts the swing with the
+    braking sign, except one that bounds the swing and carries on through B (for when the
+    solver finds no approach that meets a freer swing).
 
     Returns:
         (signs, least): per joint the sign the swing's starting acceleration must have (0:
         free) and its least magnitude (rad/s^2).
     """
     d_approach, d_swing = np.asarray(q_b) - q_a, np.asarray(q_bell) - q_b
-    turns = d_approach * d_swing <= 0.0
-    constrained = (np.abs(d_approach) > 1e-9) & (
-        turns | (swing_times < SWING_TIGHT * swing_times.max()))
-    signs = np.where(constrained, -np.sign(d_approach), 0.0)
-    pushed = constrained & (approach_times >= APPROACH_TIGHT * approach_times.max())
+    free_in_swing = (np.abs(d_approach) > 1e-9) & (
+        (d_approach * d_swing <= 0.0) | (swing_times < SWING_TIGHT * swing_times.max()))
+    pushed = free_in_swing & (approach_times >= APPROACH_TIGHT * approach_times.max())
+    signs = np.where(free_in_swing if strict else pushed, -np.sign(d_approach), 0.0)
     return signs, np.where(pushed, START_PUSH * acceleration_limit, 0.0)
 
 
@@ -567,7 +570,9 @@ def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None
 
     The swing first, then the approach, ending with the swing's starting acceleration. Each
     tries its initial guesses in turn and stops at the first route within SWING_GOOD_ENOUGH
-    (APPROACH_GOOD_ENOUGH) times its bound that keeps the margin on a dense check.
+    (APPROACH_GOOD_ENOUGH) times its bound that keeps the margin on a dense check. When no
+    approach comes within its factor, the swing is planned again starting every joint braking
+    for the approach, and the approach again after it; the faster pair wins.
 
     Args:
         scenario: a checked scenario (`LoadLab5Scenario`).
@@ -586,15 +591,36 @@ def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None
     approach_times = RestToRestTimes(q_a, q_b, velocity_limit, acceleration_limit)
     swing_bound, approach_bound = float(swing_times.max()), float(approach_times.max())
 
-    swing, swing_tried = _plan_fastest(
-        geometry, scenario, "swing between B and the bell", _via_guesses(scenario, q_b, q_bell),
-        q_b, q_bell, swing_bound, SWING_GOOD_ENOUGH,
-        start_push=_swing_start_push(approach_times, swing_times, q_a, q_b, q_bell,
-                                     acceleration_limit))
-    approach, approach_tried = _plan_fastest(
-        geometry, scenario, "approach from A to B", _approach_guesses(scenario, q_a, q_b),
-        q_a, q_b, approach_bound, APPROACH_GOOD_ENOUGH,
-        start_at_rest=True, end_acceleration=swing.segment.acceleration(0.0))
+    def plan(strict: bool):
+        swing = _plan_fastest(
+            geometry, scenario, "swing between B and the bell",
+            _via_guesses(scenario, q_b, q_bell), q_b, q_bell, swing_bound, SWING_GOOD_ENOUGH,
+            start_push=_swing_start_push(approach_times, swing_times, q_a, q_b, q_bell,
+                                         acceleration_limit, strict))
+        approach = _plan_fastest(
+            geometry, scenario, "approach from A to B", _approach_guesses(scenario, q_a, q_b),
+            q_a, q_b, approach_bound, APPROACH_GOOD_ENOUGH,
+            start_at_rest=True, end_acceleration=swing[0].segment.acceleration(0.0))
+        return swing, approach
+
+    # The freer swing first; when no approach meets it within APPROACH_GOOD_ENOUGH, the swing
+    # again with every joint braking for the approach (see `_swing_start_push`).
+    try:
+        planned, error = plan(strict=False), None
+    except PlanningError as failure:
+        if str(failure).startswith("no collision-free swing"):
+            raise
+        planned, error = None, failure
+    if planned is None or planned[1][0].segment.duration > APPROACH_GOOD_ENOUGH * approach_bound:
+        try:
+            strict = plan(strict=True)
+            if planned is None or strict[1][0].segment.duration < planned[1][0].segment.duration:
+                planned = strict
+        except PlanningError as failure:
+            if planned is None:
+                raise PlanningError(f"{error}; with the swing starting every joint braking for "
+                                    f"the approach: {failure}") from failure
+    (swing, swing_tried), (approach, approach_tried) = planned
 
     peaks = [c.segment.control_point_bounds() for c in (approach, swing)]
     return BellPlan(
