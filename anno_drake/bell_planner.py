@@ -591,12 +591,17 @@ def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None
     approach_times = RestToRestTimes(q_a, q_b, velocity_limit, acceleration_limit)
     swing_bound, approach_bound = float(swing_times.max()), float(approach_times.max())
 
+    unsolved = set()
+
     def plan(strict: bool):
+        guesses = {route: q_via for route, q_via in _via_guesses(scenario, q_b, q_bell).items()
+                   if route not in unsolved}
         swing = _plan_fastest(
-            geometry, scenario, "swing between B and the bell",
-            _via_guesses(scenario, q_b, q_bell), q_b, q_bell, swing_bound, SWING_GOOD_ENOUGH,
+            geometry, scenario, "swing between B and the bell", guesses, q_b, q_bell,
+            swing_bound, SWING_GOOD_ENOUGH,
             start_push=_swing_start_push(approach_times, swing_times, q_a, q_b, q_bell,
                                          acceleration_limit, strict))
+        unsolved.update(c.route for c in swing[1] if c.segment is None)
         approach = _plan_fastest(
             geometry, scenario, "approach from A to B", _approach_guesses(scenario, q_a, q_b),
             q_a, q_b, approach_bound, APPROACH_GOOD_ENOUGH,
@@ -604,7 +609,8 @@ def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None
         return swing, approach
 
     # The freer swing first; when no approach meets it within APPROACH_GOOD_ENOUGH, the swing
-    # again with every joint braking for the approach (see `_swing_start_push`).
+    # again with every joint braking for the approach (see `_swing_start_push`), but for the
+    # routes that found no solution even without that.
     try:
         planned, error = plan(strict=False), None
     except PlanningError as failure:
