@@ -407,6 +407,13 @@ class _ScalarMath:
         return lower if value < lower else upper if value > upper else value
 
     @staticmethod
+    def elbow(sine3: float) -> tuple[float, float]:
+        """sin theta3 clipped to [-1, 1], and cos theta3 >= 0, 0 below ELBOW_MERGE_COSINE."""
+        sine3 = -1.0 if sine3 < -1.0 else 1.0 if sine3 > 1.0 else sine3
+        cosine3 = math.sqrt(1.0 - sine3 * sine3)
+        return sine3, 0.0 if cosine3 < ELBOW_MERGE_COSINE else cosine3
+
+    @staticmethod
     def abs_angle(angle: float) -> float:
         """|angle| modulo 2 pi, in [0, pi]."""
         return abs(math.remainder(angle, TWO_PI))
@@ -506,6 +513,13 @@ class _ArrayMath:
     @staticmethod
     def clip(value, lower, upper):
         return np.minimum(np.maximum(value, lower), upper)
+
+    @staticmethod
+    def elbow(sine3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """sin theta3 clipped to [-1, 1], and cos theta3 >= 0, 0 below ELBOW_MERGE_COSINE."""
+        sine3 = _ArrayMath.clip(sine3, -1.0, 1.0)
+        cosine3 = np.sqrt(1.0 - sine3 * sine3)
+        return sine3, _ArrayMath.where(cosine3 < ELBOW_MERGE_COSINE, 0.0, cosine3)
 
     @staticmethod
     def abs_angle(angle: np.ndarray) -> np.ndarray:
@@ -799,10 +813,8 @@ def _solve_arms(R, p, q_near, math_):
     distance = sqrt(radius * radius + zw * zw)
     sine3 = (distance * distance - _A2_SQUARED - _D4_SQUARED) / _ARM_PRODUCT
     reachable = abs(sine3) <= _SINE3_LIMIT
-    sine3 = math_.clip(sine3, -1.0, 1.0)
-    cosine3 = sqrt(1.0 - sine3 * sine3)
-    # At the stretched (or folded) elbow the two elbow branches are one (ELBOW_MERGE_COSINE).
-    cosine3 = where(cosine3 < ELBOW_MERGE_COSINE, 0.0, cosine3)
+    # (At the stretched or folded elbow the two elbow branches are one: ELBOW_MERGE_COSINE.)
+    sine3, cosine3 = math_.elbow(sine3)
 
     # The wrist seen from the shoulder in the upper arm's frame: (px, py), py = -+D4 cos3 for
     # the two elbows (so px and the length are theirs alike); the forearm's angle from the
