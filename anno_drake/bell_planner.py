@@ -74,7 +74,16 @@ START_PUSH = 0.99
 
 
 class PlanningError(RuntimeError):
-    """No collision-free motion within the limits was found; the message says which part."""
+    """No collision-free motion within the limits was found; the message says which part.
+
+    Attributes:
+        tried: the routes tried and what each gave, as the message lists them ("" when the
+            part failed before any was tried).
+    """
+
+    def __init__(self, message: str, tried: str = ""):
+        super().__init__(message)
+        self.tried = tried
 
 
 class Segment:
@@ -558,11 +567,28 @@ def _plan_fastest(geometry, scenario, what, guesses, q_from, q_to, bound, good_e
         if best is not None and best.segment.duration <= good_enough * bound:
             break
     if best is None:
+        described = ", ".join(c.Describe() for c in tried)
         raise PlanningError(
             f"no collision-free {what} keeps the clearance margin of "
             f"{scenario.clearance_margin} m within the motion limits (its bound "
-            f"{bound:.3f} s); tried: " + ", ".join(c.Describe() for c in tried))
+            f"{bound:.3f} s); tried: {described}", described)
     return best, tried
+
+
+def _check_ends(geometry: Lab5Geometry, scenario: Lab5Scenario, targets: dict) -> None:
+    """Raises PlanningError, naming the part and the point, when the arm at B, the bell or A
+    is itself closer than the margin to the obstacle or the table: no route could start or
+    end there, and the solver would spend many iterations finding that out."""
+    margin = scenario.clearance_margin
+    for key, name, part in (("B", "B", "swing between B and the bell"),
+                            ("bell", "the bell", "swing between B and the bell"),
+                            ("A", "A", "approach from A to B")):
+        obstacle, table = geometry.Clearances(targets[key])
+        if min(obstacle, table) < margin:
+            raise PlanningError(
+                f"no collision-free {part}: at {name} the arm is {obstacle:.4g} m from the "
+                f"obstacle and {table:.4g} m from the table, under the clearance margin of "
+                f"{margin} m")
 
 
 def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None) -> BellPlan:
@@ -590,6 +616,7 @@ def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None
     swing_times = RestToRestTimes(q_b, q_bell, velocity_limit, acceleration_limit)
     approach_times = RestToRestTimes(q_a, q_b, velocity_limit, acceleration_limit)
     swing_bound, approach_bound = float(swing_times.max()), float(approach_times.max())
+    _check_ends(geometry, scenario, targets)
 
     unsolved = set()
 
@@ -624,8 +651,10 @@ def PlanBellRinging(scenario: Lab5Scenario, geometry: Lab5Geometry | None = None
                 planned = strict
         except PlanningError as failure:
             if planned is None:
-                raise PlanningError(f"{error}; with the swing starting every joint braking for "
-                                    f"the approach: {failure}") from failure
+                again = (f"after a swing braking every joint for it: {failure.tried}"
+                         if str(failure).startswith("no collision-free approach")
+                         else f"a swing braking every joint for it: {failure}")
+                raise PlanningError(f"{error}; {again}", error.tried) from failure
     (swing, swing_tried), (approach, approach_tried) = planned
 
     peaks = [c.segment.control_point_bounds() for c in (approach, swing)]

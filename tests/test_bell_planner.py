@@ -208,19 +208,59 @@ def test_every_route_the_planner_accepts_keeps_the_margin():
     assert len(accepted) >= 3, accepted
 
 
-def test_no_collision_free_route_is_a_one_line_error():
-    # A margin of 0.09 m, more than the 0.08 m the arm's links keep from the table at B: no
-    # route can start. The loader refuses such a scene; the planner, handed it directly, says
-    # in one line which part failed and what it tried.
+def test_an_end_under_the_margin_is_a_one_line_error_naming_it():
+    # Scenes the loader refuses, handed to the planner directly: it names the part and the
+    # point at once instead of letting the solver find out.
     scenario = Lab5Scenario(clearance_margin=0.09)
+    geometry = MakeLab5Geometry(scenario)
+    obstacle, table = geometry.Clearances(ScenarioJointTargets(scenario)["B"])
+    # The arm keeps 0.05 m from the obstacle and 0.08 m from the table at B: a margin of
+    # 0.09 m cannot hold there.
+    assert obstacle < 0.09 and table < 0.09
     with pytest.raises(PlanningError) as error:
-        PlanBellRinging(scenario)
+        PlanBellRinging(scenario, geometry)
+    assert str(error.value) == (
+        f"no collision-free swing between B and the bell: at B the arm is {obstacle:.4g} m from "
+        f"the obstacle and {table:.4g} m from the table, under the clearance margin of 0.09 m")
+    with pytest.raises(PlanningError) as error:
+        # A with the tool on the table, inside the obstacle.
+        PlanBellRinging(Lab5Scenario(start_pose=[0.30, 0.0, 0.0, 1.57, 0.0, 0.0]))
     message = str(error.value)
     assert "\n" not in message
-    assert message.startswith("no collision-free swing between B and the bell keeps the "
-                              "clearance margin of 0.09 m")
-    assert "(its bound 3.757 s)" in message
-    assert "tried: straight (no solution)" in message and "over the top (no solution)" in message
+    assert message.startswith("no collision-free approach from A to B: at A the arm is -0.08")
+    assert message.endswith("under the clearance margin of 0.01 m")
+
+
+def test_no_route_found_is_a_one_line_error_naming_each_route_tried(monkeypatch):
+    # The solver stopped after one major iteration finds nothing on any route: the message
+    # names the part, the margin, the bound and every route.
+    monkeypatch.setattr(bell_planner, "MAJOR_ITERATIONS_LIMIT", 1)
+    with pytest.raises(PlanningError) as error:
+        PlanBellRinging(Lab5Scenario())
+    assert str(error.value) == (
+        "no collision-free swing between B and the bell keeps the clearance margin of 0.01 m "
+        "within the motion limits (its bound 3.757 s); tried: straight (no solution), far side "
+        "(no solution), over the top (no solution), near side (no solution)")
+
+
+def test_no_approach_found_is_a_one_line_error_naming_both_passes(monkeypatch):
+    # Every approach solve made to fail (the swing solves as usual): the planner tries the
+    # approach after the freer swing and again after one braking every joint for it, and says
+    # so in one line.
+    solve = bell_planner._solve_segment
+
+    def no_approach(*args, **kwargs):
+        return None if kwargs.get("start_at_rest") else solve(*args, **kwargs)
+
+    monkeypatch.setattr(bell_planner, "_solve_segment", no_approach)
+    with pytest.raises(PlanningError) as error:
+        PlanBellRinging(Lab5Scenario())
+    routes = ("straight (no solution), turn first (no solution), far side (no solution), "
+              "over the top (no solution), near side (no solution)")
+    assert str(error.value) == (
+        "no collision-free approach from A to B keeps the clearance margin of 0.01 m within the "
+        f"motion limits (its bound 4.428 s); tried: {routes}; after a swing braking every joint "
+        f"for it: {routes}")
 
 
 def test_joint_reaches_bound_the_speed_of_every_collision_point():
