@@ -20,8 +20,6 @@ obstacle:
   height: 0.18
 """
 
-
-
 # The README: strikes within 1e-10 m of the bell centre, 4e-11 m at 2 ms (measured 4.2e-11 m on
 # the default scene): the arm is at the bell exactly at a step.
 STRIKE_ERROR = 4e-10
