@@ -29,12 +29,14 @@ def test_position_interface_settles_on_command():
     station.GetInputPort("arm.position").FixValue(context, Q_TEST)
     _simulate(station, context, 2.0)
     q = station.GetOutputPort("arm.position_measured").Eval(context)
-    np.testing.assert_allclose(q, Q_TEST, atol=1e-9)
-    # The measured ee pose comes from the plant and must agree with the closed form.
+    # The README: the command is approached and then held exactly (measured 2.4e-15 rad off).
+    np.testing.assert_allclose(q, Q_TEST, rtol=0, atol=1e-13)
+    # The measured ee pose comes from the plant and must agree with the closed form (measured
+    # 7e-16 m and 5e-16 rad).
     X_measured = pose_to_transform(station.GetOutputPort("arm.ee_pose_measured").Eval(context))
     X_expected = fk(Q_TEST)
-    assert np.linalg.norm(X_measured[:3, 3] - X_expected[:3, 3]) < 1e-9
-    assert rotation_angle(X_measured[:3, :3], X_expected[:3, :3]) < 1e-8
+    assert np.linalg.norm(X_measured[:3, 3] - X_expected[:3, 3]) < 1e-13
+    assert rotation_angle(X_measured[:3, :3], X_expected[:3, :3]) < 1e-13
 
 
 def test_position_interface_respects_velocity_limit():
@@ -63,10 +65,11 @@ def test_velocity_interface_holds_still_under_zero_command():
     SetArmPositions(station, context, Q_TEST)
     station.GetInputPort("arm.velocity").FixValue(context, np.zeros(6))
     _simulate(station, context, 3.0)
+    # An arm on its reference stays on it to rounding (measured 6e-19 rad and 4e-17 rad/s).
     q = station.GetOutputPort("arm.position_measured").Eval(context)
-    np.testing.assert_allclose(q, Q_TEST, atol=1e-10)
+    np.testing.assert_allclose(q, Q_TEST, rtol=0, atol=1e-15)
     v = station.GetOutputPort("arm.velocity_measured").Eval(context)
-    assert np.abs(v).max() < 1e-9
+    assert np.abs(v).max() < 1e-14
 
 
 def test_velocity_interface_constant_command_gives_constant_speed():
