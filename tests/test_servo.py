@@ -8,8 +8,10 @@ follows the discrete recurrence
     ev[n+1] = ev[n] - h (kp e[n] + kd ev[n]),    e[n+1] = e[n] + h ev[n+1],
 
 with kp = omega^2, kd = 2 omega. The tests compare the simulation with that recurrence, step by
-step, to rounding; the continuous closed form (1 + omega t) exp(-omega t) differs from it by
-order omega h = 0.15, too loose a check for a loop that is exact by construction.
+step, to rounding. The continuous loop's closed form, (e0 + (v0 + omega e0) t) exp(-omega t),
+differs from it by order omega h = 0.15 (the explicit step takes 30 % off a velocity error in
+its first step), too loose a check for a loop that is exact by construction: it is used only
+for the settling time, to within a few steps.
 """
 
 import numpy as np
