@@ -7,6 +7,7 @@ from lab5_clearance import ClearanceJitter
 from anno_drake.lab5_bell import RunLab5
 from anno_drake.lab5_scene import MakeLab5Geometry
 from anno_drake.scenario import Lab5Scenario, LoadLab5Scenario, ScenarioJointTargets
+from anno_drake.strike_bound import ComputeStrikeBound
 
 # B, the bell and an obstacle elsewhere in reach, the obstacle on the straight line between B
 # and the bell.
@@ -58,15 +59,22 @@ def _dense_peaks(plan, scenario, samples=4001):
     return peak_velocity, peak_acceleration
 
 
-def _check_strikes_follow_the_plan(results, max_error):
+def _check_strikes_follow_the_plan(results, scenario, max_error):
     """Every planned arrival at the bell within the run is one strike, each within the swing
-    that arrives there, and each strike lands within max_error of the bell's centre."""
+    that arrives there, and each strike lands within max_error of the bell's centre; no run
+    beats the bang-bang bound of its own targets. Returns that bound."""
     plan = results["plan"]
     arrivals = plan.StrikeTimes(results["duration"])
     assert results["strikes"] == len(arrivals)
+    bound = ComputeStrikeBound(plan.targets["A"], plan.targets["B"], plan.targets["bell"],
+                               *scenario.limits.validated("limits"), results["duration"])
+    assert results["strikes"] <= bound.strikes
+    assert arrivals[0] >= bound.first_strike - 1e-9
+    assert np.all(np.diff(arrivals) >= bound.cycle - 1e-9)
     for strike, arrival in zip(results["strike_times"], arrivals, strict=True):
         assert arrival - plan.swing.duration < strike <= arrival + 1e-9
     assert max(results["strike_errors"]) <= max_error
+    return bound
 
 
 def _check_simulated_peaks_are_planned(results, scenario):
@@ -89,7 +97,8 @@ def test_default_scene_reaches_the_bound(default_results):
     assert results["duration"] == 100.0
     # The README: 13 strikes in 100 s, the most the course's limits allow.
     assert results["strikes"] == 13
-    _check_strikes_follow_the_plan(results, max_error=STRIKE_ERROR)
+    bound = _check_strikes_follow_the_plan(results, scenario, max_error=STRIKE_ERROR)
+    assert bound.strikes == 13
     assert results["collisions"] == 0
     # The README: never closer than 14 mm to the bottle (measured 14.59 mm), the plan's figure.
     assert results["min_clearance"] >= 0.014
@@ -139,7 +148,7 @@ def test_moved_obstacle_is_avoided():
     results = RunLab5(scenario, duration=20.0)
     assert results["strikes"] >= 2
     # (Measured 3.9e-12 m.)
-    _check_strikes_follow_the_plan(results, max_error=STRIKE_ERROR)
+    _check_strikes_follow_the_plan(results, scenario, max_error=STRIKE_ERROR)
     assert results["collisions"] == 0
     assert results["min_clearance"] >= scenario.clearance_margin
     assert results["min_clearance"] == pytest.approx(
