@@ -6,12 +6,11 @@ replacement that raises 50 ms in, a Lab 1 settle time of 0.1 s): the tests are a
 ends, not about its figures.
 """
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from lab_scripts import LoadScript
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
@@ -21,14 +20,9 @@ from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
 from anno_drake.roles import CheckFactory, LoadReplacement, RoleContractError
 
-ROOT = Path(__file__).resolve().parent.parent
-
 
 def _script(name):
-    spec = importlib.util.spec_from_file_location(f"bad_input_{name}", ROOT / "diagrams" / name)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return LoadScript(name)
 
 
 def _one_line(text: str) -> str:

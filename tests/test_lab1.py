@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from lab_scripts import LoadScript
 from pydrake.systems.analysis import Simulator
 
 from anno_drake.ik_system import IkSystem
@@ -43,13 +44,7 @@ def test_ik_targets_reached(lab1_results):
 
 
 def test_script_writes_documented_json(tmp_path):
-    import importlib.util
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parent.parent / "diagrams" / "lab1_kinematics.py"
-    spec = importlib.util.spec_from_file_location("lab1_script", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = LoadScript("lab1_kinematics")
     out = tmp_path / "lab1.json"
     # Settling shortened to 0.2 s (from 2 s; the arm has not arrived by then): this test
     # checks the file, not the accuracy, which the tests above check on the full run.

@@ -1,7 +1,6 @@
 """Lab 5 scenes checked at load: B and the bell clear of the obstacle, the table and the arm's
 base, a strike tolerance that fits the scene, and each scene's own strike bound."""
 
-import importlib.util
 import json
 import math
 import re
@@ -9,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from lab_scripts import LoadScript
 
 from anno_drake.kinematics import fk
 from anno_drake.lab5_scene import MakeLab5Geometry
@@ -49,10 +49,7 @@ POSE_CASES = {
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("lab5_script_checks", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return LoadScript(SCRIPT.name)
 
 
 @pytest.mark.parametrize("case", POSE_CASES)

@@ -1,21 +1,15 @@
 """The lab scripts with --use: built-ins give the default figures, bad replacements are
 stopped with a clear message and a non-zero status, before or during the run."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-ROOT = Path(__file__).resolve().parent.parent
+from lab_scripts import LoadScript
 
 
 def _script(name):
-    spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "diagrams" / name)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return LoadScript(name)
 
 
 def _run_json(script, tmp_path, *arguments):

@@ -3,6 +3,7 @@
 import dataclasses
 
 import pytest
+from lab_scripts import LoadScript
 
 from anno_drake.scenario import (
     DEFAULT_SCENARIO_PATH,
@@ -83,13 +84,7 @@ def test_out_of_reach_message_says_how_far():
 
 
 def test_script_reports_bad_scenario_before_simulating(tmp_path, capsys):
-    import importlib.util
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parent.parent / "diagrams" / "lab5_bell.py"
-    spec = importlib.util.spec_from_file_location("lab5_script", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = LoadScript("lab5_bell")
     bad = tmp_path / "bad.yaml"
     bad.write_text("bell:\n  center: [0.9, 0.0, 0.1]\n")
     assert module.main(["--scenario", str(bad), "--quiet"]) == 2

@@ -5,7 +5,6 @@ The browser is Debian's Chromium (`.ci/run` installs it when it is missing). Wit
 replay test fails under CI and is skipped elsewhere.
 """
 
-import importlib.util
 import io
 import json
 import os
@@ -16,6 +15,7 @@ from pathlib import Path
 import matplotlib.image
 import numpy as np
 import pytest
+from lab_scripts import LoadScript
 from pydrake.systems.analysis import Simulator
 
 from anno_drake import lab2_velocity, lab4_fixed_point
@@ -28,7 +28,6 @@ from anno_drake.lab_visuals import Lab1Visuals
 from anno_drake.progress import SimulationObserver, SimulationProgress
 from anno_drake.visualization import CAMERA_FIELD_OF_VIEW, StartMeshcat
 
-DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update",
@@ -37,10 +36,7 @@ WINDOW = (800, 600)
 
 
 def _script(name: str):
-    spec = importlib.util.spec_from_file_location(name, DIAGRAMS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return LoadScript(name)
 
 
 def _check_png(path: Path) -> None:
