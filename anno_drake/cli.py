@@ -9,7 +9,7 @@ Every lab script takes the same options, from `MakeLabArgumentParser`:
   before it exits, and the run's recording can be replayed in the page;
 - `--record FILE.html`: a standalone replay of the run (Meshcat's recording, `StaticHtml`);
 - `--use ROLE=module:Name` or `--use ROLE=path/to/file.py:Name`: run the lab with your own
-  system for one of its roles (see `anno_drake.roles`), measured and reported as usual.
+  system for one of its roles (see `anno_drake.harness.roles`), measured and reported as usual.
 
 A script parses them, makes a `LabSession` from the arguments, passes the session's `meshcat`
 and `progress` to the lab's `Run*` function and hands the results to `LabSession.Finish`,
@@ -40,7 +40,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from anno_drake.progress import DEFAULT_CHUNK, SimulationProgress
+from anno_drake.harness.progress import DEFAULT_CHUNK, SimulationProgress
 
 
 def _QuietInterruptHook(kind, value, traceback) -> None:
@@ -163,7 +163,7 @@ def TimeArgument(minimum: float, maximum: float, *, include_minimum: bool = Fals
 
 def MaxDuration() -> float:
     """The longest simulated time a script accepts (s), the scenarios' own bound."""
-    from anno_drake.scenario import MAX_DURATION
+    from anno_drake.bell.scenario import MAX_DURATION
 
     return MAX_DURATION
 
@@ -257,7 +257,7 @@ class LabArgumentParser(ScriptArgumentParser):
 
 
 def _AddReplacementOptions(parser: argparse.ArgumentParser, roles: tuple[str, ...]) -> None:
-    from anno_drake.roles import ROLES
+    from anno_drake.harness.roles import ROLES
 
     lines = []
     for name in roles:
@@ -268,7 +268,7 @@ def _AddReplacementOptions(parser: argparse.ArgumentParser, roles: tuple[str, ..
     group = parser.add_argument_group(
         "replacing a role", "Run the lab with your own Drake system for one of its roles: "
         + "; ".join(lines) + ". Name a class or a function returning the system; see "
-        "anno_drake/roles.py for what a factory may take.")
+        "anno_drake/harness/roles.py for what a factory may take.")
     group.add_argument("--use", metavar="ROLE=SPEC", action="append", default=[],
                        help=f"ROLE is {' or '.join(roles)}; SPEC is module:Name or "
                             "path/to/file.py:Name")
@@ -279,7 +279,7 @@ def MakeLabArgumentParser(description: str, roles: tuple[str, ...] = ()) -> argp
 
     Args:
         description: what the lab does, shown by --help.
-        roles: the lab's replaceable roles (anno_drake.roles), offered through --use.
+        roles: the lab's replaceable roles (anno_drake.harness.roles), offered through --use.
     """
     parser = LabArgumentParser(
         description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -316,7 +316,7 @@ class LabSession:
         self.trace = None
         observers = []
         if args.meshcat or args.record is not None:
-            from anno_drake.visualization import (
+            from anno_drake.viz.recording import (
                 BeginRecording,
                 LiveTrail,
                 RecordingTimeline,
@@ -331,7 +331,7 @@ class LabSession:
                 self._Print(f"Meshcat: open {self.meshcat.web_url()} to watch the run",
                             always=True)
         if trace_period is not None and (args.plots is not None or self.meshcat is not None):
-            from anno_drake.arm_trace import ArmTrace
+            from anno_drake.viz.arm_trace import ArmTrace
 
             self.trace = ArmTrace()
             observers.append(self.trace)
@@ -349,7 +349,7 @@ class LabSession:
             ValueError: for an unknown role, a repeated one, or a spec that cannot be loaded
                 or cannot play its role (the message says which).
         """
-        from anno_drake.roles import CheckFactory, LoadReplacement
+        from anno_drake.harness.roles import CheckFactory, LoadReplacement
 
         replacements = {}
         for item in getattr(self.args, "use", []):
@@ -383,13 +383,13 @@ class LabSession:
             The results, or None when the run could not be made or was stopped; `status` then
             holds the script's exit status and the reason has been printed.
         """
-        from anno_drake.harness import RoleFailure, SimulatedTimeOf
-        from anno_drake.roles import (
+        from anno_drake.harness.roles import (
             DescribeRaised,
             RaisedIn,
             ReplacementError,
             RoleContractError,
         )
+        from anno_drake.harness.watch import RoleFailure, SimulatedTimeOf
 
         role_arguments = kwargs.pop("role_arguments", {})
         self.status = 0
@@ -481,7 +481,7 @@ class LabSession:
             written = visuals.Plot(self.args.plots)
             self._Print("plots: " + ", ".join(str(path) for path in written))
         if self.meshcat is not None:
-            from anno_drake.visualization import LIVE_TRAIL_PATH, FinishRecording
+            from anno_drake.viz.recording import LIVE_TRAIL_PATH, FinishRecording
 
             self.meshcat.Delete(LIVE_TRAIL_PATH)
             if visuals is not None:
@@ -519,7 +519,7 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
         make_visuals: results -> the lab's visuals (see `lab_visuals`).
         argv: the arguments (default sys.argv).
     """
-    from anno_drake.jacobian_controller import DEFAULT_GAIN
+    from anno_drake.systems.jacobian_controller import DEFAULT_GAIN
 
     parser = MakeLabArgumentParser(description, roles=("controller",))
     parser.add_argument("--gain", type=float, default=DEFAULT_GAIN, metavar="K",
@@ -541,7 +541,7 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
 def MaxGain() -> float:
     """The velocity labs' largest usable feedback gain, exclusive (1/s): 1 / the built-in
     controller's period."""
-    from anno_drake.jacobian_controller import DEFAULT_CONTROL_PERIOD
+    from anno_drake.systems.jacobian_controller import DEFAULT_CONTROL_PERIOD
 
     return 1.0 / DEFAULT_CONTROL_PERIOD
 
@@ -554,7 +554,7 @@ def GainProblem(gain: float) -> str | None:
     changes sign at every sample (for K h >= 2 it grows): the command then chatters between
     the joints' velocity limits and means nothing, so K h must stay below 1.
     """
-    from anno_drake.jacobian_controller import DEFAULT_CONTROL_PERIOD
+    from anno_drake.systems.jacobian_controller import DEFAULT_CONTROL_PERIOD
 
     if not (math.isfinite(gain) and gain >= 0):
         return f"{gain:g} is not a gain: it must be a finite number >= 0 (1/s)"
@@ -568,7 +568,7 @@ def GainProblem(gain: float) -> str | None:
 
 def _IsPlanningError(error: BaseException) -> bool:
     # Only Lab 5 plans; its planner module is not imported for the other labs.
-    planner = sys.modules.get("anno_drake.bell_planner")
+    planner = sys.modules.get("anno_drake.bell.planner")
     return planner is not None and isinstance(error, getattr(planner, "PlanningError", ()))
 
 
@@ -636,13 +636,3 @@ def WriteJson(path: Path, results: dict) -> None:
     text = json.dumps(_to_builtin(results), indent=2) + "\n"
     with _Replacing(Path(path)) as partial:
         partial.write_text(text)
-
-
-def FormatTable(header: list[str], rows: list[list[str]]) -> str:
-    """Formats rows of strings as a plain-text table with aligned columns."""
-    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
-    lines = ["  ".join(str(cell).ljust(width) for cell, width in zip(header, widths))]
-    lines.append("  ".join("-" * width for width in widths))
-    for row in rows:
-        lines.append("  ".join(str(cell).ljust(width) for cell, width in zip(row, widths)))
-    return "\n".join(lines)

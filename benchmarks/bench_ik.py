@@ -21,10 +21,10 @@ from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver
 
-from anno_drake.arm import EE_FRAME_NAME, MakeArmControlPlant
-from anno_drake.cli import FormatTable
-from anno_drake.kinematics import fk, fk_batch, ik_all, ik_batch, ik_nearest, rotation_angle
-from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.kinematics import fk, fk_batch, ik_all, ik_batch, ik_nearest, rotation_angle
+from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant
+from anno_drake.viz.table import FormatTable
 
 BATCH_POSES = 100_000
 NEAREST_POSES = 2_000

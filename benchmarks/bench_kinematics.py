@@ -12,10 +12,10 @@ import time
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from anno_drake.arm import EE_FRAME_NAME, MakeArmControlPlant
-from anno_drake.cli import FormatTable
-from anno_drake.kinematics import fk, fk_batch, jacobian
-from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.kinematics import fk, fk_batch, jacobian
+from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant
+from anno_drake.viz.table import FormatTable
 
 CALLS = 5_000
 BATCH = 100_000

@@ -25,22 +25,22 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from anno_drake.arm import (
+from anno_drake.arm.station import (
     AddAnnoArm,
     ApplyArmCollisionFilters,
     MakeArmStation,
     SetArmPositions,
     StationConfig,
 )
-from anno_drake.bell_planner import PlanBellRinging
-from anno_drake.cli import FormatTable
-from anno_drake.lab1_kinematics import RunLab1
-from anno_drake.lab2_velocity import RunLab2
-from anno_drake.lab3_trajectory import RunLab3
-from anno_drake.lab4_fixed_point import RunLab4
-from anno_drake.lab5_bell import DEFAULT_TIME_STEP, RunLab5
-from anno_drake.progress import SimulationObserver, SimulationProgress
-from anno_drake.scenario import LoadLab5Scenario
+from anno_drake.bell.planner import PlanBellRinging
+from anno_drake.bell.scenario import LoadLab5Scenario
+from anno_drake.harness.progress import SimulationObserver, SimulationProgress
+from anno_drake.labs.lab1_kinematics import RunLab1
+from anno_drake.labs.lab2_velocity import RunLab2
+from anno_drake.labs.lab3_trajectory import RunLab3
+from anno_drake.labs.lab4_fixed_point import RunLab4
+from anno_drake.labs.lab5_bell import DEFAULT_TIME_STEP, RunLab5
+from anno_drake.viz.table import FormatTable
 
 DEFAULT_RUNS = 3
 REFERENCE_SECONDS = 10.0

@@ -22,7 +22,7 @@ import bench_ik
 import bench_kinematics
 import bench_simulation
 
-from anno_drake.cli import FormatTable
+from anno_drake.viz.table import FormatTable
 
 
 def main() -> int:

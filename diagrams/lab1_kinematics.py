@@ -22,20 +22,20 @@ import sys
 from anno_drake.cli import (
     MIN_STEPS,
     CheckCoversSteps,
-    FormatTable,
     LabSession,
     MakeLabArgumentParser,
     MaxDuration,
     RunScript,
     TimeArgument,
 )
-from anno_drake.lab1_kinematics import (
+from anno_drake.labs.lab1_kinematics import (
     DEFAULT_SETTLE_TIME,
     SEED_FK_POSITION_ERRORS,
     SEED_IK_POSITION_ERRORS,
     SEED_MAX_ORIENTATION_ERROR,
     RunLab1,
 )
+from anno_drake.viz.table import FormatTable
 
 TRACE_PERIOD = 0.005
 
@@ -72,7 +72,7 @@ def Report(results: dict) -> str:
 
 def _Visuals(results, trace):
     # (matplotlib is imported only when plots or a view are asked for)
-    from anno_drake.lab_visuals import Lab1Visuals
+    from anno_drake.viz.lab_visuals import Lab1Visuals
 
     return Lab1Visuals(results, trace)
 
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
                         help="simulated seconds each command is held (default %(default)s; "
                              f"at most {MaxDuration():g}, at least {MIN_STEPS} plant steps)")
     args = parser.parse_args(argv)
-    from anno_drake.arm import StationConfig
+    from anno_drake.arm.station import StationConfig
 
     CheckCoversSteps(parser, "--settle-time", args.settle_time, StationConfig().time_step)
     # Lab 1 logs nothing itself: the session samples the arm every 5 ms for plots and views.

@@ -18,13 +18,14 @@ reference and from the line, orientation error, over time).
 
 import sys
 
-from anno_drake.cli import FormatTable, RunScript, VelocityLabMain
-from anno_drake.lab2_velocity import (
+from anno_drake.cli import RunScript, VelocityLabMain
+from anno_drake.labs.lab2_velocity import (
     SEED_ACTUAL_ERROR,
     SEED_REPORTED_ERROR,
     SEED_SIMULATED_STOP,
     RunLab2,
 )
+from anno_drake.viz.table import FormatTable
 
 JSON_KEYS = ("theoretical_stop", "simulated_stop", "stop_error", "max_path_deviation",
              "max_joint_speed", "open_loop_stop_error")
@@ -55,7 +56,7 @@ def Report(results: dict) -> str:
 
 def _Visuals(results):
     # (matplotlib is imported only when plots or a view are asked for)
-    from anno_drake.lab_visuals import Lab2Visuals
+    from anno_drake.viz.lab_visuals import Lab2Visuals
 
     return Lab2Visuals(results)
 

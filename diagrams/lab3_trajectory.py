@@ -22,8 +22,9 @@ and lab3_errors.png (tracking errors and ee speed over time, via times marked).
 
 import sys
 
-from anno_drake.cli import FormatTable, LabSession, MakeLabArgumentParser, RunScript
-from anno_drake.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS, RunLab3
+from anno_drake.cli import LabSession, MakeLabArgumentParser, RunScript
+from anno_drake.labs.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS, RunLab3
+from anno_drake.viz.table import FormatTable
 
 JSON_KEYS = ("waypoints", "duration", "max_velocity_ratio", "max_acceleration_ratio")
 
@@ -54,7 +55,7 @@ def Report(results: dict) -> str:
 
 def _Visuals(results):
     # (matplotlib is imported only when plots or a view are asked for)
-    from anno_drake.lab_visuals import Lab3Visuals
+    from anno_drake.viz.lab_visuals import Lab3Visuals
 
     return Lab3Visuals(results)
 

@@ -20,8 +20,9 @@ lab4_errors.png (drift, orientation error and rotation over time).
 
 import sys
 
-from anno_drake.cli import FormatTable, RunScript, VelocityLabMain
-from anno_drake.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
+from anno_drake.cli import RunScript, VelocityLabMain
+from anno_drake.labs.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
+from anno_drake.viz.table import FormatTable
 
 JSON_KEYS = ("max_drift", "rotation_deg", "final_orientation_error", "open_loop_max_drift")
 
@@ -44,7 +45,7 @@ def Report(results: dict) -> str:
 
 def _Visuals(results):
     # (matplotlib is imported only when plots or a view are asked for)
-    from anno_drake.lab_visuals import Lab4Visuals
+    from anno_drake.viz.lab_visuals import Lab4Visuals
 
     return Lab4Visuals(results)
 

@@ -46,25 +46,20 @@ terminal.
 import sys
 from pathlib import Path
 
+from anno_drake.bell.scenario import DEFAULT_SCENARIO_PATH, LoadLab5Scenario, ScenarioError
 from anno_drake.cli import (
     EXIT_BAD_INPUT,
     MIN_STEPS,
     MIN_TIME_STEP,
     CheckCoversSteps,
-    FormatTable,
     LabSession,
     MakeLabArgumentParser,
     MaxDuration,
     RunScript,
     TimeArgument,
 )
-from anno_drake.lab5_bell import (
-    DEFAULT_TIME_STEP,
-    OTHER_REPORT_STRIKES,
-    SEED_STRIKES,
-    RunLab5,
-)
-from anno_drake.scenario import DEFAULT_SCENARIO_PATH, LoadLab5Scenario, ScenarioError
+from anno_drake.labs.lab5_bell import DEFAULT_TIME_STEP, OTHER_REPORT_STRIKES, SEED_STRIKES, RunLab5
+from anno_drake.viz.table import FormatTable
 
 JSON_KEYS = ("strikes", "strike_bound", "on_schedule", "route", "strike_times",
              "strike_errors", "min_clearance", "min_table_clearance", "least_clearance",
@@ -132,7 +127,7 @@ def Report(results: dict) -> str:
 
 def _Visuals(results, scenario):
     # (matplotlib is imported only when plots or a view are asked for)
-    from anno_drake.lab_visuals import Lab5Visuals
+    from anno_drake.viz.lab_visuals import Lab5Visuals
 
     return Lab5Visuals(results, scenario)
 
@@ -150,7 +145,7 @@ def main(argv=None) -> int:
                         help="the plant's step (default %(default)g s; 0.001 is the other "
                              f"labs'; at least {MIN_TIME_STEP:g})")
     args = parser.parse_args(argv)
-    from anno_drake.arm import StationConfig
+    from anno_drake.arm.station import StationConfig
 
     try:
         StationConfig(interface="velocity", time_step=args.time_step).check()

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from anno_drake.cli import EXIT_BAD_INPUT, RunScript, ScriptArgumentParser
-from anno_drake.report import ReportError, ReportTable, WriteReport
+from anno_drake.viz.report import ReportError, ReportTable, WriteReport
 
 
 def main(argv=None) -> int:

@@ -16,7 +16,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 class LinearJointTrajectory(LeafSystem):
     """Piecewise-linear joint positions through q_points at via_times.
 
-    The lab calls it with the two arguments it names (see `anno_drake.roles`).
+    The lab calls it with the two arguments it names (see `anno_drake.harness.roles`).
     """
 
     def __init__(self, q_points, via_times):

@@ -1,5 +1,5 @@
 # Lab 5, SPEC.md section 2: ring the bell around the bottle. Units: m, rad, s.
-# Load with anno_drake.scenario.LoadLab5Scenario; any field left out keeps this default. The
+# Load with anno_drake.bell.scenario.LoadLab5Scenario; any field left out keeps this default. The
 # loader refuses a B or bell where the arm, standing there, is closer than clearance_margin to
 # the obstacle, the table or its own base (0.30 x 0.30 x 0.13 about the origin).
 start_pose: [0.2289, 0.0, 0.454, 1.57, 0.0, 0.0]   # A: home, tool down

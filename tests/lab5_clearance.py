@@ -11,7 +11,7 @@ needs a tolerance of that size, measured rather than guessed.
 
 import numpy as np
 
-from anno_drake.lab5_scene import MakeLab5Geometry
+from anno_drake.bell.scene import MakeLab5Geometry
 
 # Configurations whose clearance is within this much of the plan's least are "near the
 # closest approach" (m).

@@ -4,14 +4,9 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from anno_drake.arm import (
-    LAB5_SCENE_URL,
-    MakeArmStation,
-    SetArmPositions,
-    StationConfig,
-)
-from anno_drake.kinematics import fk, pose_to_transform, rotation_angle
-from anno_drake.limits import HARDWARE_VELOCITY_LIMIT
+from anno_drake.arm.kinematics import fk, pose_to_transform, rotation_angle
+from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT
+from anno_drake.arm.station import LAB5_SCENE_URL, MakeArmStation, SetArmPositions, StationConfig
 
 Q_TEST = np.array([0.322, -0.855, -0.021, 0.0, 0.877, 0.322])
 

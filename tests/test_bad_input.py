@@ -16,9 +16,9 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake import cli
-from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
-from anno_drake.roles import CheckFactory, LoadReplacement, RoleContractError
+from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.harness.roles import CheckFactory, LoadReplacement, RoleContractError
 
 
 def _script(name):
@@ -159,8 +159,8 @@ def test_station_never_exceeds_the_velocity_limit_whatever_it_is_commanded():
 def test_chattering_controller_in_lab_2_stays_within_the_velocity_limit():
     # A controller at the limit reversing every 150 ms, through Lab 2's own diagram and logs.
     # Shortened to 1 s: six reversals, where the overshoot appeared at the first.
-    from anno_drake.lab2_velocity import HOME, MakeLab2Diagram
-    from anno_drake.velocity_control import SimulateVelocityLab
+    from anno_drake.labs.lab2_velocity import HOME, MakeLab2Diagram
+    from anno_drake.labs.velocity import SimulateVelocityLab
 
     lab = MakeLab2Diagram(controller=_Chatter(150, [1, -1, 1, -1, 1, -1],
                                               with_controller_ports=True))
@@ -173,8 +173,8 @@ def test_built_in_controller_at_a_huge_gain_stays_within_the_velocity_limit():
     # The issue's case through the library (the scripts refuse the gain): at K = 1e12 the
     # command flips between the limits at every step, and the arm was logged at 3.53 rad/s
     # within the first 0.5 s. Shortened to those 0.5 s.
-    from anno_drake.lab2_velocity import HOME, MakeLab2Diagram
-    from anno_drake.velocity_control import SimulateVelocityLab
+    from anno_drake.labs.lab2_velocity import HOME, MakeLab2Diagram
+    from anno_drake.labs.velocity import SimulateVelocityLab
 
     run = SimulateVelocityLab(MakeLab2Diagram(gain=1e12), HOME, 0.5)
     assert np.abs(run.v).max() <= 3.0 + 1e-9
@@ -418,7 +418,7 @@ def NotASystem():
     ("{tmp}/returns_int.py:NotASystem", ["controller replacement NotASystem returned 42 "
                                          "(int), not a Drake System"]),
     ("no_such_module_here:Thing", ["cannot import 'no_such_module_here'"]),
-    ("anno_drake.roles:NoSuchName", ["anno_drake.roles has no 'NoSuchName'"]),
+    ("anno_drake.harness.roles:NoSuchName", ["anno_drake.harness.roles has no 'NoSuchName'"]),
 ])
 def test_use_that_names_no_system_factory(capsys, tmp_path, spec, words):
     (tmp_path / "notes.txt").write_text("hello\n")
@@ -453,7 +453,7 @@ def test_import_errors_name_file_and_line(tmp_path):
 # 6. A planning failure.
 
 def test_planning_error_is_one_line(capsys, monkeypatch):
-    from anno_drake.bell_planner import PlanningError
+    from anno_drake.bell.planner import PlanningError
 
     script = _script("lab5_bell.py")
 

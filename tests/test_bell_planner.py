@@ -9,8 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from anno_drake import bell_planner
-from anno_drake.bell_planner import (
+from anno_drake.bell import planner as bell_planner
+from anno_drake.bell.config import Lab5Scenario
+from anno_drake.bell.planner import (
     CHECK_STEP,
     PlanBellRinging,
     PlanningError,
@@ -19,8 +20,8 @@ from anno_drake.bell_planner import (
     _plan_route,
     _via_guesses,
 )
-from anno_drake.lab5_scene import MakeLab5Geometry
-from anno_drake.scenario import Lab5Scenario, LoadLab5Scenario, ScenarioJointTargets
+from anno_drake.bell.scenario import LoadLab5Scenario, ScenarioJointTargets
+from anno_drake.bell.scene import MakeLab5Geometry
 
 # The issue's targets: a swing within 1 % of its bound where the obstacle is not in the way
 # (none of these scenes' obstacles is), the first approach within 3 %.

@@ -6,9 +6,10 @@ from pydrake.math import BsplineBasis
 from pydrake.systems.analysis import Simulator
 from pydrake.trajectories import BsplineTrajectory
 
-from anno_drake.bell_planner import BellPlan, Segment
-from anno_drake.bell_ringer import BellRinger, CollisionMonitor, Mode
-from anno_drake.kinematics import fk
+from anno_drake.arm.kinematics import fk
+from anno_drake.bell.monitor import CollisionMonitor
+from anno_drake.bell.planner import BellPlan, Segment
+from anno_drake.bell.ringer import BellRinger, Mode
 
 BELL = np.array([0.28, -0.24, 0.08])
 B = np.array([0.26, 0.15, 0.08])
@@ -122,9 +123,10 @@ def test_command_is_planned_velocity_plus_feedback():
 
 
 def test_collision_monitor_matches_scene_geometry():
-    from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
-    from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
-    from anno_drake.scenario import Lab5Scenario, ScenarioJointTargets
+    from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+    from anno_drake.bell.config import Lab5Scenario
+    from anno_drake.bell.scenario import ScenarioJointTargets
+    from anno_drake.bell.scene import AddLab5Scene, MakeLab5Geometry
 
     scenario = Lab5Scenario()
     targets = ScenarioJointTargets(scenario)

@@ -3,7 +3,10 @@
 import numpy as np
 import pytest
 
-from anno_drake.cartesian_reference import (
+from anno_drake.arm.kinematics import fk, pose_to_transform
+from anno_drake.labs.lab2_velocity import THEORETICAL_STOP, MakeLab2Reference
+from anno_drake.labs.lab4_fixed_point import MakeLab4Reference
+from anno_drake.systems.cartesian_reference import (
     AxisRotation,
     CartesianReference,
     CartesianReferenceSource,
@@ -11,9 +14,6 @@ from anno_drake.cartesian_reference import (
     LinearMove,
     PiecewiseLinearSpeed,
 )
-from anno_drake.kinematics import fk, pose_to_transform
-from anno_drake.lab2_velocity import THEORETICAL_STOP, MakeLab2Reference
-from anno_drake.lab4_fixed_point import MakeLab4Reference
 
 
 def _finite_difference_velocity(reference, t, h=1e-6):

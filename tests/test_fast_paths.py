@@ -12,17 +12,17 @@ from pydrake.math import BsplineBasis
 from pydrake.systems.analysis import Simulator
 from pydrake.trajectories import BsplineTrajectory
 
-from anno_drake.arm import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.bell_planner import AlignPlanToSteps, BellPlan, Segment
-from anno_drake.bell_ringer import (
+from anno_drake.arm.kinematics import pose_to_transform, rotation_angle
+from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.station import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.bell.planner import AlignPlanToSteps, BellPlan, Segment
+from anno_drake.bell.ringer import (
     DEFAULT_RINGER_PERIOD,
     BellRinger,
     MakeBellRinger,
     Mode,
     _SegmentCommand,
 )
-from anno_drake.kinematics import pose_to_transform, rotation_angle
-from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
 
 BELL = np.array([0.28, -0.24, 0.08])
 B = np.array([0.26, 0.15, 0.08])

@@ -5,9 +5,9 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
-from anno_drake.arm import SetArmPositions
-from anno_drake.harness import AdvanceWatched, RoleFailure
-from anno_drake.lab2_velocity import MakeLab2Diagram
+from anno_drake.arm.station import SetArmPositions
+from anno_drake.harness.watch import AdvanceWatched, RoleFailure
+from anno_drake.labs.lab2_velocity import MakeLab2Diagram
 
 
 class _BadAfter(LeafSystem):

@@ -7,7 +7,9 @@ from pydrake.math import RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 
-from anno_drake.jacobian_controller import (
+from anno_drake.arm.kinematics import fk, jacobian, transform_to_pose
+from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT
+from anno_drake.systems.jacobian_controller import (
     MAX_DAMPING,
     SINGULAR_THRESHOLD,
     JacobianVelocityController,
@@ -15,8 +17,6 @@ from anno_drake.jacobian_controller import (
     rotation_error_vector,
     scale_to_limits,
 )
-from anno_drake.kinematics import fk, jacobian, transform_to_pose
-from anno_drake.limits import HARDWARE_VELOCITY_LIMIT
 
 REGULAR_Q = np.array([0.3, -0.6, 0.4, 0.2, 0.9, -0.1])
 WRIST_SINGULAR_Q = np.array([0.3, -0.6, 0.4, 0.2, np.pi / 2, -0.1])

@@ -1,4 +1,4 @@
-"""Tests of `anno_drake.kinematics` against independent computations.
+"""Tests of `anno_drake.arm.kinematics` against independent computations.
 
 The oracles are: the figures of SPEC.md (Lab 1's FK groups, section 2's IK solutions), a
 reference forward kinematics written here straight from SPEC.md's MDH table as a product of
@@ -12,8 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from anno_drake.arm import EE_FRAME_NAME, MakeArmControlPlant
-from anno_drake.kinematics import (
+from anno_drake.arm.kinematics import (
     UnreachablePoseError,
     fk,
     fk_batch,
@@ -25,7 +24,8 @@ from anno_drake.kinematics import (
     rotation_angle,
     transform_to_pose,
 )
-from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant
 
 PI = np.pi
 POSE_TOLERANCE = 1e-9  # metres and radians

@@ -15,9 +15,8 @@ import warnings
 import numpy as np
 import pytest
 
-from anno_drake import kinematics
-from anno_drake.arm import EE_FRAME_NAME, MakeArmControlPlant
-from anno_drake.kinematics import (
+from anno_drake.arm import kinematics
+from anno_drake.arm.kinematics import (
     ROTATION_TOLERANCE,
     UnreachablePoseError,
     fk_batch,
@@ -25,7 +24,8 @@ from anno_drake.kinematics import (
     ik_batch,
     ik_nearest,
 )
-from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant
 
 PI = np.pi
 LIMIT_SLACK = 1e-12

@@ -1,4 +1,4 @@
-"""The two evaluation paths of `anno_drake.kinematics` against each other and against a
+"""The two evaluation paths of `anno_drake.arm.kinematics` against each other and against a
 candidate search: one pose on Python floats (`ik_all`, `ik_nearest`), many on numpy arrays
 (`ik_batch`), processed in chunks; `ik_nearest` solves only the branches that can be nearest,
 a wrist angle at a time, and confirms only the nearest by the forward kinematics.
@@ -7,9 +7,9 @@ a wrist angle at a time, and confirms only the nearest by the forward kinematics
 import numpy as np
 import pytest
 
-from anno_drake import kinematics
-from anno_drake.kinematics import UnreachablePoseError, fk_batch, ik_all, ik_batch, ik_nearest
-from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm import kinematics
+from anno_drake.arm.kinematics import UnreachablePoseError, fk_batch, ik_all, ik_batch, ik_nearest
+from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
 
 PI = np.pi
 LIMIT_TOLERANCE = 1e-12

@@ -7,9 +7,9 @@ import pytest
 from lab_scripts import LoadScript
 from pydrake.systems.analysis import Simulator
 
-from anno_drake.ik_system import IkSystem
-from anno_drake.kinematics import UnreachablePoseError, fk, ik_nearest, pose_to_transform
-from anno_drake.lab1_kinematics import FK_GROUPS, IK_TARGETS, RunLab1
+from anno_drake.arm.kinematics import UnreachablePoseError, fk, ik_nearest, pose_to_transform
+from anno_drake.labs.lab1_kinematics import FK_GROUPS, IK_TARGETS, RunLab1
+from anno_drake.systems.ik import IkSystem
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,7 @@ def test_script_writes_documented_json(tmp_path):
 
 
 def test_ik_system_rejects_unreachable_pose_with_clear_error():
-    from anno_drake.lab1_kinematics import MakeLab1Diagram
+    from anno_drake.labs.lab1_kinematics import MakeLab1Diagram
 
     lab = MakeLab1Diagram("pose")
     context = lab.diagram.CreateDefaultContext()

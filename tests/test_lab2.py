@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from anno_drake.lab2_velocity import THEORETICAL_STOP, RunLab2
-from anno_drake.limits import HARDWARE_VELOCITY_LIMIT
+from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT
+from anno_drake.labs.lab2_velocity import THEORETICAL_STOP, RunLab2
 
 
 @pytest.fixture(scope="module")

@@ -3,10 +3,15 @@
 import numpy as np
 import pytest
 
-from anno_drake.kinematics import fk, jacobian
-from anno_drake.lab3_trajectory import WAYPOINTS, Lab3JointWaypoints, MakeLab3Trajectory, RunLab3
-from anno_drake.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT
-from anno_drake.quintic_source import QuinticTrajectorySource
+from anno_drake.arm.kinematics import fk, jacobian
+from anno_drake.arm.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT
+from anno_drake.labs.lab3_trajectory import (
+    WAYPOINTS,
+    Lab3JointWaypoints,
+    MakeLab3Trajectory,
+    RunLab3,
+)
+from anno_drake.systems.quintic_source import QuinticTrajectorySource
 
 
 @pytest.fixture(scope="module")

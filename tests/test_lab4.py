@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from anno_drake.lab4_fixed_point import FIXED_POINT, RunLab4
-from anno_drake.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.labs.lab4_fixed_point import FIXED_POINT, RunLab4
 
 
 @pytest.fixture(scope="module")

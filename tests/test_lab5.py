@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 from lab5_clearance import ClearanceJitter
 
-from anno_drake.lab5_bell import RunLab5
-from anno_drake.lab5_scene import MakeLab5Geometry
-from anno_drake.scenario import Lab5Scenario, LoadLab5Scenario, ScenarioJointTargets
-from anno_drake.strike_bound import ComputeStrikeBound
+from anno_drake.bell.config import Lab5Scenario
+from anno_drake.bell.scenario import LoadLab5Scenario, ScenarioJointTargets
+from anno_drake.bell.scene import MakeLab5Geometry
+from anno_drake.bell.strike_bound import ComputeStrikeBound
+from anno_drake.labs.lab5_bell import RunLab5
 
 # B, the bell and an obstacle elsewhere in reach, the obstacle on the straight line between B
 # and the bell.

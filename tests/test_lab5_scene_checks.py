@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 from lab_scripts import LoadScript
 
-from anno_drake.kinematics import fk
-from anno_drake.lab5_scene import MakeLab5Geometry
-from anno_drake.scenario import (
-    Lab5Scenario,
+from anno_drake.arm.kinematics import fk
+from anno_drake.bell.config import Lab5Scenario
+from anno_drake.bell.scenario import (
     LoadLab5Scenario,
     ScenarioError,
     ScenarioJointTargets,
     ScenarioStrikeBound,
 )
+from anno_drake.bell.scene import MakeLab5Geometry
 
 SCRIPT = Path(__file__).resolve().parent.parent / "diagrams" / "lab5_bell.py"
 
@@ -217,9 +217,9 @@ def _monitor_run(scenario, stages, period=0.01):
     `stages` [(q, samples)], one after the other; returns the monitor's status."""
     from pydrake.systems.analysis import Simulator
 
-    from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
-    from anno_drake.bell_ringer import CollisionMonitor
-    from anno_drake.lab5_scene import AddLab5Scene
+    from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+    from anno_drake.bell.monitor import CollisionMonitor
+    from anno_drake.bell.scene import AddLab5Scene
 
     ids = []
     station = MakeArmStation(StationConfig(interface="velocity"),
@@ -241,7 +241,7 @@ def _monitor_run(scenario, stages, period=0.01):
 
 
 def test_monitor_names_the_pair_in_the_table():
-    from anno_drake.kinematics import ik_nearest, pose_to_transform
+    from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
 
     scenario = Lab5Scenario()
     q_b = ScenarioJointTargets(scenario)["B"]
@@ -282,7 +282,7 @@ def test_monitor_names_the_obstacle_pairs():
 
 
 def test_run_too_short_is_a_value_error():
-    from anno_drake.lab5_bell import CheckLab5Duration, RunLab5
+    from anno_drake.labs.lab5_bell import CheckLab5Duration, RunLab5
 
     for duration, message in ((1e-9, r"duration 1e-09 s is shorter than two plant steps "
                                       r"\(0\.004 s\)"),
@@ -296,7 +296,7 @@ def test_run_too_short_is_a_value_error():
 
 
 def test_peak_ratios_of_a_single_sample():
-    from anno_drake.lab5_bell import _peak_ratios
+    from anno_drake.labs.lab5_bell import _peak_ratios
 
     state = np.zeros((12, 1))
     state[6, 0] = 0.3927
@@ -311,7 +311,7 @@ class _IntoTheTable:
     def __new__(cls, **_):
         from pydrake.systems.framework import LeafSystem
 
-        from anno_drake.kinematics import ik_nearest, pose_to_transform
+        from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
 
         q_target = ik_nearest(pose_to_transform([0.0, -0.36, -0.02, 1.57, 0.0, -1.5708]),
                               np.zeros(6))
@@ -331,7 +331,7 @@ class _IntoTheTable:
 
 
 def test_run_into_the_table_reports_the_pair():
-    from anno_drake.lab5_bell import RunLab5
+    from anno_drake.labs.lab5_bell import RunLab5
 
     script = _script()
     # 6 s: enough to reach the table and stay in it for a while; the full 100 s would only add
@@ -357,7 +357,7 @@ def test_run_into_the_table_reports_the_pair():
 
 
 def test_default_scene_rings_its_own_bound():
-    from anno_drake.lab5_bell import RunLab5
+    from anno_drake.labs.lab5_bell import RunLab5
 
     # 20 s instead of 100: two strikes (8.19 s and 15.7 s) show the count against the bound
     # for this duration; the 100 s run is checked in test_lab5.py.
@@ -376,7 +376,7 @@ def test_default_scene_rings_its_own_bound():
 
 
 def test_report_row_uses_the_scenes_bound(tmp_path):
-    from anno_drake.report import ReportRows
+    from anno_drake.viz.report import ReportRows
 
     figures = {"strikes": 7, "strike_bound": 8, "duration": 60.0, "strike_errors": [1e-11],
                "cycle_time": 8.0, "min_clearance": 0.05, "monitor_range": 0.05,

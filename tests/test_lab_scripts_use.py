@@ -19,13 +19,13 @@ def _run_json(script, tmp_path, *arguments):
 
 
 @pytest.mark.parametrize("script, role, spec, extra", [
-    ("lab3_trajectory.py", "trajectory", "anno_drake.quintic_source:QuinticTrajectorySource",
-     []),
+    ("lab3_trajectory.py", "trajectory",
+     "anno_drake.systems.quintic_source:QuinticTrajectorySource", []),
     # Shortened to 10 s (one strike): identical figures show the same system ran.
-    ("lab5_bell.py", "bell_ringer", "anno_drake.bell_ringer:MakeBellRinger",
+    ("lab5_bell.py", "bell_ringer", "anno_drake.bell.ringer:MakeBellRinger",
      ["--duration", "10"]),
     # Lab 1 with its settling cut to 1.5 s: the figures, not the accuracy, are compared.
-    ("lab1_kinematics.py", "ik", "anno_drake.ik_system:IkSystem", ["--settle-time", "1.5"]),
+    ("lab1_kinematics.py", "ik", "anno_drake.systems.ik:IkSystem", ["--settle-time", "1.5"]),
 ])
 def test_built_in_through_use_gives_identical_figures(tmp_path, script, role, spec, extra):
     default = _run_json(script, tmp_path, *extra)
@@ -40,7 +40,7 @@ def test_the_python_state_machine_alone_rings_the_same(tmp_path):
     # built-in passes the same command through C++ while on schedule. Shortened to 10 s.
     default = _run_json("lab5_bell.py", tmp_path, "--duration", "10")
     alone = _run_json("lab5_bell.py", tmp_path, "--duration", "10",
-                      "--use", "bell_ringer=anno_drake.bell_ringer:BellRinger")
+                      "--use", "bell_ringer=anno_drake.bell.ringer:BellRinger")
     assert alone["strikes"] == default["strikes"] == 1
     np.testing.assert_allclose(alone["strike_times"], default["strike_times"], atol=1e-12)
     for key in ("max_velocity_ratio", "max_acceleration_ratio"):
@@ -53,8 +53,8 @@ def test_the_python_state_machine_alone_rings_the_same(tmp_path):
     # clearance by 3e-5 to 4e-5 m.
     from lab5_clearance import ClearanceJitter
 
-    from anno_drake.bell_planner import PlanBellRinging
-    from anno_drake.scenario import Lab5Scenario
+    from anno_drake.bell.config import Lab5Scenario
+    from anno_drake.bell.planner import PlanBellRinging
 
     scenario = Lab5Scenario()
     jitter = ClearanceJitter(scenario, PlanBellRinging(scenario))
@@ -119,7 +119,7 @@ def test_misbehaving_controller_stops_the_run_with_a_report(tmp_path, capsys, so
 
 
 @pytest.mark.parametrize("use, words", [
-    ("ik=anno_drake.ik_system:IkSystem", "this lab's roles are controller"),
+    ("ik=anno_drake.systems.ik:IkSystem", "this lab's roles are controller"),
     ("controller", "expected ROLE=module:Name"),
     ("controller=no_such_module:Thing", "cannot import"),
 ])

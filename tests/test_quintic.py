@@ -1,4 +1,5 @@
-"""Tests for anno_drake.quintic: quintic segments, minimum-jerk via points, timing to limits.
+"""Tests for anno_drake.systems.quintic: quintic segments, minimum-jerk via points, timing to
+limits.
 
 Each property is checked against something computed independently of the module's own
 derivation: a 6x6 linear solve for the coefficients, finite differences of value(), Gauss-Legendre
@@ -12,8 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from anno_drake.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT, NUM_JOINTS
-from anno_drake.quintic import (
+from anno_drake.arm.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT, NUM_JOINTS
+from anno_drake.systems.quintic import (
     REST_TO_REST_ACCELERATION_FACTOR,
     REST_TO_REST_VELOCITY_FACTOR,
     QuinticTrajectory,

@@ -6,16 +6,10 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import LeafSystem
 
-from anno_drake.bell_planner import PlanBellRinging
-from anno_drake.bell_ringer import BellRinger
-from anno_drake.ik_system import IkSystem
-from anno_drake.jacobian_controller import JacobianVelocityController
-from anno_drake.lab1_kinematics import MakeLab1Diagram
-from anno_drake.lab2_velocity import MakeLab2Diagram, MakeLab2Reference
-from anno_drake.lab3_trajectory import MakeLab3Diagram, MakeLab3Trajectory
-from anno_drake.lab5_bell import MakeLab5Diagram
-from anno_drake.quintic_source import QuinticTrajectorySource
-from anno_drake.roles import (
+from anno_drake.bell.config import Lab5Scenario
+from anno_drake.bell.planner import PlanBellRinging
+from anno_drake.bell.ringer import BellRinger
+from anno_drake.harness.roles import (
     ROLES,
     BuildReplacement,
     CheckRole,
@@ -23,8 +17,14 @@ from anno_drake.roles import (
     LoadReplacement,
     RoleContractError,
 )
-from anno_drake.scenario import Lab5Scenario
-from anno_drake.velocity_control import SimulateVelocityLab
+from anno_drake.labs.lab1_kinematics import MakeLab1Diagram
+from anno_drake.labs.lab2_velocity import MakeLab2Diagram, MakeLab2Reference
+from anno_drake.labs.lab3_trajectory import MakeLab3Diagram, MakeLab3Trajectory
+from anno_drake.labs.lab5_bell import MakeLab5Diagram
+from anno_drake.labs.velocity import SimulateVelocityLab
+from anno_drake.systems.ik import IkSystem
+from anno_drake.systems.jacobian_controller import JacobianVelocityController
+from anno_drake.systems.quintic_source import QuinticTrajectorySource
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -144,13 +144,13 @@ def test_abstract_port_is_rejected():
 
 
 def test_load_replacement_errors(tmp_path):
-    assert LoadReplacement("anno_drake.ik_system:IkSystem") is IkSystem
+    assert LoadReplacement("anno_drake.systems.ik:IkSystem") is IkSystem
     with pytest.raises(ValueError, match="module:Name"):
-        LoadReplacement("anno_drake.ik_system")
+        LoadReplacement("anno_drake.systems.ik")
     with pytest.raises(ValueError, match="cannot import"):
         LoadReplacement("no_such_module_here:Thing")
     with pytest.raises(ValueError, match="has no 'Missing'"):
-        LoadReplacement("anno_drake.ik_system:Missing")
+        LoadReplacement("anno_drake.systems.ik:Missing")
     with pytest.raises(ValueError, match="no such file"):
         LoadReplacement(f"{tmp_path / 'absent.py'}:Thing")
     source = tmp_path / "mine.py"

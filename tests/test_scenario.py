@@ -5,9 +5,9 @@ import dataclasses
 import pytest
 from lab_scripts import LoadScript
 
-from anno_drake.scenario import (
+from anno_drake.bell.config import Lab5Scenario
+from anno_drake.bell.scenario import (
     DEFAULT_SCENARIO_PATH,
-    Lab5Scenario,
     LoadLab5Scenario,
     ScenarioError,
     ScenarioJointTargets,
@@ -165,7 +165,7 @@ def test_files_that_are_not_yaml_text(tmp_path):
 
 
 def test_duration_is_bounded():
-    from anno_drake.scenario import MAX_DURATION
+    from anno_drake.bell.scenario import MAX_DURATION
 
     assert LoadLab5Scenario(data=f"duration: {MAX_DURATION!r}").duration == MAX_DURATION
     with pytest.raises(ScenarioError, match=r"duration must be at most 3600 s, got 1e\+09"):

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 
 # The README: the PD term's natural frequency, critically damped, the same for every joint.
 OMEGA = 150.0

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from anno_drake.scenario import Lab5Scenario, ScenarioJointTargets
-from anno_drake.strike_bound import ComputeStrikeBound, RestToRestTime, RestToRestTimes
+from anno_drake.bell.config import Lab5Scenario
+from anno_drake.bell.scenario import ScenarioJointTargets
+from anno_drake.bell.strike_bound import ComputeStrikeBound, RestToRestTime, RestToRestTimes
 
 
 def _distance_covered(time: float, velocity: float, acceleration: float) -> float:

@@ -18,15 +18,15 @@ import pytest
 from lab_scripts import LoadScript
 from pydrake.systems.analysis import Simulator
 
-from anno_drake import lab2_velocity, lab4_fixed_point
-from anno_drake import progress as progress_module
-from anno_drake.arm import SetArmPositions
+from anno_drake.arm.station import SetArmPositions
 from anno_drake.cli import LabSession
-from anno_drake.lab1_kinematics import RunLab1
-from anno_drake.lab2_velocity import MakeLab2Diagram
-from anno_drake.lab_visuals import Lab1Visuals
-from anno_drake.progress import SimulationObserver, SimulationProgress
-from anno_drake.visualization import CAMERA_FIELD_OF_VIEW, StartMeshcat
+from anno_drake.harness import progress as progress_module
+from anno_drake.harness.progress import SimulationObserver, SimulationProgress
+from anno_drake.labs import lab2_velocity, lab4_fixed_point
+from anno_drake.labs.lab1_kinematics import RunLab1
+from anno_drake.labs.lab2_velocity import MakeLab2Diagram
+from anno_drake.viz.lab_visuals import Lab1Visuals
+from anno_drake.viz.recording import CAMERA_FIELD_OF_VIEW, StartMeshcat
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
@@ -203,7 +203,7 @@ def test_lab5_script(tmp_path):
 
 
 def test_report_reads_the_json(tmp_path):
-    from anno_drake.report import HEADER, ReportRows, WriteReport
+    from anno_drake.viz.report import HEADER, ReportRows, WriteReport
 
     (tmp_path / "lab4_fixed_point.json").write_text(json.dumps(
         {"max_drift": 1e-4, "rotation_deg": 45.0, "final_orientation_error": 0.0,

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from anno_drake.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT
+from anno_drake.arm.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT
 
 # Peak speed and acceleration of a rest-to-rest quintic over a step dq in time T are
 # REST_TO_REST_VELOCITY_FACTOR * dq / T and REST_TO_REST_ACCELERATION_FACTOR * dq / T^2, so the

@@ -55,10 +55,10 @@ from pydrake.systems.primitives import (
     Saturation,
 )
 
-from anno_drake.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
-from anno_drake.sensors import EePoseSensor
+from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
+from anno_drake.arm.sensors import EePoseSensor
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 ARM_URL = "package://anno_drake/anno.sdf"
 LAB5_SCENE_URL = "package://anno_drake/lab5_scene.dmd.yaml"
 ARM_MODEL_NAME = "anno"

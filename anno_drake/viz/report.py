@@ -9,16 +9,20 @@ plots and replays found beside the JSON).
 import json
 from pathlib import Path
 
-from anno_drake.cli import FormatTable
-from anno_drake.lab1_kinematics import (
+from anno_drake.labs.lab1_kinematics import (
     SEED_FK_POSITION_ERRORS,
     SEED_IK_POSITION_ERRORS,
     SEED_MAX_ORIENTATION_ERROR,
 )
-from anno_drake.lab2_velocity import SEED_ACTUAL_ERROR, SEED_REPORTED_ERROR, SEED_SIMULATED_STOP
-from anno_drake.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS
-from anno_drake.lab4_fixed_point import SEED_MAX_DRIFT
-from anno_drake.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, STRIKE_BOUND
+from anno_drake.labs.lab2_velocity import (
+    SEED_ACTUAL_ERROR,
+    SEED_REPORTED_ERROR,
+    SEED_SIMULATED_STOP,
+)
+from anno_drake.labs.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS
+from anno_drake.labs.lab4_fixed_point import SEED_MAX_DRIFT
+from anno_drake.labs.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, STRIKE_BOUND
+from anno_drake.viz.table import FormatTable
 
 # The JSON file of each lab, as `make run` names them (after the scripts).
 LAB_FILES = {

@@ -18,7 +18,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from anno_drake.arm import (
+from anno_drake.arm.station import (
     ARM_MODEL_NAME,
     BASE_FRAME_NAME,
     MODELS_DIR,
@@ -26,7 +26,7 @@ from anno_drake.arm import (
     AddAnnoPackage,
     ApplyArmCollisionFilters,
 )
-from anno_drake.scenario import Lab5Scenario
+from anno_drake.bell.config import Lab5Scenario
 
 # The table model (parsed from its text, see `_table_sdf`).
 TABLE_URL = "package://anno_drake/table.sdf"

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from anno_drake.progress import SimulationObserver, SimulationProgress
+from anno_drake.harness.progress import SimulationObserver, SimulationProgress
 
 
 class RoleFailure(RuntimeError):

@@ -10,19 +10,19 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 
-from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.harness import AdvanceWatched, WatchRoleOutput
-from anno_drake.ik_system import IkSystem
-from anno_drake.kinematics import (
+from anno_drake.arm.kinematics import (
     fk,
     ik_all,
     pose_to_transform,
     rotation_angle,
     transform_to_pose,
 )
-from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
-from anno_drake.progress import SimulationProgress
-from anno_drake.roles import BuildReplacement
+from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.harness.progress import SimulationProgress
+from anno_drake.harness.roles import BuildReplacement
+from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
+from anno_drake.systems.ik import IkSystem
 
 HOME = np.zeros(NUM_JOINTS)
 
@@ -70,7 +70,7 @@ def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=Non
 
     Args:
         command: "joints" to command joint positions, "pose" to command ee poses through IK.
-        ik: a system (or a factory of one) for the IK role, see `anno_drake.roles`: inputs
+        ik: a system (or a factory of one) for the IK role, see `anno_drake.harness.roles`: inputs
             `ee_pose`, `position_measured`; output `position_command`. Default `IkSystem`.
 
     Raises:

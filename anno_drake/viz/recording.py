@@ -20,8 +20,8 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform
 
-from anno_drake.arm_trace import ArmTrace
-from anno_drake.progress import SimulationObserver
+from anno_drake.harness.progress import SimulationObserver
+from anno_drake.viz.arm_trace import ArmTrace
 
 FRAMES_PER_SECOND = 32.0
 OVERLAY_PATH = "/overlays"

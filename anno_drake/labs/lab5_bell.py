@@ -14,21 +14,18 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.bell_planner import AlignPlanToSteps, BellPlan, PlanBellRinging
-from anno_drake.bell_ringer import (
-    DEFAULT_MONITOR_PERIOD,
-    BellRinger,
-    CollisionMonitor,
-    MakeBellRinger,
-)
-from anno_drake.harness import AdvanceWatched, WatchRoleOutput
-from anno_drake.kinematics import fk_batch
-from anno_drake.lab5_scene import AddLab5Scene, MakeLab5Geometry
-from anno_drake.limits import NUM_JOINTS
-from anno_drake.progress import SimulationProgress
-from anno_drake.roles import BuildReplacement
-from anno_drake.scenario import MAX_DURATION, Lab5Scenario, ScenarioStrikeBound
+from anno_drake.arm.kinematics import fk_batch
+from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.bell.config import Lab5Scenario
+from anno_drake.bell.monitor import DEFAULT_MONITOR_PERIOD, CollisionMonitor
+from anno_drake.bell.planner import AlignPlanToSteps, BellPlan, PlanBellRinging
+from anno_drake.bell.ringer import BellRinger, MakeBellRinger
+from anno_drake.bell.scenario import MAX_DURATION, ScenarioStrikeBound
+from anno_drake.bell.scene import AddLab5Scene, MakeLab5Geometry
+from anno_drake.harness.progress import SimulationProgress
+from anno_drake.harness.roles import BuildReplacement
+from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
 
 # SPEC.md: the seed's and the other report's strike counts, and the default scene's bound (each
 # run compares itself with its own scene's, `ScenarioStrikeBound`; this one is for the
@@ -69,7 +66,7 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
         meshcat: optional Meshcat instance.
         duration: simulated time; default the scenario's.
         ringer: a system (or a factory of one) for the bell_ringer role, see
-            `anno_drake.roles`: inputs `ee_pose` (6), `arm_state` (12); output
+            `anno_drake.harness.roles`: inputs `ee_pose` (6), `arm_state` (12); output
             `velocity_command` (6). Default `MakeBellRinger`'s. The lab counts strikes itself.
         time_step: the plant's step (s); the state is logged at every step.
         monitor_period: the collision monitor's sampling period (s).

@@ -12,9 +12,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-from anno_drake.arm import EE_FRAME_NAME, MakeArmControlPlant
-from anno_drake.kinematics import _rotation_rows
-from anno_drake.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
+from anno_drake.arm.kinematics import _rotation_rows
+from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
+from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant
 
 DEFAULT_CONTROL_PERIOD = 1e-3
 # Feedback gains (1/s) on the orientation and position errors.

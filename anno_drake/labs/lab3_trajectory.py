@@ -22,14 +22,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer
 
-from anno_drake.arm import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.harness import AdvanceWatched, WatchRoleOutput
-from anno_drake.kinematics import ik_nearest, pose_to_transform
-from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER, MotionLimits
-from anno_drake.progress import SimulationProgress
-from anno_drake.quintic import QuinticTrajectory, time_quintic_trajectory
-from anno_drake.quintic_source import QuinticTrajectorySource
-from anno_drake.roles import BuildReplacement
+from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
+from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER, MotionLimits
+from anno_drake.arm.station import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.harness.progress import SimulationProgress
+from anno_drake.harness.roles import BuildReplacement
+from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
+from anno_drake.systems.quintic import QuinticTrajectory, time_quintic_trajectory
+from anno_drake.systems.quintic_source import QuinticTrajectorySource
 
 HOME = np.zeros(NUM_JOINTS)
 WAYPOINTS = np.array([
@@ -85,9 +85,9 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     Args:
         trajectory: default `MakeLab3Trajectory()`.
         source: a system (or a factory of one) for the trajectory role, see
-            `anno_drake.roles`: output `state`, [q; qdot] (12), optionally `acceleration` (6).
-            Default a `QuinticTrajectorySource` of the trajectory. The lab still measures at
-            the trajectory's via times.
+            `anno_drake.harness.roles`: output `state`, [q; qdot] (12), optionally
+            `acceleration` (6). Default a `QuinticTrajectorySource` of the trajectory. The lab
+            still measures at the trajectory's via times.
         position_gain: K (1/s) of the follower.
     """
     trajectory = trajectory or MakeLab3Trajectory()

@@ -11,14 +11,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput
 
-from anno_drake.arm import MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.cartesian_reference import CartesianReference, CartesianReferenceSource
-from anno_drake.harness import AdvanceWatched, WatchRoleOutput
-from anno_drake.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
-from anno_drake.kinematics import fk_batch
-from anno_drake.limits import NUM_JOINTS
-from anno_drake.progress import SimulationProgress
-from anno_drake.roles import BuildReplacement
+from anno_drake.arm.kinematics import fk_batch
+from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.harness.progress import SimulationProgress
+from anno_drake.harness.roles import BuildReplacement
+from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
+from anno_drake.systems.cartesian_reference import CartesianReference, CartesianReferenceSource
+from anno_drake.systems.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
 
 # Loggers sample every 5 ms: the figures (stops, drifts, peaks) change slowly on that scale.
 LOG_PERIOD = 5e-3
@@ -56,7 +56,7 @@ def MakeVelocityControlDiagram(
         reference: what the ee should do.
         gain: feedback gain of the built-in controller (0: open loop); ignored with `controller`.
         controller: a system (or a factory of one) for the controller role, see
-            `anno_drake.roles`: inputs `V_WE_desired` (6), optionally `X_WE_desired` (6),
+            `anno_drake.harness.roles`: inputs `V_WE_desired` (6), optionally `X_WE_desired` (6),
             `arm_state` (12); output `velocity_command` (6).
         meshcat: optional Meshcat instance.
 

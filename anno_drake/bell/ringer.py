@@ -1,13 +1,12 @@
-"""The Lab 5 state machine (`BellRinger`) and the obstacle watch (`CollisionMonitor`)."""
+"""The Lab 5 state machine (`BellRinger`)."""
 
 import bisect
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import GeometryId, QueryObject
 from pydrake.polynomial import Polynomial
 from pydrake.systems.framework import (
     BasicVector,
@@ -18,27 +17,20 @@ from pydrake.systems.framework import (
     InputPortIndex,
     LeafSystem,
     State,
-    ValueProducer,
 )
 from pydrake.systems.primitives import Adder, MatrixGain, PortSwitch, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from anno_drake.arm import ARM_MODEL_NAME
-from anno_drake.bell_planner import BellPlan, Segment
-from anno_drake.limits import NUM_JOINTS
+from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.bell.planner import BellPlan, Segment
 
 # The state machine needs far less than the plant's rate: in Lab 5 the ee stays within the
 # strike tolerance of B for about 0.44 s and of the bell for about 0.56 s at every visit, and
 # the motion does not wait for it: the command runs on into the next segment at its planned
 # time (see `_CalcVelocityCommand` and `MakeBellRinger`).
 DEFAULT_RINGER_PERIOD = 0.05
-# Distances change smoothly (the ee moves at most 0.26 m/s in Lab 5, 2.6 mm in 10 ms):
-# sampling them every 10 ms instead of 5 ms moves Lab 5's least clearance by about 1e-6 m.
-DEFAULT_MONITOR_PERIOD = 0.01
 # Position feedback (1/s) on the planned q, added to the planned joint velocity.
 DEFAULT_POSITION_GAIN = 20.0
-# The arm's links as `CollidedPair` names them.
-_ARM_LINK_LABELS = frozenset({"base"} | {f"link{i}" for i in range(1, 7)})
 
 
 class Mode(enum.IntEnum):
@@ -395,150 +387,3 @@ def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, en
     diagram = builder.Build()
     diagram.set_name("bell_ringer")
     return diagram
-
-
-@dataclass(frozen=True)
-class CollidedPair:
-    """A pair of geometries the monitor found in penetration.
-
-    Attributes:
-        names: the two geometries, as (arm link or scene part, the other), e.g.
-            ("link6", "table").
-        first_time: the first sample in penetration (s).
-        max_depth: the deepest penetration sampled (m, positive).
-        samples: how many samples found it in penetration.
-    """
-
-    names: tuple
-    first_time: float
-    max_depth: float
-    samples: int
-
-
-@dataclass(frozen=True)
-class MonitorStatus:
-    """What the collision monitor has seen (a snapshot of its record).
-
-    Attributes:
-        min_clearance: least signed distance arm-obstacle (m).
-        min_table_clearance: least signed distance of links 2 to 6 to the table (m).
-        penetrations: (time, geometry names, depth) of every sample with a negative distance.
-        samples: number of samples taken.
-        least_clearance: least signed distance over every monitored pair (m; negative in
-            penetration).
-        collided_pairs: a `CollidedPair` for each pair found in penetration, in the order
-            first found.
-
-    Distances are computed up to the monitor's range: a figure equal to it means no pair came
-    closer, and the true least distance is at least that.
-    """
-
-    min_clearance: float = math.inf
-    min_table_clearance: float = math.inf
-    penetrations: tuple = ()
-    samples: int = 0
-    least_clearance: float = math.inf
-    collided_pairs: tuple = ()
-
-
-@dataclass
-class _MonitorRecord:
-    """The monitor's running record, kept in its context (see `CollisionMonitor`)."""
-
-    min_clearance: float = math.inf
-    min_table_clearance: float = math.inf
-    penetrations: list = field(default_factory=list)
-    samples: int = 0
-    # Per pair of labels: [first time, deepest penetration, samples].
-    collided: dict = field(default_factory=dict)
-
-
-def _GeometryLabel(inspector, geometry_id: GeometryId) -> str:
-    """A readable name for a collision geometry: the arm's link it is on ("link6"), else the
-    scene part ("table", "obstacle")."""
-    model, _, local = inspector.GetName(geometry_id).rpartition("::")
-    if model == ARM_MODEL_NAME:
-        return inspector.GetName(inspector.GetFrameId(geometry_id)).rpartition("::")[2]
-    return model or local
-
-
-class CollisionMonitor(LeafSystem):
-    """Watches SceneGraph's signed distances between the arm and the scene during a simulation.
-
-    The monitor only observes: its samples are publish events, and its record lives in a cache
-    entry of its context that nothing invalidates, written by those events (the way Drake's
-    VectorLogSink keeps its log). An update event would do the same at about twice the cost
-    per sample (Drake copies and re-validates state around every update).
-
-    It records the least distance to the obstacle, to the table, and over every monitored pair
-    (the arm's own pairs, and its base and shoulder against the table, are filtered out of
-    SceneGraph), and each pair found in penetration (`CollidedPair`).
-
-    Ports:
-        input `query_object`: SceneGraph's query port.
-
-    Args:
-        obstacle_id: the obstacle's collision geometry (other pairs count as table pairs).
-        max_distance: distances beyond it are not computed (culling); the minimum is reported
-            as at most this.
-        period: sampling period (s).
-    """
-
-    def __init__(self, obstacle_id: GeometryId, max_distance: float = 0.05,
-                 period: float = DEFAULT_MONITOR_PERIOD):
-        super().__init__()
-        self._obstacle_id = obstacle_id
-        self._max_distance = float(max_distance)
-        self._query_port = self.DeclareAbstractInputPort(
-            "query_object", AbstractValue.Make(QueryObject())
-        )
-        self._record = self.DeclareCacheEntry(
-            "record",
-            ValueProducer(allocate=lambda: AbstractValue.Make(_MonitorRecord()),
-                          calc=lambda context, value: None),
-            prerequisites_of_calc={self.nothing_ticket()},
-        )
-        self.DeclarePeriodicPublishEvent(period, 0.0, self._Sample)
-
-    def _Record(self, context: Context) -> _MonitorRecord:
-        return self._record.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
-
-    def Status(self, context: Context) -> MonitorStatus:
-        """What the monitor has recorded in a context."""
-        record = self._Record(context)
-        pairs = tuple(CollidedPair(names, first, depth, count)
-                      for names, (first, depth, count) in record.collided.items())
-        return MonitorStatus(record.min_clearance, record.min_table_clearance,
-                             tuple(record.penetrations), record.samples,
-                             min(record.min_clearance, record.min_table_clearance), pairs)
-
-    def _Sample(self, context: Context) -> None:
-        record = self._Record(context)
-        query: QueryObject = self._query_port.Eval(context)
-        obstacle, table = self._max_distance, self._max_distance
-        for pair in query.ComputeSignedDistancePairwiseClosestPoints(self._max_distance):
-            distance = pair.distance
-            if pair.id_A == self._obstacle_id or pair.id_B == self._obstacle_id:
-                obstacle = min(obstacle, distance)
-            else:
-                table = min(table, distance)
-            if distance < 0:
-                self._RecordPenetration(record, query.inspector(), pair, context.get_time())
-        record.min_clearance = min(record.min_clearance, obstacle)
-        record.min_table_clearance = min(record.min_table_clearance, table)
-        record.samples += 1
-
-    def _RecordPenetration(self, record: _MonitorRecord, inspector, pair, now: float) -> None:
-        # Only in penetration, which a good run never is: the names cost nothing otherwise.
-        depth = -pair.distance
-        names = (inspector.GetName(pair.id_A), inspector.GetName(pair.id_B))
-        record.penetrations.append((now, names, depth))
-        labels = (_GeometryLabel(inspector, pair.id_A), _GeometryLabel(inspector, pair.id_B))
-        if labels[0] not in _ARM_LINK_LABELS and labels[1] in _ARM_LINK_LABELS:
-            labels = labels[::-1]  # the arm's link first
-        entry = record.collided.get(labels)
-        if entry is None:
-            record.collided[labels] = [now, depth, 1]
-        else:
-            entry[1] = max(entry[1], depth)
-            entry[2] += 1

@@ -9,17 +9,17 @@ linear velocity throughout; any drift of the ee origin is the controller's error
 import numpy as np
 from pydrake.systems.framework import System
 
-from anno_drake.cartesian_reference import AxisRotation, CartesianReference, ConeSweep
-from anno_drake.jacobian_controller import DEFAULT_GAIN
-from anno_drake.kinematics import fk, rotation_angle
-from anno_drake.limits import NUM_JOINTS
-from anno_drake.progress import SimulationProgress
-from anno_drake.velocity_control import (
+from anno_drake.arm.kinematics import fk, rotation_angle
+from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.harness.progress import SimulationProgress
+from anno_drake.labs.velocity import (
     MakeVelocityControlDiagram,
     MeasureClosedAndOpenLoop,
     SimulateVelocityLab,
     VelocityLabDiagram,
 )
+from anno_drake.systems.cartesian_reference import AxisRotation, CartesianReference, ConeSweep
+from anno_drake.systems.jacobian_controller import DEFAULT_GAIN
 
 HOME = np.zeros(NUM_JOINTS)
 FIXED_POINT = np.array([0.2289, 0.0, 0.454])

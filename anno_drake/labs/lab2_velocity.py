@@ -7,21 +7,21 @@ From home the ee origin moves along (1, 0, -1)/sqrt(2) with the speed profile of
 import numpy as np
 from pydrake.systems.framework import System
 
-from anno_drake.cartesian_reference import (
-    CartesianReference,
-    LinearMove,
-    PiecewiseLinearSpeed,
-)
-from anno_drake.jacobian_controller import DEFAULT_GAIN
-from anno_drake.kinematics import fk
-from anno_drake.limits import NUM_JOINTS
-from anno_drake.progress import SimulationProgress
-from anno_drake.velocity_control import (
+from anno_drake.arm.kinematics import fk
+from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.harness.progress import SimulationProgress
+from anno_drake.labs.velocity import (
     MakeVelocityControlDiagram,
     MeasureClosedAndOpenLoop,
     SimulateVelocityLab,
     VelocityLabDiagram,
 )
+from anno_drake.systems.cartesian_reference import (
+    CartesianReference,
+    LinearMove,
+    PiecewiseLinearSpeed,
+)
+from anno_drake.systems.jacobian_controller import DEFAULT_GAIN
 
 HOME = np.zeros(NUM_JOINTS)
 DIRECTION = np.array([1.0, 0.0, -1.0]) / np.sqrt(2.0)

@@ -8,8 +8,8 @@ named "station" in the simulated diagram, as every lab names it.
 
 import numpy as np
 
-from anno_drake.limits import NUM_JOINTS
-from anno_drake.progress import SimulationObserver
+from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.harness.progress import SimulationObserver
 
 STATION_NAME = "station"
 

@@ -10,18 +10,18 @@ import functools
 import math
 import re
 import reprlib
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
-from anno_drake.kinematics import UnreachablePoseError, ik_nearest, pose_to_transform
-from anno_drake.limits import NUM_JOINTS, MotionLimits
-from anno_drake.strike_bound import ComputeStrikeBound, StrikeBound
+from anno_drake.arm.kinematics import UnreachablePoseError, ik_nearest, pose_to_transform
+from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.bell.config import Lab5Scenario, ObstacleConfig
+from anno_drake.bell.strike_bound import ComputeStrikeBound, StrikeBound
 
-DEFAULT_SCENARIO_PATH = Path(__file__).resolve().parent.parent / "models" / "lab5_default.yaml"
+DEFAULT_SCENARIO_PATH = Path(__file__).resolve().parents[2] / "models" / "lab5_default.yaml"
 
 # Footprint of the arm's base box (m, half-widths about the base origin): an obstacle may not
 # stand on it.
@@ -32,70 +32,6 @@ BASE_HEIGHT = 0.13
 # The longest simulated time a scenario (or the command line) may ask for (s): an hour of the
 # task is hundreds of strikes; more is a typo, and an unbounded one would never finish.
 MAX_DURATION = 3600.0
-
-
-@dataclass
-class BellConfig:
-    """The bell: a sphere; a strike is the ee origin within tolerance of its centre.
-
-    Attributes:
-        center: [x, y, z] (m).
-        radius: (m).
-    """
-
-    center: list[float] = field(default_factory=lambda: [0.28, -0.24, 0.08])
-    radius: float = 0.015
-
-
-@dataclass
-class ObstacleConfig:
-    """The obstacle ("bottle"): an upright cylinder standing on the table.
-
-    Attributes:
-        center: centre of the cylinder [x, y, z] (m).
-        radius: (m).
-        height: (m).
-    """
-
-    center: list[float] = field(default_factory=lambda: [0.27, 0.0, 0.11])
-    radius: float = 0.03
-    height: float = 0.22
-
-
-@dataclass
-class Lab5Scenario:
-    """Everything the bell task depends on.
-
-    Attributes:
-        start_pose: ee pose A where the arm starts at rest, [x, y, z, roll, pitch, yaw].
-        waypoint_b: position of B [x, y, z] (m).
-        bell: the bell.
-        obstacle: the obstacle.
-        tool_rpy_at_b: tool orientation [roll, pitch, yaw] at B (rad).
-        tool_rpy_at_bell: tool orientation at the bell (rad).
-        free_tool_yaw: when true only the tool axis is prescribed at B and the bell; its turn
-            about that axis is free, so joint 6 need not move.
-        strike_tolerance: a strike is the ee origin within this distance of the bell centre,
-            the return within this distance of B (m).
-        clearance_margin: least distance kept between the arm and the obstacle, and between
-            links 2 to 6 and the table (m).
-        duration: simulated time (s).
-        limits: joint velocity and acceleration limits of the motion.
-    """
-
-    start_pose: list[float] = field(
-        default_factory=lambda: [0.2289, 0.0, 0.454, 1.57, 0.0, 0.0]
-    )
-    waypoint_b: list[float] = field(default_factory=lambda: [0.26, 0.15, 0.08])
-    bell: BellConfig = field(default_factory=BellConfig)
-    obstacle: ObstacleConfig = field(default_factory=ObstacleConfig)
-    tool_rpy_at_b: list[float] = field(default_factory=lambda: [1.57, 0.0, 0.0])
-    tool_rpy_at_bell: list[float] = field(default_factory=lambda: [1.57, 0.0, 0.0])
-    free_tool_yaw: bool = True
-    strike_tolerance: float = 0.005
-    clearance_margin: float = 0.010
-    duration: float = 100.0
-    limits: MotionLimits = field(default_factory=MotionLimits)
 
 
 class ScenarioError(ValueError):
@@ -451,7 +387,7 @@ def CheckLab5Scenario(scenario: Lab5Scenario) -> None:
 def _CheckingGeometry(obstacle: tuple):
     # Building the plant costs more than the rest of the load: a scene with the same obstacle
     # (most scenes keep the default) reuses it. Only the checks below use this geometry.
-    from anno_drake.lab5_scene import MakeLab5Geometry
+    from anno_drake.bell.scene import MakeLab5Geometry
 
     center, radius, height = obstacle
     scene = Lab5Scenario(obstacle=ObstacleConfig(list(center), radius, height))

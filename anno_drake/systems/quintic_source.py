@@ -2,7 +2,7 @@
 
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from anno_drake.quintic import QuinticTrajectory
+from anno_drake.systems.quintic import QuinticTrajectory
 
 
 class QuinticTrajectorySource(LeafSystem):

@@ -7,7 +7,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from anno_drake.kinematics import _pose_from_rows
+from anno_drake.arm.kinematics import _pose_from_rows
 
 
 class EePoseSensor(LeafSystem):

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 import numpy as np  # noqa: E402
 
-from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER  # noqa: E402
+from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER  # noqa: E402
 
 DPI = 110
 LIMIT_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
 
 # Modified DH table: alpha_{i-1}, a_{i-1}, d_i, and the joint offsets (theta_i = q_i + offset_i).
 MDH_ALPHA = np.array([0.0, np.pi / 2, 0.0, np.pi / 2, -np.pi / 2, np.pi / 2])

@@ -15,17 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from anno_drake import plots
-from anno_drake.arm import ARM_MODEL_NAME, MakeArmControlPlant
-from anno_drake.arm_trace import ArmTrace
-from anno_drake.kinematics import fk, fk_batch, pose_to_transform
-from anno_drake.limits import (
+from anno_drake.arm.kinematics import fk, fk_batch, pose_to_transform
+from anno_drake.arm.limits import (
     COURSE_ACCELERATION_LIMIT,
     COURSE_VELOCITY_LIMIT,
     HARDWARE_VELOCITY_LIMIT,
     NUM_JOINTS,
 )
-from anno_drake.visualization import (
+from anno_drake.arm.station import ARM_MODEL_NAME, MakeArmControlPlant
+from anno_drake.viz import plots
+from anno_drake.viz.arm_trace import ArmTrace
+from anno_drake.viz.recording import (
     DEFAULT_VIEW_DIRECTION,
     SECOND_MARKER_COLOR,
     START_MARKER_COLOR,
@@ -200,7 +200,7 @@ class Lab2Visuals(_VelocityLabVisuals):
     name = "lab2"
 
     def Plot(self, folder: Path) -> list[Path]:
-        from anno_drake.lab2_velocity import (
+        from anno_drake.labs.lab2_velocity import (
             DIRECTION,
             HOME,
             SEED_SIMULATED_STOP,
@@ -235,7 +235,7 @@ class Lab2Visuals(_VelocityLabVisuals):
         return written
 
     def Draw(self, meshcat) -> None:
-        from anno_drake.lab2_velocity import SEED_SIMULATED_STOP, THEORETICAL_STOP
+        from anno_drake.labs.lab2_velocity import SEED_SIMULATED_STOP, THEORETICAL_STOP
 
         DrawPath(meshcat, "planned_path", self.X_reference[:, :3, 3])
         DrawMarkers(meshcat, "targets", [THEORETICAL_STOP])
@@ -254,7 +254,7 @@ class Lab4Visuals(_VelocityLabVisuals):
         return X[:, :3, 3] + TOOL_POINT_DISTANCE * (X[:, :3, :3] @ TOOL_AXIS_IN_EE)
 
     def Plot(self, folder: Path) -> list[Path]:
-        from anno_drake.lab4_fixed_point import FIXED_POINT, SEED_MAX_DRIFT
+        from anno_drake.labs.lab4_fixed_point import FIXED_POINT, SEED_MAX_DRIFT
 
         folder = Path(folder)
         written = [self._joint_plot(folder, "Lab 4 - joints while the tool turns about the "
@@ -290,7 +290,7 @@ class Lab4Visuals(_VelocityLabVisuals):
         return written
 
     def Draw(self, meshcat) -> None:
-        from anno_drake.lab4_fixed_point import FIXED_POINT
+        from anno_drake.labs.lab4_fixed_point import FIXED_POINT
 
         planned = self._tool_points(self.X_reference)
         DrawPath(meshcat, "planned_tool_path", planned)
@@ -316,7 +316,7 @@ class Lab3Visuals:
         self.X = fk_batch(self.q)
 
     def Plot(self, folder: Path) -> list[Path]:
-        from anno_drake.lab3_trajectory import WAYPOINTS
+        from anno_drake.labs.lab3_trajectory import WAYPOINTS
 
         folder = Path(folder)
         via_times = list(self.trajectory.via_times())
@@ -346,7 +346,7 @@ class Lab3Visuals:
         return written
 
     def Draw(self, meshcat) -> None:
-        from anno_drake.lab3_trajectory import WAYPOINTS
+        from anno_drake.labs.lab3_trajectory import WAYPOINTS
 
         dense = np.linspace(self.trajectory.start_time(), self.trajectory.end_time(), 600)
         q_plan, _, _ = self.trajectory.value(dense)
@@ -383,7 +383,7 @@ class Lab5Visuals:
     def Clearances(self):
         """(times, obstacle clearance, table clearance) of the logged motion, from SceneGraph,
         every CLEARANCE_PERIOD."""
-        from anno_drake.lab5_scene import MakeLab5Geometry
+        from anno_drake.bell.scene import MakeLab5Geometry
 
         geometry = MakeLab5Geometry(self.scenario)
         step = max(1, int(round(self.CLEARANCE_PERIOD / np.median(np.diff(self.times)))))
@@ -392,8 +392,8 @@ class Lab5Visuals:
         return self.times[index], values[:, 0], values[:, 1]
 
     def Plot(self, folder: Path) -> list[Path]:
-        from anno_drake.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES
-        from anno_drake.scenario import ScenarioStrikeBound
+        from anno_drake.bell.scenario import ScenarioStrikeBound
+        from anno_drake.labs.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES
 
         folder = Path(folder)
         scenario = self.scenario

@@ -82,7 +82,7 @@ ROLES = {
                          "joint positions for the arm's position interface (rad)"),
         ),
         rate="its output is read at every 1 ms plant step (IkSystem samples at 100 Hz)",
-        reference="anno_drake.ik_system:IkSystem",
+        reference="anno_drake.systems.ik:IkSystem",
         factory_arguments={},
     ),
     "controller": Role(
@@ -99,7 +99,7 @@ ROLES = {
                          "joint velocities for the arm's velocity interface (rad/s)"),
         ),
         rate="its output is read at every 1 ms plant step and held over it",
-        reference="anno_drake.jacobian_controller:JacobianVelocityController",
+        reference="anno_drake.systems.jacobian_controller:JacobianVelocityController",
         factory_arguments={
             "velocity_limit": "per-joint speed limits (rad/s), 6 numbers",
             "gain": "the lab's feedback gain (1/s) from --gain",
@@ -114,7 +114,7 @@ ROLES = {
                          optional=True),
         ),
         rate="a function of time, read at every 1 ms plant step",
-        reference="anno_drake.quintic_source:QuinticTrajectorySource",
+        reference="anno_drake.systems.quintic_source:QuinticTrajectorySource",
         factory_arguments={
             "q_points": "joint waypoints (4, 6) from the lab's IK, rad",
             "velocity_limit": "per-joint speed limits (rad/s)",
@@ -137,7 +137,7 @@ ROLES = {
              "the lab",
         # (The built-in is MakeBellRinger: this state machine, its command passed through
         # Drake's C++ systems while on schedule.)
-        reference="anno_drake.bell_ringer:BellRinger",
+        reference="anno_drake.bell.ringer:BellRinger",
         factory_arguments={
             "plan": "the planner's BellPlan (approach, swing, targets)",
             "scenario": "the Lab5Scenario",

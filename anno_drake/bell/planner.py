@@ -29,11 +29,12 @@ from pydrake.planning import KinematicTrajectoryOptimization
 from pydrake.solvers import SnoptSolver, Solve, SolverOptions
 from pydrake.trajectories import BsplineTrajectory
 
-from anno_drake.kinematics import UnreachablePoseError, ik_nearest, pose_to_transform
-from anno_drake.lab5_scene import Lab5Geometry, MakeLab5Geometry
-from anno_drake.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
-from anno_drake.scenario import Lab5Scenario, ScenarioJointTargets
-from anno_drake.strike_bound import RestToRestTimes
+from anno_drake.arm.kinematics import UnreachablePoseError, ik_nearest, pose_to_transform
+from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
+from anno_drake.bell.config import Lab5Scenario
+from anno_drake.bell.scenario import ScenarioJointTargets
+from anno_drake.bell.scene import Lab5Geometry, MakeLab5Geometry
+from anno_drake.bell.strike_bound import RestToRestTimes
 
 # 32 cubic pieces: fine enough that the bang-bang optimum of the binding joint loses about
 # 1 ms a swing to the spline's smoothness (48 gains 0.4 ms); the approach loses a ramp of one

@@ -2,8 +2,8 @@
 
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
-from anno_drake.kinematics import ik_nearest, pose_to_transform
-from anno_drake.limits import NUM_JOINTS
+from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
+from anno_drake.arm.limits import NUM_JOINTS
 
 DEFAULT_IK_PERIOD = 0.01
 
