@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from lab5_scenes import OBSTACLE_BETWEEN
 
 from anno_drake.bell import planner as bell_planner
 from anno_drake.bell.config import Lab5Scenario
@@ -32,16 +33,8 @@ FINE_STEP = 1e-3
 
 SCENES = {
     "default": "{}",
-    # B and the bell moved, the obstacle on the straight line between them (as in test_lab5).
-    "obstacle between": """
-waypoint_b: [0.20, 0.20, 0.07]
-bell:
-  center: [0.32, -0.12, 0.10]
-obstacle:
-  center: [0.26, 0.04, 0.09]
-  radius: 0.025
-  height: 0.18
-""",
+    # B and the bell moved, the obstacle on the straight line between them.
+    "obstacle between": OBSTACLE_BETWEEN,
     # B and the bell moved, the obstacle moved aside, behind the arm.
     "obstacle behind": """
 waypoint_b: [0.22, 0.18, 0.09]

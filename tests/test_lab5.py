@@ -3,24 +3,13 @@
 import numpy as np
 import pytest
 from lab5_clearance import ClearanceJitter
+from lab5_scenes import OBSTACLE_BETWEEN
 
 from anno_drake.bell.config import Lab5Scenario
 from anno_drake.bell.scenario import LoadLab5Scenario, ScenarioJointTargets
 from anno_drake.bell.scene import MakeLab5Geometry
 from anno_drake.bell.strike_bound import ComputeStrikeBound
 from anno_drake.labs.lab5_bell import RunLab5
-
-# B, the bell and an obstacle elsewhere in reach, the obstacle on the straight line between B
-# and the bell.
-MOVED_SCENARIO = """
-waypoint_b: [0.20, 0.20, 0.07]
-bell:
-  center: [0.32, -0.12, 0.10]
-obstacle:
-  center: [0.26, 0.04, 0.09]
-  radius: 0.025
-  height: 0.18
-"""
 
 # The README: strikes within 1e-10 m of the bell centre, 4e-11 m at 2 ms (measured 4.2e-11 m on
 # the default scene): the arm is at the bell exactly at a step.
@@ -135,7 +124,7 @@ def test_default_scene_timing_against_spec_bound(default_results):
 
 
 def test_straight_path_would_collide_in_the_moved_scenario():
-    scenario = LoadLab5Scenario(data=MOVED_SCENARIO)
+    scenario = LoadLab5Scenario(data=OBSTACLE_BETWEEN)
     targets = ScenarioJointTargets(scenario)
     geometry = MakeLab5Geometry(scenario)
     clearances = [geometry.Clearances(targets["B"] + s * (targets["bell"] - targets["B"]))[0]
@@ -144,7 +133,7 @@ def test_straight_path_would_collide_in_the_moved_scenario():
 
 
 def test_moved_obstacle_is_avoided():
-    scenario = LoadLab5Scenario(data=MOVED_SCENARIO)
+    scenario = LoadLab5Scenario(data=OBSTACLE_BETWEEN)
     # Shortened to 20 s: two strikes show the swing both ways is collision-free.
     results = RunLab5(scenario, duration=20.0)
     assert results["strikes"] >= 2
