@@ -100,16 +100,8 @@ class Lab5Geometry:
     def Clearances(self, q, max_distance: float = 0.1) -> tuple[float, float]:
         """(least distance arm-obstacle, least distance arm-table) at q, from SceneGraph;
         distances beyond max_distance are reported as max_distance."""
-        self.plant.SetPositions(self.plant_context, q)
-        query = self.plant.get_geometry_query_input_port().Eval(self.plant_context)
-        obstacle, table = max_distance, max_distance
-        base = self.base_ids if self.base_pairs else ()
-        for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
-            if self.obstacle_id in (pair.id_A, pair.id_B):
-                obstacle = min(obstacle, pair.distance)
-            elif pair.id_A not in base and pair.id_B not in base:
-                table = min(table, pair.distance)
-        return obstacle, table
+        least = self.SceneClearances(q, max_distance)
+        return least["obstacle"], least["table"]
 
     def SceneClearances(self, q, max_distance: float = 0.1) -> dict[str, float]:
         """The least distances at q of the moving arm to each part of the scene, from SceneGraph.
