@@ -18,9 +18,11 @@ import anno_drake
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "anno_drake"
-# Bottom first. `cli` is a module at the package's top level; "" is the package itself, whose
-# `__init__` exports names lazily and imports none of the package's modules.
-LAYERS = ["arm", "systems", "bell", "harness", "labs", "viz", "cli"]
+# Bottom first. `cli` and `command` (the console script) are modules at the package's top
+# level. The package itself, whose `__init__` exports names lazily and imports none of the
+# package's modules, shares the top layer with `command`: only the console script may import
+# from it (its `__version__`).
+LAYERS = ["arm", "systems", "bell", "harness", "labs", "viz", "cli", "command"]
 
 
 def _ModuleName(path: Path) -> str:
@@ -35,7 +37,7 @@ def _Layer(module: str) -> int:
     """The layer of a module of the package; the package itself counts as the top."""
     parts = module.split(".")
     if len(parts) == 1:
-        return len(LAYERS)
+        return LAYERS.index("command")
     return LAYERS.index(parts[1])
 
 
