@@ -296,11 +296,11 @@ def test_run_too_short_is_a_value_error():
 
 
 def test_peak_ratios_of_a_single_sample():
-    from anno_drake.labs.lab5_bell import _peak_ratios
+    from anno_drake.labs.lab5_bell import peak_ratios
 
     state = np.zeros((12, 1))
     state[6, 0] = 0.3927
-    velocity, acceleration = _peak_ratios(np.array([0.0]), state, Lab5Scenario())
+    velocity, acceleration = peak_ratios(np.array([0.0]), state, Lab5Scenario())
     assert (velocity, acceleration) == (pytest.approx(0.5), 0.0)
 
 

@@ -272,8 +272,17 @@ def rotation_rpy(roll, pitch, yaw) -> np.ndarray:
     )
 
 
-def _rotation_rows(roll: float, pitch: float, yaw: float) -> list:
-    """Rz(yaw) Ry(pitch) Rx(roll) as rows of floats, for the per-step paths."""
+def rotation_rows(roll: float, pitch: float, yaw: float) -> list:
+    """The rotation of a pose's angles as rows of floats, for code that runs at every step.
+
+    No input checks and no numpy: a caller at every control step gets plain floats.
+
+    Args:
+        roll, pitch, yaw: the pose's angles (rad).
+
+    Returns:
+        R = Rz(yaw) Ry(pitch) Rx(roll) as three lists of three floats.
+    """
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
@@ -287,17 +296,33 @@ def _rotation_rows(roll: float, pitch: float, yaw: float) -> list:
 def _transform_from_pose(pose) -> np.ndarray:
     """pose_to_transform without input checks, for the per-step paths."""
     x, y, z, roll, pitch, yaw = (float(value) for value in pose)
-    R = _rotation_rows(roll, pitch, yaw)
+    R = rotation_rows(roll, pitch, yaw)
     return np.array([[*R[0], x], [*R[1], y], [*R[2], z], [0.0, 0.0, 0.0, 1.0]])
 
 
-def _pose_from_transform(X) -> np.ndarray:
-    """transform_to_pose without input checks, for the per-step paths."""
-    return np.array(_pose_from_rows(np.asarray(X, dtype=float)[:3].tolist()))
+def pose_from_transform(X) -> np.ndarray:
+    """`transform_to_pose` without input checks, for code that runs at every step.
+
+    Args:
+        X: a (4, 4) or (3, 4) transform whose rotation is orthonormal (not checked).
+
+    Returns:
+        The pose `[x, y, z, roll, pitch, yaw]` (m, rad), with `transform_to_pose`'s angle
+        conventions (pitch in [-pi/2, pi/2], yaw = 0 at gimbal lock).
+    """
+    return np.array(pose_from_rows(np.asarray(X, dtype=float)[:3].tolist()))
 
 
-def _pose_from_rows(rows) -> list:
-    """`_pose_from_transform` of the first three rows of a transform, as lists of floats."""
+def pose_from_rows(rows) -> list:
+    """`pose_from_transform` on plain floats, for code that runs at every step.
+
+    Args:
+        rows: the first three rows of a transform, each four floats (e.g. Drake's
+            `RigidTransform.GetAsMatrix34().tolist()`); not checked.
+
+    Returns:
+        `[x, y, z, roll, pitch, yaw]` as a list of floats (m, rad).
+    """
     (r00, r01, r02, x), (r10, r11, _, y), (r20, r21, _, z) = rows
     horizontal = math.hypot(r00, r10)
     pitch = math.atan2(-r20, horizontal)
@@ -334,7 +359,7 @@ def transform_to_pose(X) -> np.ndarray:
     unique; this returns yaw = 0 there. Compare orientations with `rotation_angle`, not by
     subtracting these angles.
     """
-    return _pose_from_transform(_as_transform(X, "X")[0])
+    return pose_from_transform(_as_transform(X, "X")[0])
 
 
 def rotation_angle(R_a, R_b) -> float:

@@ -7,7 +7,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from anno_drake.arm.kinematics import _pose_from_rows
+from anno_drake.arm.kinematics import pose_from_rows
 
 
 class EePoseSensor(LeafSystem):
@@ -31,7 +31,7 @@ class EePoseSensor(LeafSystem):
 
     def _CalcEePose(self, context, output: BasicVector) -> None:
         X_WB = self._query_port.Eval(context).GetPoseInWorld(self._frame_id)
-        output.SetFromVector(_pose_from_rows((X_WB @ self._X_BF).GetAsMatrix34().tolist()))
+        output.SetFromVector(pose_from_rows((X_WB @ self._X_BF).GetAsMatrix34().tolist()))
 
 
 def ee_transform(plant: MultibodyPlant, plant_context, frame: Frame) -> np.ndarray:

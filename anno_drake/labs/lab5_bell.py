@@ -162,7 +162,19 @@ def CountStrikes(times, positions, bell_center, waypoint_b, tolerance: float) ->
     return [tuple(strike) for strike in strikes]
 
 
-def _peak_ratios(times, state, scenario) -> tuple[float, float]:
+def peak_ratios(times, state, scenario) -> tuple[float, float]:
+    """The largest joint speed and acceleration of a logged run, as fractions of the limits.
+
+    Args:
+        times: the log's sample times (s), increasing.
+        state: the logged `[q; v]`, shape (12, samples) as Drake's logs keep it.
+        scenario: the Lab5Scenario whose `limits` the ratios are taken against.
+
+    Returns:
+        (max |v| / velocity limit, max |dv/dt| / acceleration limit) over every joint and
+        sample; the accelerations are finite differences of consecutive samples, and 0 for a
+        log of one sample.
+    """
     velocity_limit, acceleration_limit = scenario.limits.validated("limits")
     v = state[NUM_JOINTS:].T
     if len(times) < 2:
@@ -243,7 +255,7 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
         status = lab.ringer.Status(lab.ringer.GetMyContextFromRoot(context))
         ringer_strikes, on_schedule = len(status.strikes), status.on_schedule
     monitor = lab.monitor.Status(lab.monitor.GetMyContextFromRoot(context))
-    velocity_ratio, acceleration_ratio = _peak_ratios(log.sample_times(), log.data(), scenario)
+    velocity_ratio, acceleration_ratio = peak_ratios(log.sample_times(), log.data(), scenario)
     return {
         "strikes": len(strikes),
         "ringer_strikes": ringer_strikes,

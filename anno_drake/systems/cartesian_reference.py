@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from anno_drake.arm.kinematics import _pose_from_transform
+from anno_drake.arm.kinematics import pose_from_transform
 
 # The segments below are evaluated at every control step: their small rotations are worked out
 # in floats (numpy costs about a microsecond a call on 3 x 3 matrices).
@@ -241,7 +241,7 @@ class CartesianReferenceSource(LeafSystem):
     def _Evaluate(self, time: float):
         if time != self._last_time:
             X, V = self._reference.evaluate(time)
-            self._last_value = (_pose_from_transform(X), V)
+            self._last_value = (pose_from_transform(X), V)
             self._last_time = time
         return self._last_value
 

@@ -12,7 +12,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-from anno_drake.arm.kinematics import _rotation_rows
+from anno_drake.arm.kinematics import rotation_rows
 from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
 from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant
 
@@ -143,7 +143,7 @@ class JacobianVelocityController(LeafSystem):
             ).GetAsMatrix34().tolist()
             x, y, z, roll, pitch, yaw = np.asarray(pose_desired, dtype=float).tolist()
             K = self._gain
-            w = _rotation_error([row[:3] for row in X_WE], _rotation_rows(roll, pitch, yaw))
+            w = _rotation_error([row[:3] for row in X_WE], rotation_rows(roll, pitch, yaw))
             V += (K * w[0], K * w[1], K * w[2],
                   K * (x - X_WE[0][3]), K * (y - X_WE[1][3]), K * (z - X_WE[2][3]))
         # (An inverse instead of the SVD where J is well conditioned would save a third of this
