@@ -5,9 +5,13 @@ Every lab script takes the same options, from `MakeLabArgumentParser`:
 - `--json FILE`: the lab's figures as JSON (keys documented in each script);
 - `--quiet`: print nothing but errors (no report, no status line);
 - `--plots DIR`: PNG plots of the run (see `lab_visuals`);
-- `--meshcat`: a live Meshcat view on localhost (URL printed); the script waits for Enter
-  before it exits, and the run's recording can be replayed in the page;
+- `--meshcat`: a live Meshcat view on localhost (URL printed), paced to real time; the
+  script waits for Enter before it exits, and the run's recording can be replayed in the page;
+- `--realtime RATE`: with --meshcat, simulated seconds per wall second (default 1; 0 for as
+  fast as the machine goes);
 - `--record FILE.html`: a standalone replay of the run (Meshcat's recording, `StaticHtml`);
+- `--diagram FILE.svg`: the lab's block diagram (Drake's Graphviz text, drawn by Graphviz's
+  `dot`; see `anno_drake.viz.diagram_graph`);
 - `--use ROLE=module:Name` or `--use ROLE=path/to/file.py:Name`: run the lab with your own
   system for one of its roles (see `anno_drake.harness.roles`), measured and reported as usual.
 
@@ -86,11 +90,43 @@ def _AddOutputOptions(parser: argparse.ArgumentParser) -> None:
 def _AddViewingOptions(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("viewing")
     group.add_argument("--meshcat", action="store_true",
-                       help="show the run live in Meshcat (a page on localhost, URL printed); "
-                            "wait for Enter before exiting")
+                       help="show the run live in Meshcat (a page on localhost, URL printed) "
+                            "at real time; wait for Enter before exiting")
+    group.add_argument("--realtime", metavar="RATE", type=RealtimeRate,
+                       help="with --meshcat: simulated seconds per wall second (default "
+                            f"{DEFAULT_REALTIME_RATE:g}, real time; 0: as fast as possible; "
+                            "above 1: faster than real time)")
     group.add_argument("--record", metavar="FILE.html", type=Path,
                        help="write a standalone HTML replay of the run (opens offline in a "
-                            "browser)")
+                            "browser; it plays at real time)")
+    group.add_argument("--diagram", metavar="FILE.svg", type=Path,
+                       help="draw the lab's block diagram (its systems, ports and wires) into "
+                            "FILE (.svg, .png or .pdf); needs Graphviz's dot (Debian package "
+                            "graphviz)")
+
+
+# A live view plays at real time unless --realtime says otherwise.
+DEFAULT_REALTIME_RATE = 1.0
+
+
+def RealtimeRate(text: str) -> float:
+    """The argparse `type` of --realtime: a finite number >= 0 (0: as fast as possible).
+
+    Raises:
+        argparse.ArgumentTypeError: naming the value (argparse adds the option).
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate (a number >= 0), got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a rate: it must be a finite number >= 0 (1: real time, 0: as "
+            "fast as possible)")
+    return value
+
+
+RealtimeRate.__name__ = "rate"  # what argparse calls the type in its messages
 
 
 # The option groups every lab script takes, in the order --help shows them. A new shared
@@ -227,16 +263,29 @@ def CheckWritable(path: Path, option: str, folder: bool = False) -> str | None:
 
 
 def CheckOutputs(args: argparse.Namespace) -> str | None:
-    """Why one of a lab's outputs (--json, --record, --plots) cannot be written, or None."""
+    """Why one of a lab's outputs (--json, --record, --diagram, --plots) cannot be written,
+    or None."""
     files = [(option, getattr(args, name, None))
-             for option, name in (("--json", "json"), ("--record", "record"))]
+             for option, name in (("--json", "json"), ("--record", "record"),
+                                  ("--diagram", "diagram"))]
     files = [(option, Path(path)) for option, path in files if path is not None]
     for option, path in files:
         problem = CheckWritable(path, option)
         if problem:
             return problem
-    if len(files) == 2 and os.path.abspath(files[0][1]) == os.path.abspath(files[1][1]):
-        return f"--json and --record both name {files[0][1]}: give them different files"
+    for index, (option, path) in enumerate(files):
+        for other, other_path in files[index + 1:]:
+            if os.path.abspath(path) == os.path.abspath(other_path):
+                return f"{option} and {other} both name {path}: give them different files"
+    if getattr(args, "diagram", None) is not None:
+        from anno_drake.viz.diagram_graph import DiagramGraphProblem
+
+        problem = DiagramGraphProblem(args.diagram)
+        if problem:
+            return problem
+    if getattr(args, "realtime", None) is not None and not getattr(args, "meshcat", False):
+        return (f"--realtime {args.realtime:g} paces the live view: give --meshcat too (a "
+                "--record replay plays at real time)")
     plots = getattr(args, "plots", None)
     if plots is not None:
         return CheckWritable(Path(plots), "--plots", folder=True)
@@ -327,9 +376,20 @@ class LabSession:
             BeginRecording(self.meshcat, live=self.live)
             observers.append(RecordingTimeline(self.meshcat))
             if self.live:
+                from anno_drake.viz.recording import RealtimePacing
+
+                rate = getattr(args, "realtime", None)
+                observers.append(RealtimePacing(DEFAULT_REALTIME_RATE if rate is None
+                                                else rate))
                 observers.append(LiveTrail(self.meshcat))
                 self._Print(f"Meshcat: open {self.meshcat.web_url()} to watch the run",
                             always=True)
+        self._diagram_graph = None
+        if getattr(args, "diagram", None) is not None:
+            from anno_drake.viz.diagram_graph import DiagramGraphRecorder
+
+            self._diagram_graph = DiagramGraphRecorder()
+            observers.append(self._diagram_graph)
         if trace_period is not None and (args.plots is not None or self.meshcat is not None):
             from anno_drake.viz.arm_trace import ArmTrace
 
@@ -465,6 +525,7 @@ class LabSession:
         try:
             if self.args.json is not None:
                 WriteJson(self.args.json, json_results)
+            diagram_written = self._WriteDiagramGraph()
             self._WriteVisuals(make_visuals)
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr, flush=True)
@@ -473,7 +534,23 @@ class LabSession:
             print(f"error: cannot write {error.filename or 'an output'}: {error.strerror}",
                   file=sys.stderr, flush=True)
             return EXIT_BAD_INPUT
-        return 0
+        return 0 if diagram_written else EXIT_BAD_INPUT
+
+    def _WriteDiagramGraph(self) -> bool:
+        """Draws --diagram; False (the reason printed in one line) when dot failed."""
+        if self._diagram_graph is None:
+            return True
+        from anno_drake.viz.diagram_graph import DiagramGraphError
+
+        try:
+            path = self._diagram_graph.Write(self.args.diagram)
+        except DiagramGraphError as error:
+            # (the format and dot itself are checked before the run: only dot failing on the
+            # graph comes here, and the other outputs are still written)
+            print(f"error: {error}", file=sys.stderr, flush=True)
+            return False
+        self._Print(f"diagram: {path}")
+        return True
 
     def _WriteVisuals(self, make_visuals) -> None:
         visuals = make_visuals() if make_visuals is not None and self.wants_visuals else None

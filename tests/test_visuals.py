@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import matplotlib.image
@@ -24,9 +25,11 @@ from anno_drake.harness import progress as progress_module
 from anno_drake.harness.progress import SimulationObserver, SimulationProgress
 from anno_drake.labs import lab2_velocity, lab4_fixed_point
 from anno_drake.labs.lab1_kinematics import RunLab1
-from anno_drake.labs.lab2_velocity import MakeLab2Diagram
+from anno_drake.labs.lab2_velocity import HOME, MakeLab2Diagram
+from anno_drake.labs.velocity import MeasureClosedAndOpenLoop, SimulateVelocityLab
+from anno_drake.viz import diagram_graph
 from anno_drake.viz.lab_visuals import Lab1Visuals
-from anno_drake.viz.recording import CAMERA_FIELD_OF_VIEW, StartMeshcat
+from anno_drake.viz.recording import CAMERA_FIELD_OF_VIEW, RealtimePacing, StartMeshcat
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
@@ -104,6 +107,93 @@ def test_status_line_only_on_a_terminal(monkeypatch):
             assert text == ""
 
 
+def test_open_and_closed_loop_runs_are_labelled_apart(monkeypatch):
+    # Each run advanced 0.3 s (what is checked is the status line, not the figures).
+    monkeypatch.setattr(progress_module, "SHOW_AFTER", 0.0)
+    terminal = _Terminal()
+    progress = SimulationProgress(stream=terminal, chunk=0.1)
+    labels = []
+
+    def measure(lab, progress):
+        before = len(terminal.getvalue())
+        SimulateVelocityLab(lab, HOME, 0.3, progress)
+        drawn = {line.split(": [")[0] for line in terminal.getvalue()[before:].split("\r")
+                 if ": [" in line}
+        labels.append(drawn)
+
+    MeasureClosedAndOpenLoop(MakeLab2Diagram, measure, 1.0, progress=progress)
+    assert labels == [{"lab2, closed loop (K = 1)"}, {"lab2, open loop (K = 0)"}]
+    # After the pair the line names simulations by their diagrams again.
+    _, _, simulator = _lab2_simulator()
+    before = len(terminal.getvalue())
+    progress.AdvanceTo(simulator, 0.1)
+    assert terminal.getvalue()[before:].lstrip("\r").startswith("lab2: [")
+
+
+def test_realtime_pacing_waits_and_changes_nothing():
+    # 0.4 s of Lab 2 paced to real time takes at least 0.4 s of wall time, with the same logs.
+    lab, context, simulator = _lab2_simulator()
+    simulator.AdvanceTo(0.4)
+    plain = lab.loggers["state"].FindLog(context).data().copy()
+    lab, context, simulator = _lab2_simulator()
+    progress = SimulationProgress(stream=io.StringIO(), observers=[RealtimePacing(1.0)])
+    start = time.perf_counter()
+    progress.AdvanceTo(simulator, 0.4)
+    assert time.perf_counter() - start >= 0.4 * 0.98
+    assert simulator.get_target_realtime_rate() == 1.0
+    np.testing.assert_array_equal(lab.loggers["state"].FindLog(context).data(), plain)
+    with pytest.raises(ValueError, match="finite number >= 0, got -1"):
+        RealtimePacing(-1.0)
+
+
+@pytest.mark.parametrize("argv, rate", [
+    (["--meshcat"], 1.0),
+    (["--meshcat", "--realtime", "0"], 0.0),
+    (["--meshcat", "--realtime", "2.5"], 2.5),
+    (["--record", "replay.html"], None),  # nobody watches: as fast as possible
+])
+def test_live_view_is_paced_to_real_time_by_default(argv, rate, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    module = _script("lab1_kinematics")
+    args = module.MakeLabArgumentParser(module.__doc__).parse_args(["--quiet", *argv])
+    session = LabSession(args, stream=io.StringIO())
+    pacing = [item for item in session.progress.observers if isinstance(item, RealtimePacing)]
+    assert [item.rate for item in pacing] == ([] if rate is None else [rate])
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--meshcat", "--realtime", "-1"],
+     "argument --realtime: '-1' is not a rate: it must be a finite number >= 0"),
+    (["--meshcat", "--realtime", "inf"], "argument --realtime: 'inf' is not a rate"),
+    (["--meshcat", "--realtime", "nan"], "argument --realtime: 'nan' is not a rate"),
+    (["--meshcat", "--realtime", "fast"], "argument --realtime: expected a rate"),
+    (["--realtime", "2"], "--realtime 2 paces the live view: give --meshcat too"),
+    (["--diagram", "lab.dot"], "--diagram lab.dot: expected a file ending in .svg, .png, .pdf"),
+    (["--diagram", "lab.svg", "--record", "lab.svg"],
+     "--record and --diagram both name lab.svg"),
+])
+def test_viewing_options_refused_in_one_line(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    module = _script("lab1_kinematics")
+    with pytest.raises(SystemExit) as stopped:
+        module.MakeLabArgumentParser(module.__doc__).parse_args(argv)
+    assert stopped.value.code == 2
+    error = capsys.readouterr().err
+    assert message in error and error.count("\n") == 1, error
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_diagram_without_dot_is_refused_before_the_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(diagram_graph, "DotProgram", lambda: None)
+    module = _script("lab1_kinematics")
+    with pytest.raises(SystemExit) as stopped:
+        module.main(["--quiet", "--diagram", str(tmp_path / "lab1.svg")])
+    assert stopped.value.code == 2
+    error = capsys.readouterr().err
+    assert "Graphviz's 'dot' program is not installed" in error and "graphviz" in error
+    assert error.count("\n") == 1
+
+
 def test_timeline_lays_simulations_end_to_end():
     counter = _Counter()
     progress = SimulationProgress(stream=io.StringIO(), chunk=0.2, observers=[counter])
@@ -123,9 +213,11 @@ def lab1_outputs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("lab1")
     module = _script("lab1_kinematics")
     parser = module.MakeLabArgumentParser(module.__doc__)
-    args = parser.parse_args(["--quiet", "--json", str(folder / "lab1.json"),
-                              "--plots", str(folder / "plots"),
-                              "--record", str(folder / "lab1.html")])
+    argv = ["--quiet", "--json", str(folder / "lab1.json"), "--plots", str(folder / "plots"),
+            "--record", str(folder / "lab1.html")]
+    if diagram_graph.DotProgram() is not None:
+        argv += ["--diagram", str(folder / "lab1.svg")]
+    args = parser.parse_args(argv)
     session = LabSession(args, trace_period=module.TRACE_PERIOD)
     results = RunLab1(settle_time=0.5, meshcat=session.meshcat, progress=session.progress)
     visuals = Lab1Visuals(results, session.trace)
@@ -143,6 +235,12 @@ def test_lab1_outputs(lab1_outputs):
                               "orientation_error"} for entry in data["ik"])
     for name in ("lab1_joints", "lab1_ee_path", "lab1_errors"):
         _check_png(folder / "plots" / f"{name}.png")
+    if diagram_graph.DotProgram() is not None:
+        # The script's --diagram: both of Lab 1's diagrams (test_diagram_graph.py checks more).
+        svg = (folder / "lab1.svg").read_text()
+        assert svg.lstrip().startswith("<?xml") and "<svg" in svg
+        for name in ("name=lab1_joints", "name=lab1_pose", "name=ik", "name=station"):
+            assert name in svg, name
     html = (folder / "lab1.html").read_text()
     assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:2000].lower()
     assert "meshcat" in html.lower()

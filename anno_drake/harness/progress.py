@@ -12,7 +12,8 @@ observers `AdvanceTo` is the plain `simulator.AdvanceTo`.
 
 Several simulations advanced through one `SimulationProgress` (Lab 1's six commands, the
 closed- and open-loop runs of Labs 2 and 4) are laid end to end on one timeline: each observer
-is told the offset of the current simulation's time on it.
+is told the offset of the current simulation's time on it. The line names the simulation by its
+diagram's name, or by the label last given to `SetLabel` (Labs 2 and 4 label their two runs).
 """
 
 import sys
@@ -56,6 +57,7 @@ class SimulationProgress:
             isatty = getattr(self._stream, "isatty", None)
             enabled = bool(isatty and isatty())
         self._enabled = enabled
+        self._label = None
         self._simulator = None
         self._time_offset = 0.0
         self._last_redraw = -float("inf")
@@ -70,6 +72,11 @@ class SimulationProgress:
     def time_offset(self) -> float:
         """Where the current simulation's time zero sits on the shared timeline (s)."""
         return self._time_offset
+
+    def SetLabel(self, label: str | None) -> None:
+        """Names the simulations advanced from now on, on the status line (None: each by its
+        diagram's name)."""
+        self._label = label
 
     def AdvanceTo(self, simulator, end_time: float, total_time: float | None = None) -> None:
         """Advances `simulator` to `end_time` (simulated s) in chunks.
@@ -91,7 +98,7 @@ class SimulationProgress:
         if not self._enabled and not self.observers:
             simulator.AdvanceTo(end_time)
             return
-        label = simulator.get_system().get_name()
+        label = self._label if self._label is not None else simulator.get_system().get_name()
         total_time = end_time if total_time is None else total_time
         start = simulator.get_context().get_time()
         wall_start = time.perf_counter()

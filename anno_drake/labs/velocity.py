@@ -148,6 +148,18 @@ def MeasureClosedAndOpenLoop(make_diagram, measure, gain: float, controller=None
     Returns:
         (figures of the first run, figures of the open-loop run).
     """
-    closed = measure(make_diagram(gain=gain, controller=controller, meshcat=meshcat), progress)
-    open_loop = measure(make_diagram(gain=0.0), progress)
+    first = make_diagram(gain=gain, controller=controller, meshcat=meshcat)
+    # The two runs share their diagram's name: the status line tells them apart.
+    name = first.diagram.get_name()
+    kind = "your controller" if controller is not None else f"closed loop (K = {gain:g})"
+    try:
+        if progress is not None:
+            progress.SetLabel(f"{name}, {kind}")
+        closed = measure(first, progress)
+        if progress is not None:
+            progress.SetLabel(f"{name}, open loop (K = 0)")
+        open_loop = measure(make_diagram(gain=0.0), progress)
+    finally:
+        if progress is not None:
+            progress.SetLabel(None)
     return closed, open_loop

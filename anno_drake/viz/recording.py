@@ -79,6 +79,25 @@ class RecordingTimeline(SimulationObserver):
         self._meshcat.get_mutable_recording().set_start_time(-time_offset)
 
 
+class RealtimePacing(SimulationObserver):
+    """Paces every simulation it observes to `rate` simulated seconds per wall second, so that
+    a live view plays at the speed the arm moves (0: as fast as possible).
+
+    Without it a lab runs as fast as the machine allows, several times faster than real time
+    for most labs, too fast to follow in a live view. Pacing only makes the simulator wait:
+    what it computes is the same.
+    """
+
+    def __init__(self, rate: float = 1.0):
+        rate = float(rate)
+        if not (math.isfinite(rate) and rate >= 0.0):
+            raise ValueError(f"real-time rate must be a finite number >= 0, got {rate}")
+        self.rate = rate
+
+    def Begin(self, simulator, time_offset: float) -> None:
+        simulator.set_target_realtime_rate(self.rate)
+
+
 class LiveTrail(ArmTrace):
     """Draws the ee's trail so far in the live view after every chunk of simulation."""
 
