@@ -444,9 +444,10 @@ class LabSession:
             holds the script's exit status and the reason has been printed.
         """
         from anno_drake.harness.roles import (
-            DescribeRaised,
+            FormatRaised,
             RaisedIn,
             ReplacementError,
+            ReportAdaptations,
             RoleContractError,
         )
         from anno_drake.harness.watch import RoleFailure, SimulatedTimeOf
@@ -460,13 +461,17 @@ class LabSession:
                 kwargs[role_arguments.get(role, role)] = replacement
                 self._Print(f"{role}: {dict(item.split('=', 1) for item in self.args.use)[role]}"
                             " replaces the built-in")
-            return run(*args, meshcat=self.meshcat, progress=self.progress, **kwargs)
+            with ReportAdaptations(lambda note: self._Print(f"note: {note}")):
+                return run(*args, meshcat=self.meshcat, progress=self.progress, **kwargs)
         except KeyboardInterrupt as error:
             time = SimulatedTimeOf(error)
             at = f" at t = {time:.3f} s simulated" if time is not None else ""
             self._Fail(EXIT_INTERRUPTED, f"interrupted{at}. No figures: the run did not finish.")
         except ReplacementError as error:
-            self._Fail(EXIT_ROLE_ERROR, f"error: {error}")
+            replacement = (error.replacement if error.replacement is not None
+                           else replacements.get(error.role))
+            self._Fail(EXIT_ROLE_ERROR, "error: " + FormatRaised(
+                error.role, replacement, error.error, error.when))
         except RoleFailure as error:
             self._Fail(EXIT_ROLE_FAILURE, f"stopped: {error}. No figures: the run did not "
                        "finish.")
@@ -478,7 +483,7 @@ class LabSession:
                 time = SimulatedTimeOf(error)
                 when = (f"at t = {time:.3f} s simulated" if time is not None
                         else "while the lab was built")
-                self._Fail(EXIT_ROLE_ERROR, "error: " + DescribeRaised(
+                self._Fail(EXIT_ROLE_ERROR, "error: " + FormatRaised(
                     role, replacements[role], error, when))
             elif _IsPlanningError(error):
                 self._Fail(EXIT_BAD_INPUT, f"error: planning: {error}")

@@ -46,6 +46,21 @@ def _status(capsys, script, argv) -> tuple[int, str]:
     return status, _one_line(capsys.readouterr().err)
 
 
+def _raised(capsys, script, argv, user_file) -> tuple[int, str]:
+    """Runs a script whose replacement raises; returns (status, the `error:` line), checking
+    that every line after it is one of the replacement's own frames (`file:line in function`,
+    then its source line) and none is the library's."""
+    status = _script(script).main(argv)
+    text = capsys.readouterr().err
+    lines = text.strip().splitlines()
+    assert "Traceback" not in text and len(lines) >= 3, text
+    frames, sources = lines[1::2], lines[2::2]
+    assert len(frames) == len(sources), text
+    assert all(line.startswith("  ") and f"{user_file.name}:" in line for line in frames), text
+    assert all(line.startswith("    ") for line in sources), text
+    return status, lines[0]
+
+
 # 1. Times: finite, in range, more than a few plant steps.
 
 @pytest.mark.parametrize("script, argv, words", [
@@ -269,8 +284,8 @@ def roles_file(tmp_path):
 ])
 def test_role_that_raises_mid_run(capsys, tmp_path, roles_file, script, role, name, extra):
     out = tmp_path / "new" / "figures.json"
-    status, line = _status(capsys, script, ["--quiet", "--json", str(out), "--use",
-                                            f"{role}={roles_file}:{name}", *extra])
+    status, line = _raised(capsys, script, ["--quiet", "--json", str(out), "--use",
+                                            f"{role}={roles_file}:{name}", *extra], roles_file)
     assert status == cli.EXIT_ROLE_ERROR == 4
     assert line.startswith(f"error: the {role} replacement {name} raised KeyError: "
                            "'no such key' at t = 0.05"), line
@@ -279,8 +294,9 @@ def test_role_that_raises_mid_run(capsys, tmp_path, roles_file, script, role, na
 
 
 def test_factory_that_raises_while_the_lab_is_built(capsys, roles_file):
-    status, line = _status(capsys, "lab2_velocity.py", [
-        "--quiet", "--gain", "5", "--use", f"controller={roles_file}:FactoryThatRaises"])
+    status, line = _raised(capsys, "lab2_velocity.py", [
+        "--quiet", "--gain", "5", "--use", f"controller={roles_file}:FactoryThatRaises"],
+        roles_file)
     assert status == cli.EXIT_ROLE_ERROR
     assert ("the controller replacement FactoryThatRaises raised RuntimeError: cannot make a "
             "controller with gain 5.0 while the lab was built") in line

@@ -2,10 +2,13 @@
 stopped with a clear message and a non-zero status, before or during the run."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from lab_scripts import LoadScript
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def _script(name):
@@ -126,3 +129,122 @@ def test_misbehaving_controller_stops_the_run_with_a_report(tmp_path, capsys, so
 def test_bad_use_option(capsys, use, words):
     assert _script("lab2_velocity.py").main(["--quiet", "--use", use]) == 2
     assert words in capsys.readouterr().err
+
+
+RAISING = '''
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+def first_beyond(values):
+    return values[7]
+
+
+class Indexing(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("V_WE_desired", 6)
+        self._state = self.DeclareVectorInputPort("arm_state", 12)
+        self.DeclareVectorOutputPort("velocity_command", 6, self._Calc)
+
+    def _Calc(self, context, output):
+        q = self._state.Eval(context)[:6]
+        if context.get_time() >= 0.2:
+            first_beyond(q)
+        output.SetFromVector(np.zeros(6))
+
+
+class Multiplying(Indexing):
+    def _Calc(self, context, output):
+        J = np.eye(6)[:, :5]
+        output.SetFromVector(J @ self._state.Eval(context)[:6])
+
+
+class Constructing(Indexing):
+    def __init__(self):
+        super().__init__()
+        self._scale = 1.0 / 0.0
+
+
+def Factory(gain):
+    return {"gain": gain}["velocity_limit"]
+'''
+
+
+def _Shown(path) -> str:
+    """A file as the scripts name it: relative to the working folder when inside it."""
+    import os
+
+    relative = os.path.relpath(path)
+    return str(path) if relative.startswith("..") else relative
+
+
+def _Line(source: str, text: str) -> int:
+    """The line number of the only line of `source` that is `text` (stripped)."""
+    numbers = [number for number, line in enumerate(source.splitlines(), 1)
+               if line.strip() == text]
+    assert len(numbers) == 1, text
+    return numbers[0]
+
+
+@pytest.mark.parametrize("name, head, frames", [
+    ("Indexing", "IndexError: index 7 is out of bounds for axis 0 with size 6 at t = 0.200 s "
+     "simulated", [("_Calc", "first_beyond(q)"), ("first_beyond", "return values[7]")]),
+    ("Multiplying", "ValueError: matmul: Input operand 1 has a mismatch in its core dimension",
+     [("_Calc", "output.SetFromVector(J @ self._state.Eval(context)[:6])")]),
+    ("Constructing", "ZeroDivisionError: float division by zero while the lab was built",
+     [("__init__", "self._scale = 1.0 / 0.0")]),
+    ("Factory", "KeyError: 'velocity_limit' while the lab was built",
+     [("Factory", 'return {"gain": gain}["velocity_limit"]')]),
+])
+def test_an_exception_in_your_code_shows_your_frames_only(tmp_path, capsys, name, head, frames):
+    path = tmp_path / "raising.py"
+    path.write_text(RAISING)
+    out = tmp_path / "lab2.json"
+    status = _script("lab2_velocity.py").main(
+        ["--quiet", "--json", str(out), "--use", f"controller={path}:{name}"])
+    from anno_drake.cli import EXIT_BAD_INPUT, EXIT_ROLE_ERROR
+
+    assert status == EXIT_ROLE_ERROR != EXIT_BAD_INPUT  # (a contract error is EXIT_BAD_INPUT)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines[0].startswith(f"error: the controller replacement {name} raised {head}")
+    expected = []
+    for function, text in frames:
+        expected += [f"  {_Shown(path)}:{_Line(RAISING, text)} in {function}", f"    {text}"]
+    # The lab's, Drake's and numpy's frames are left out, and so is Python's own traceback.
+    assert lines[1:] == expected
+    assert not out.exists()
+
+
+def test_a_drake_trajectory_source_runs_lab3(tmp_path, capsys):
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from anno_drake.arm.limits import MotionLimits
+    from anno_drake.labs.lab3_trajectory import Lab3JointWaypoints, MakeLab3Trajectory
+
+    example = EXAMPLES / "trajectory_source.py"
+    out = tmp_path / "lab3.json"
+    status = _script("lab3_trajectory.py").main(
+        ["--json", str(out), "--use",
+         f"trajectory={example}:CubicSplineTrajectory"])
+    assert status == 0
+    printed = capsys.readouterr().out
+    assert ("its only output 'y0' (18) is taken as 'state' (entries 0-11) and 'acceleration' "
+            "(entries 12-17)") in printed
+    results = json.loads(out.read_text())
+    # The spline the example builds, made here again from the lab's own waypoints and times:
+    # the simulated peaks are its peaks (the built-in quintic's are 0.88 and 0.999).
+    spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        MakeLab3Trajectory().via_times(), Lab3JointWaypoints().T, np.zeros(6), np.zeros(6))
+    times = np.linspace(spline.start_time(), spline.end_time(), 20001)
+    velocity_limit, acceleration_limit = MotionLimits().validated("limits")
+    planned_velocity = max(np.max(np.abs(spline.EvalDerivative(t, 1).ravel()) / velocity_limit)
+                           for t in times)
+    planned_acceleration = max(
+        np.max(np.abs(spline.EvalDerivative(t, 2).ravel()) / acceleration_limit) for t in times)
+    assert results["max_velocity_ratio"] == pytest.approx(planned_velocity, rel=1e-3)
+    assert results["max_acceleration_ratio"] == pytest.approx(planned_acceleration, rel=1e-2)
+    assert planned_acceleration > 1.1  # (not the quintic's: above the course's limit)
+    # With its acceleration fed forward the arm passes the waypoints as closely as the
+    # built-in does.
+    assert max(entry["error"] for entry in results["waypoints"]) < 1e-7

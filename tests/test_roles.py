@@ -165,3 +165,102 @@ def test_describe_roles_lists_every_port():
         assert role.name in text
         for port in role.ports:
             assert f"'{port.name}'" in text
+
+
+def _Spline():
+    """A 6-joint cubic through four points, its values known from Drake's own polynomial."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    rng = np.random.default_rng(3)
+    q_points = rng.uniform(-0.5, 0.5, (4, 6))
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        [0.0, 1.0, 2.5, 4.0], q_points.T, np.zeros(6), np.zeros(6))
+
+
+def _Outputs(system, time):
+    context = system.CreateDefaultContext()
+    context.SetTime(time)
+    return {name: system.GetOutputPort(name).Eval(context)
+            for name in ("state", "acceleration") if system.HasOutputPort(name)}
+
+
+@pytest.mark.parametrize("order, taken", [
+    (1, "'y0' (12) is taken as 'state'"),
+    (2, "'y0' (18) is taken as 'state' (entries 0-11) and 'acceleration' (entries 12-17)"),
+])
+def test_trajectory_source_is_taken_under_its_own_port_name(order, taken):
+    from pydrake.systems.primitives import TrajectorySource
+
+    from anno_drake.harness.roles import OutputsRenamed, ReportAdaptations
+
+    spline = _Spline()
+    source = TrajectorySource(spline, output_derivative_order=order)
+    notes = []
+    with ReportAdaptations(notes.append):
+        system = BuildReplacement(source, "trajectory")
+    assert isinstance(system, OutputsRenamed) and system.system is source
+    assert len(notes) == 1 and taken in notes[0] and "no output 'state'" in notes[0]
+    for time in (0.3, 1.7, 3.2):
+        outputs = _Outputs(system, time)
+        np.testing.assert_allclose(outputs["state"], np.concatenate(
+            [spline.value(time).ravel(), spline.EvalDerivative(time, 1).ravel()]), atol=1e-12)
+        if order == 2:
+            np.testing.assert_allclose(outputs["acceleration"],
+                                       spline.EvalDerivative(time, 2).ravel(), atol=1e-12)
+        else:
+            assert "acceleration" not in outputs
+    # Outside a ReportAdaptations block nobody is told, and the system is still taken.
+    assert BuildReplacement(TrajectorySource(spline, output_derivative_order=order),
+                            "trajectory").HasOutputPort("state")
+    assert len(notes) == 1
+
+
+def test_a_single_output_of_another_size_is_refused_with_the_rule():
+    from pydrake.systems.primitives import TrajectorySource
+
+    source = TrajectorySource(_Spline(), output_derivative_order=0)
+    with pytest.raises(RoleContractError, match=r"no output port 'state'.*'y0' \(6\).*a "
+                       r"single output port of size 12 or 18 is taken under any name"):
+        BuildReplacement(source, "trajectory")
+
+
+class _TwoOutputs(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorOutputPort("q", 12, lambda context, output: output.SetZero())
+        self.DeclareVectorOutputPort("extra", 6, lambda context, output: output.SetZero())
+
+
+class _OwnTrajectory(LeafSystem):
+    """A trajectory of one's own with its output under another name and a method of its own."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorOutputPort("out", 12, lambda context, output: output.SetFromVector(
+            np.full(12, context.get_time())))
+
+    def via_times(self):
+        return [0.0, 1.0]
+
+
+def test_only_a_single_output_is_renamed():
+    # Two outputs, neither named as the role's: which one is meant is not guessed.
+    with pytest.raises(RoleContractError, match=r"no output port 'state'.*'q' \(12\), "
+                       r"'extra' \(6\)$"):
+        BuildReplacement(_TwoOutputs(), "trajectory")
+    # One output under another name: renamed, and the system's own methods stay reachable.
+    system = BuildReplacement(_OwnTrajectory, "trajectory")
+    assert system.via_times() == [0.0, 1.0]
+    np.testing.assert_array_equal(_Outputs(system, 0.25)["state"], np.full(12, 0.25))
+    # A system with the role's port names is left as it is.
+    built_in = QuinticTrajectorySource(MakeLab3Trajectory())
+    assert BuildReplacement(built_in, "trajectory") is built_in
+
+
+def test_a_controller_with_one_unnamed_output_keeps_its_inputs():
+    from pydrake.systems.primitives import MatrixGain
+
+    # A MatrixGain's ports are u0 and y0: the inputs are not renamed, so the contract still
+    # names the missing one.
+    with pytest.raises(RoleContractError, match=r"no input port 'V_WE_desired'.*'u0' \(6\)"):
+        BuildReplacement(MatrixGain(np.eye(6)), "controller")

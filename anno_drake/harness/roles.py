@@ -10,24 +10,37 @@ A replacement may also be given as a factory: a callable (a class, or a function
 system. The lab calls it with those of the role's `factory_arguments` that the callable's
 signature names (for example `velocity_limit` or `plan`), so a factory takes only what it needs.
 
+A system whose only output port has the size of the role's output but another name (Drake's
+`TrajectorySource` calls its output `y0`) is taken as it is: `AdaptOutputs` exports that port
+under the role's name, or splits it into the role's outputs when its size is theirs together
+(a `TrajectorySource` with `output_derivative_order=2` gives the trajectory role's `state` and
+`acceleration`), and says so through `ReportAdaptations`.
+
 `LoadReplacement("package.module:Name")` or `LoadReplacement("path/to/file.py:Name")` imports
 one, which is what the lab scripts' `--use ROLE=...` does; `CheckFactory` then checks, before
 anything is built, that the lab can call it. A factory that raises is reported as a
 `ReplacementError` naming the role, the exception and the line of the replacement's own file
-(`DescribeRaised`, which the scripts also use for an exception raised during the run).
+(`DescribeRaised`, which the scripts also use for an exception raised during the run);
+`FormatRaised` adds the frames of the user's own files (`UserFrames`), the part of the
+traceback that is theirs to fix.
 """
 
+import contextlib
 import importlib
 import importlib.util
 import inspect
+import linecache
 import os
 import re
 import sys
+import sysconfig
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from pydrake.systems.framework import PortDataType, System
+from pydrake.systems.framework import Diagram, DiagramBuilder, PortDataType, System
+from pydrake.systems.primitives import Demultiplexer
 
 
 @dataclass(frozen=True)
@@ -164,12 +177,17 @@ class ReplacementError(RuntimeError):
     Attributes:
         role: the role's name.
         error: the exception the replacement raised.
+        replacement: the object given for the role (the factory that raised).
+        when: when it raised, as the message says it ("while the lab was built").
     """
 
-    def __init__(self, message: str, role: str, error: BaseException):
+    def __init__(self, message: str, role: str, error: BaseException, replacement=None,
+                 when: str = "while the lab was built"):
         super().__init__(message)
         self.role = role
         self.error = error
+        self.replacement = replacement
+        self.when = when
 
 
 def CheckRole(system: System, role_name: str) -> None:
@@ -192,9 +210,13 @@ def CheckRole(system: System, role_name: str) -> None:
             if port.optional:
                 continue
             names = _port_names(system, port.direction)
+            hint = ""
+            if port.direction == "output" and system.num_output_ports() == 1:
+                sizes = " or ".join(str(size) for size in _AdaptableSizes(role))
+                hint = f" (a single output port of size {sizes} is taken under any name)"
             raise RoleContractError(
                 f"{label} has no {port.direction} port '{port.name}' ({port.size}: "
-                f"{port.meaning}); its {port.direction} ports: {names or 'none'}"
+                f"{port.meaning}); its {port.direction} ports: {names or 'none'}{hint}"
             )
         actual = (system.GetInputPort(port.name) if port.direction == "input"
                   else system.GetOutputPort(port.name))
@@ -216,6 +238,121 @@ def _port_names(system: System, direction: str) -> str:
     return ", ".join(f"'{port.get_name()}' ({port.size()})" for port in ports)
 
 
+def _AdaptableSizes(role: Role) -> list[int]:
+    """The sizes of a single output that `AdaptOutputs` takes for a role: its required outputs
+    together, and all its outputs together when some are optional."""
+    outputs = [port for port in role.ports if port.direction == "output"]
+    required = sum(port.size for port in outputs if not port.optional)
+    every = sum(port.size for port in outputs)
+    return [required] if every == required else [required, every]
+
+
+class OutputsRenamed(Diagram):
+    """A system whose single output port is exported under a role's output names.
+
+    Made by `AdaptOutputs`. The output goes out whole under one name, or split (a Drake
+    `Demultiplexer`) into consecutive parts, one for each name. Attributes the diagram does not
+    have are looked up on the wrapped system, so that the methods of a trajectory of one's own
+    stay reachable.
+
+    Attributes:
+        system: the wrapped system.
+        note: one line saying which port was taken as what.
+    """
+
+    def __init__(self, system: System, ports: list, note: str):
+        super().__init__()
+        builder = DiagramBuilder()
+        inner = builder.AddSystem(system)
+        output = inner.get_output_port(0)
+        if len(ports) == 1:
+            builder.ExportOutput(output, ports[0].name)
+        else:
+            split = builder.AddNamedSystem(
+                "split", Demultiplexer([port.size for port in ports]))
+            builder.Connect(output, split.get_input_port())
+            for index, port in enumerate(ports):
+                builder.ExportOutput(split.get_output_port(index), port.name)
+        for index in range(inner.num_input_ports()):
+            builder.ExportInput(inner.get_input_port(index),
+                                inner.get_input_port(index).get_name())
+        builder.BuildInto(self)
+        self.set_name(system.get_name())
+        self.system = system
+        self.note = note
+
+    def __getattr__(self, name: str):
+        system = self.__dict__.get("system")
+        if system is None:
+            raise AttributeError(name)
+        return getattr(system, name)
+
+
+# Who is told when AdaptOutputs renames a port (see ReportAdaptations).
+_ADAPTATION_LISTENERS: list[Callable[[str], None]] = []
+
+
+@contextlib.contextmanager
+def ReportAdaptations(listener: Callable[[str], None]):
+    """Within the block, `listener(note)` is called with one line each time `AdaptOutputs`
+    takes a port under another name (the scripts print it)."""
+    _ADAPTATION_LISTENERS.append(listener)
+    try:
+        yield
+    finally:
+        _ADAPTATION_LISTENERS.remove(listener)
+
+
+def AdaptOutputs(system: System, role_name: str) -> System:
+    """The system, or its single output exported under the role's output names.
+
+    A system that has none of the role's output ports but exactly one vector output port is
+    taken when that port's size is the role's required outputs together (it becomes them) or
+    all its outputs together (it is split into them, in the contract's order): for the
+    trajectory role a `TrajectorySource`'s `y0` of size 12 becomes `state`, and of size 18
+    (`output_derivative_order=2`) `state` and `acceleration`. Anything else is returned as it
+    is, for `CheckRole` to judge.
+
+    Args:
+        system: the replacement.
+        role_name: its role.
+
+    Returns:
+        `system` itself, or an `OutputsRenamed` around it (whose `note` is also passed to the
+        listeners of `ReportAdaptations`).
+    """
+    role = ROLES[role_name]
+    outputs = [port for port in role.ports if port.direction == "output"]
+    if (not isinstance(system, System) or system.num_output_ports() != 1
+            or any(system.HasOutputPort(port.name) for port in outputs)):
+        return system
+    port = system.get_output_port(0)
+    if port.get_data_type() != PortDataType.kVectorValued:
+        return system
+    required = [contract for contract in outputs if not contract.optional]
+    if port.size() == sum(contract.size for contract in required):
+        taken = required
+    elif port.size() == sum(contract.size for contract in outputs):
+        taken = outputs
+    else:
+        return system
+    label = f"the {role_name} replacement '{system.get_name() or type(system).__name__}'"
+    if len(taken) == 1:
+        what = f"'{taken[0].name}'"
+    else:
+        parts, start = [], 0
+        for contract in taken:
+            parts.append(f"'{contract.name}' (entries {start}-{start + contract.size - 1})")
+            start += contract.size
+        what = " and ".join(parts)
+    note = (f"{label} has no output '{taken[0].name}': its only output "
+            f"'{port.get_name()}' ({port.size()}) is taken as {what}")
+    adapted = OutputsRenamed(system, taken, note)
+    for listener in list(_ADAPTATION_LISTENERS):
+        listener(note)
+    return adapted
+
+
 def BuildReplacement(replacement, role_name: str, **available) -> System:
     """A checked system for a role from a system or a factory of one.
 
@@ -225,7 +362,11 @@ def BuildReplacement(replacement, role_name: str, **available) -> System:
         available: the lab's factory arguments; the callable gets those its signature names
             (all of them if it takes **kwargs).
 
+    Returns:
+        The system, its single output renamed to the role's when that fits (`AdaptOutputs`).
+
     Raises:
+        ReplacementError: when the factory raises.
         RoleContractError: when the result is not a System or its ports do not match.
     """
     if isinstance(replacement, System):
@@ -241,9 +382,9 @@ def BuildReplacement(replacement, role_name: str, **available) -> System:
         try:
             system = replacement(**arguments)
         except Exception as error:
-            raise ReplacementError(
-                DescribeRaised(role_name, replacement, error, "while the lab was built"),
-                role_name, error) from error
+            when = "while the lab was built"
+            raise ReplacementError(DescribeRaised(role_name, replacement, error, when),
+                                   role_name, error, replacement, when) from error
         if not isinstance(system, System):
             label = getattr(replacement, "__qualname__", None) or type(replacement).__name__
             raise RoleContractError(
@@ -254,6 +395,7 @@ def BuildReplacement(replacement, role_name: str, **available) -> System:
             f"the {role_name} replacement must be a System or a factory of one, got "
             f"{type(replacement).__name__}"
         )
+    system = AdaptOutputs(system, role_name)
     CheckRole(system, role_name)
     return system
 
@@ -437,6 +579,89 @@ def _short(path: str) -> str:
     except ValueError:
         return path
     return relative if not relative.startswith("..") else path
+
+
+def _LibraryFolders() -> list[Path]:
+    """The folders whose code is not the user's: this package and the project's scripts,
+    pydrake, the standard library and installed packages."""
+    package = Path(__file__).resolve().parents[1]
+    folders = [package, package.parent / "diagrams", package.parent / "benchmarks"]
+    pydrake = sys.modules.get("pydrake")
+    if getattr(pydrake, "__file__", None):
+        folders.append(Path(pydrake.__file__).resolve().parent)
+    paths = sysconfig.get_paths()
+    folders += [Path(paths[key]).resolve() for key in ("stdlib", "platstdlib", "purelib",
+                                                       "platlib") if paths.get(key)]
+    return folders
+
+
+def _IsUserFile(filename: str, library: list[Path]) -> bool:
+    if not filename or filename.startswith("<"):
+        return False  # (generated code: <frozen importlib._bootstrap>, <string>)
+    path = Path(os.path.abspath(filename))
+    try:
+        path = path.resolve()
+    except OSError:
+        pass
+    return not any(path.is_relative_to(folder) for folder in library)
+
+
+# A frame quoted in an exception's message: file, line and, when given, the function.
+_QUOTED_FRAME_IN = re.compile(r'File "([^"]+)", line (\d+)(?:, in ([^\s]+))?')
+
+
+def UserFrames(error: BaseException) -> list[traceback.FrameSummary]:
+    """The frames of an exception's traceback that are in the user's own files, outermost
+    first: those outside this package, the project's scripts, pydrake, the standard library
+    and installed packages (numpy's own frames are left out too). When the traceback has none
+    (an exception passed through C++ as text), the frames quoted in its message."""
+    library = _LibraryFolders()
+    frames = [frame for frame in traceback.extract_tb(error.__traceback__)
+              if _IsUserFile(frame.filename, library)]
+    if frames:
+        return frames
+    quoted = []
+    for filename, line, name in _QUOTED_FRAME_IN.findall(str(error)):
+        if _IsUserFile(filename, library):
+            source = linecache.getline(filename, int(line)).strip()
+            quoted.append(traceback.FrameSummary(filename, int(line), name or "?",
+                                                 line=source or None))
+    return quoted
+
+
+# The most frames FormatUserFrames shows (the innermost; deep recursion is cut short).
+MAX_USER_FRAMES = 10
+
+
+def FormatUserFrames(error: BaseException) -> list[str]:
+    """The user's own frames of an exception (`UserFrames`) as lines to print, two a frame
+    (`file:line in function`, then the source line), innermost last, like a traceback."""
+    frames = UserFrames(error)
+    lines = []
+    if len(frames) > MAX_USER_FRAMES:
+        lines.append(f"  ... {len(frames) - MAX_USER_FRAMES} earlier frames of your code")
+        frames = frames[-MAX_USER_FRAMES:]
+    for frame in frames:
+        lines.append(f"  {_short(frame.filename)}:{frame.lineno} in {frame.name}")
+        if frame.line:
+            lines.append(f"    {frame.line.strip()}")
+    return lines
+
+
+def FormatRaised(role_name: str, replacement, error: BaseException, when: str) -> str:
+    """What the scripts print for a replacement that raised: the `DescribeRaised` line, which
+    ends at the innermost line of the replacement's file, and then the user's own frames from
+    the outermost in (`FormatUserFrames`).
+
+    Args:
+        role_name: the role.
+        replacement: the object given for it (a system, a class or a function).
+        error: what it raised.
+        when: e.g. "while the lab was built" or "at t = 0.500 s simulated".
+    """
+    frames = FormatUserFrames(error)
+    head = DescribeRaised(role_name, replacement, error, when)
+    return "\n".join([head, *frames])
 
 
 def RaisedIn(error: BaseException, replacement) -> bool:
