@@ -9,7 +9,7 @@ from pydrake.trajectories import BsplineTrajectory
 from anno_drake.arm.kinematics import fk
 from anno_drake.bell.monitor import CollisionMonitor
 from anno_drake.bell.planner import BellPlan, Segment
-from anno_drake.bell.ringer import BellRinger, Mode
+from anno_drake.bell.ringer import BellRinger, BellRingerConfig, Mode
 
 BELL = np.array([0.28, -0.24, 0.08])
 B = np.array([0.26, 0.15, 0.08])
@@ -112,7 +112,8 @@ def test_done_finishes_the_segment_then_holds_still():
 
 def test_command_is_planned_velocity_plus_feedback():
     plan = _plan()
-    ringer = BellRinger(plan, BELL, B, TOLERANCE, end_time=10.0, position_gain=3.0)
+    ringer = BellRinger(plan, BELL, B, TOLERANCE, end_time=10.0,
+                        config=BellRingerConfig(position_gain=3.0))
     context = ringer.CreateDefaultContext()
     q = np.full(6, 0.02)
     ringer.GetInputPort("ee_pose").FixValue(context, [*AWAY, 0, 0, 0])
@@ -153,3 +154,72 @@ def test_collision_monitor_matches_scene_geometry():
     assert status.penetrations and all(depth > 0 for _, _, depth in status.penetrations)
     assert any("obstacle" in names for _, names, _ in status.penetrations)
     assert fk(q_inside)[2, 3] < scenario.obstacle.height  # the ee is low, beside the bottle
+
+
+def test_state_machine_samples_every_visit_several_times():
+    # DEFAULT_RINGER_PERIOD is chosen against how long the ee stays within the strike
+    # tolerance of B and of the bell at each visit in the default scene (two halves: the end of
+    # one swing and the start of the next), measured here on the planned path by fk.
+    from anno_drake.arm.kinematics import fk_batch
+    from anno_drake.bell.config import Lab5Scenario
+    from anno_drake.bell.planner import PlanBellRinging
+    from anno_drake.bell.ringer import DEFAULT_RINGER_PERIOD
+
+    scenario = Lab5Scenario()
+    swing = PlanBellRinging(scenario).swing
+    times = np.linspace(0.0, swing.duration, 20001)
+    p = fk_batch(np.array([swing.value(t) for t in times]))[:, :3, 3]
+    tolerance = scenario.strike_tolerance
+    near_b = np.linalg.norm(p - scenario.waypoint_b, axis=1) <= tolerance
+    near_bell = np.linalg.norm(p - scenario.bell.center, axis=1) <= tolerance
+    # The swing leaves B once and arrives at the bell once.
+    assert near_b[0] and near_bell[-1] and np.count_nonzero(np.diff(near_b.astype(int))) == 1
+    dwell_b = 2.0 * times[np.argmin(near_b)]
+    dwell_bell = 2.0 * (swing.duration - times[len(times) - np.argmin(near_bell[::-1])])
+    assert dwell_b >= 8 * DEFAULT_RINGER_PERIOD and dwell_bell >= 8 * DEFAULT_RINGER_PERIOD
+    # And a visit is not a stop: the swing is under way within a second of B and the bell.
+    assert dwell_b < 1.0 and dwell_bell < 1.0
+
+
+def test_command_source_port_is_chosen_by_the_constructor():
+    from pydrake.systems.framework import InputPortIndex
+
+    from anno_drake.bell.ringer import CommandSourcePort
+
+    assert not BellRinger(_plan(), BELL, B, TOLERANCE, end_time=10.0).HasOutputPort(
+        "command_source")
+    source = CommandSourcePort(nominal=InputPortIndex(0), own=InputPortIndex(1))
+    ringer = BellRinger(_plan(), BELL, B, TOLERANCE, end_time=10.0, command_source=source)
+    context = ringer.CreateDefaultContext()
+    ringer.GetInputPort("arm_state").FixValue(context, np.zeros(12))
+    ringer.GetInputPort("ee_pose").FixValue(context, [*AWAY, 0.0, 0.0, 0.0])
+    port = ringer.GetOutputPort("command_source")
+    assert port.Eval(context) == InputPortIndex(0)  # on schedule
+    # The approach ends at 1 s with the ee away from B: off schedule, the ringer's own command.
+    Simulator(ringer, context).AdvanceTo(1.2)
+    assert not ringer.Status(context).on_schedule
+    assert port.Eval(context) == InputPortIndex(1)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: BellRingerConfig(period=0.0), "period must be a positive number, got 0.0"),
+    (lambda: BellRingerConfig(period=float("nan")), "period must be a positive number, got nan"),
+    (lambda: BellRingerConfig(position_gain=-1.0),
+     "position_gain must be a number >= 0, got -1.0"),
+    (lambda: BellRingerConfig(position_gain="20"), "position_gain must be a number >= 0, got '20'"),
+    (lambda: BellRinger(_plan(), BELL, B, 0.0, end_time=1.0),
+     "tolerance must be a positive number, got 0.0"),
+    (lambda: BellRinger(_plan(), BELL, B, TOLERANCE, end_time=float("inf")),
+     "end_time must be a number >= 0, got inf"),
+    (lambda: BellRinger(_plan(), BELL, B, TOLERANCE, end_time=1.0, command_hold=-1e-3),
+     "command_hold must be a positive number, got -0.001"),
+    (lambda: BellRinger(_plan(), BELL[:2], B, TOLERANCE, end_time=1.0),
+     r"bell_center must be 3 finite numbers \(m\), got array\(\[ 0.28, -0.24\]\)"),
+    (lambda: BellRinger(_plan(), BELL, [0.26, float("nan"), 0.08], TOLERANCE, end_time=1.0),
+     r"waypoint_b must be 3 finite numbers \(m\), got \[0.26, nan, 0.08\]"),
+    (lambda: BellRinger(_plan(), BELL, B, TOLERANCE, end_time=1.0, config={"period": 0.05}),
+     "config must be a BellRingerConfig, got dict"),
+])
+def test_bad_settings_are_one_line_errors_naming_the_field(make, message):
+    with pytest.raises(ValueError, match=f"^{message}$"):
+        make()

@@ -19,10 +19,11 @@ from anno_drake.bell.planner import AlignPlanToSteps, BellPlan, Segment
 from anno_drake.bell.ringer import (
     DEFAULT_RINGER_PERIOD,
     BellRinger,
+    BellRingerConfig,
     MakeBellRinger,
     Mode,
-    _SegmentCommand,
 )
+from anno_drake.bell.ringer_command import SegmentCommand
 
 BELL = np.array([0.28, -0.24, 0.08])
 B = np.array([0.26, 0.15, 0.08])
@@ -74,8 +75,8 @@ def _direct(segment: Segment, t: float, step: float, gain: float) -> np.ndarray:
 def test_segment_command_rebuilds_the_cubic_plan(reverse):
     segment = _cubic(np.zeros(6), np.full(6, 0.4), 3.7)
     segment = segment.Reversed() if reverse else segment
-    command = _SegmentCommand(segment, 1e-3, 20.0)
-    assert command._coefficients is not None  # the one-cubic-per-piece path
+    command = SegmentCommand(segment, 1e-3, 20.0)
+    assert command.is_piecewise_cubic  # the one-cubic-per-piece path
     breaks, _ = segment.pieces()
     # In a piece's last step the command runs the piece on, where the written-out form mixes
     # in the next piece (their jerks differ): compared outside those steps.
@@ -95,8 +96,8 @@ def test_segment_command_rebuilds_the_cubic_plan(reverse):
 def test_segment_command_falls_back_where_the_plan_has_corners():
     points = [np.zeros(6), np.full(6, 0.3), np.full(6, 0.1), np.full(6, 0.5)]
     segment = _polyline(points, 3.0)
-    command = _SegmentCommand(segment, 1e-3, 20.0)
-    assert command._coefficients is None  # checked, and evaluated term by term instead
+    command = SegmentCommand(segment, 1e-3, 20.0)
+    assert not command.is_piecewise_cubic  # checked, and evaluated term by term instead
     for t in np.linspace(0.0, 3.0 - 1e-3, 97):
         np.testing.assert_allclose(command(t), _direct(segment, t, 1e-3, 20.0), atol=1e-15)
     # In its last step the segment is run on at its final speed (0.4 rad/s), not stopped.
@@ -153,7 +154,8 @@ def _drive_bell_ringer(plan, positions, end_time=100.0, gain=20.0):
     """Runs MakeBellRinger's diagram with the ee placed by hand: `positions` is a list of
     (from time, ee position). Yields (t, the diagram's command, the state machine's own
     command, its status) every 10 ms."""
-    diagram = MakeBellRinger(plan, BELL, B, TOLERANCE, end_time=end_time, position_gain=gain)
+    diagram = MakeBellRinger(plan, BELL, B, TOLERANCE, end_time=end_time,
+                             config=BellRingerConfig(position_gain=gain))
     ringer = diagram.GetSubsystemByName("state_machine")
     context = diagram.CreateDefaultContext()
     ringer_context = ringer.GetMyContextFromRoot(context)
@@ -243,7 +245,7 @@ def test_aligned_plan_is_on_the_step_grid_and_the_same_path(step):
     # The rest is a piece of its own, and the command still one cubic per piece.
     breaks, _ = aligned.approach.pieces()
     assert breaks[0] == 0.0 and breaks[1] == pytest.approx(rest)
-    assert _SegmentCommand(aligned.approach, step, 20.0)._coefficients is not None
+    assert SegmentCommand(aligned.approach, step, 20.0).is_piecewise_cubic
 
 
 def test_aligning_an_aligned_plan_changes_nothing():

@@ -1,13 +1,12 @@
-"""The Lab 5 state machine (`BellRinger`)."""
+"""The Lab 5 state machine (`BellRinger`) and the bell_ringer role as Lab 5 runs it
+(`MakeBellRinger`)."""
 
-import bisect
 import enum
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.polynomial import Polynomial
 from pydrake.systems.framework import (
     BasicVector,
     Context,
@@ -22,15 +21,73 @@ from pydrake.systems.primitives import Adder, MatrixGain, PortSwitch, Trajectory
 from pydrake.trajectories import PiecewisePolynomial
 
 from anno_drake.arm.limits import NUM_JOINTS
-from anno_drake.bell.planner import BellPlan, Segment
+from anno_drake.bell.planner import BellPlan
+from anno_drake.bell.ringer_command import PlannedCommand, SegmentCommand
 
 # The state machine needs far less than the plant's rate: in Lab 5 the ee stays within the
-# strike tolerance of B for about 0.44 s and of the bell for about 0.56 s at every visit, and
-# the motion does not wait for it: the command runs on into the next segment at its planned
-# time (see `_CalcVelocityCommand` and `MakeBellRinger`).
+# strike tolerance of B and of the bell for several of its periods at every visit
+# (tests/test_bell_ringer.py), and the motion does not wait for it: the command runs on into
+# the next segment at its planned time (see `_CalcVelocityCommand` and `MakeBellRinger`).
 DEFAULT_RINGER_PERIOD = 0.05
 # Position feedback (1/s) on the planned q, added to the planned joint velocity.
 DEFAULT_POSITION_GAIN = 20.0
+# The plant step (s) a command is held over when none is given: the arm station's default.
+DEFAULT_COMMAND_HOLD = 1e-3
+
+
+@dataclass(frozen=True)
+class BellRingerConfig:
+    """The state machine's own settings (what the lab gives every bell ringer, the plan, the
+    task's points, tolerance and end time and the plant's step, are constructor arguments).
+
+    Attributes:
+        period: the state machine's update period (s), positive.
+        position_gain: K (1/s), the feedback on the planned joint positions, >= 0.
+    """
+
+    period: float = DEFAULT_RINGER_PERIOD
+    position_gain: float = DEFAULT_POSITION_GAIN
+
+    def __post_init__(self):
+        _CheckNumber("period", self.period, positive=True)
+        _CheckNumber("position_gain", self.position_gain, positive=False)
+
+
+@dataclass(frozen=True)
+class CommandSourcePort:
+    """Asks a `BellRinger` for an output `command_source` that drives a PortSwitch.
+
+    Attributes:
+        nominal: the switch's input that carries the nominal command (chosen while every
+            segment has started on schedule).
+        own: the switch's input that carries the ringer's own `velocity_command` (chosen
+            otherwise).
+    """
+
+    nominal: InputPortIndex
+    own: InputPortIndex
+
+
+def _CheckNumber(name: str, value, positive: bool) -> float:
+    """`value` as a float, or a one-line ValueError naming `name`: finite, and > 0 (positive)
+    or >= 0."""
+    is_number = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(
+        value, bool)
+    if not (is_number and math.isfinite(value) and (value > 0 if positive else value >= 0)):
+        what = "a positive number" if positive else "a number >= 0"
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    return float(value)
+
+
+def _CheckPoint(name: str, point) -> list:
+    """A point as three floats, or a one-line ValueError naming `name`."""
+    try:
+        values = np.asarray(point, dtype=float)
+    except (TypeError, ValueError):
+        values = None
+    if values is None or values.shape != (3,) or not np.all(np.isfinite(values)):
+        raise ValueError(f"{name} must be 3 finite numbers (m), got {point!r}")
+    return values.tolist()
 
 
 class Mode(enum.IntEnum):
@@ -73,93 +130,6 @@ def _distance(p, point) -> float:
     return math.sqrt((p[0] - point[0]) ** 2 + (p[1] - point[1]) ** 2 + (p[2] - point[2]) ** 2)
 
 
-class _SegmentCommand:
-    """A planned segment's share of the velocity command as a function of the time t since the
-    segment's start: the plan's mean velocity over the step h the command is held for,
-    (q_plan(t + h) - q_plan(t)) / h, plus K q_plan(t).
-
-    For the planner's cubic (and any C1 piecewise polynomial of degree <= 3) this is one cubic
-    per piece, qdot + (h/2) qddot + (h^2/6) qdddot + K q_plan, rebuilt from the plan's values
-    and velocities at the breaks (cubic Hermite interpolation reproduces each piece) and
-    evaluated by Horner's rule, instead of B-spline evaluations through Drake a step; in the
-    last step of a piece it runs the piece on. Other segments are evaluated as written above.
-    """
-
-    def __init__(self, segment: Segment, step: float, gain: float):
-        self.segment = segment
-        self.duration = segment.duration
-        self._step, self._gain = float(step), float(gain)
-        # After its end the segment holds its last point at rest.
-        self.held = (gain * segment.value(segment.duration)).tolist()
-        self._breaks, self._coefficients = self._Cubics()
-        if self._coefficients is not None:
-            # Per piece, per joint (c0, c1, c2, c3) as floats: Horner's rule on six joints in
-            # Python costs less than numpy's calls on 6-vectors.
-            self._pieces = [[tuple(joint) for joint in piece.tolist()]
-                            for piece in self._coefficients]
-
-    def _Direct(self, t: float) -> np.ndarray:
-        segment, h = self.segment, self._step
-        value = segment.value(t)
-        if t + h <= self.duration:
-            mean_velocity = (segment.value(t + h) - value) / h
-        else:
-            # The last step runs on past the end (into the next segment, or a hold): to second
-            # order, as the segment would go on.
-            mean_velocity = segment.velocity(t) + 0.5 * h * segment.acceleration(t)
-        return mean_velocity + self._gain * value
-
-    def _Cubics(self):
-        """(the breaks, the command's coefficients per piece (pieces, 6, 4), lowest power
-        first) or (None, None) where the segment is not such a polynomial."""
-        breaks, degree = self.segment.pieces()
-        if degree > 3 or len(breaks) < 2:
-            return None, None
-        h, K = self._step, self._gain
-        coefficients = []
-        for t0, t1 in zip(breaks[:-1], breaks[1:]):
-            span = t1 - t0
-            p0, p1 = self.segment.value(t0), self.segment.value(t1)
-            m0, m1 = self.segment.velocity(t0), self.segment.velocity(t1)
-            # q_plan = a0 + a1 s + a2 s^2 + a3 s^3 with s = t - t0 (cubic Hermite).
-            a0, a1 = p0, m0
-            a2 = (3.0 * (p1 - p0) / span - 2.0 * m0 - m1) / span
-            a3 = (2.0 * (p0 - p1) / span + m0 + m1) / span**2
-            # A piece may not be C1 at a break (a linear spline's corners): check that the cubic
-            # reproduces the segment inside the piece.
-            for fraction in (0.3, 0.7):
-                s = fraction * span
-                rebuilt = a0 + s * (a1 + s * (a2 + s * a3))
-                expected = self.segment.value(t0 + s)
-                if np.abs(rebuilt - expected).max() > 1e-12 * (1.0 + np.abs(expected).max()):
-                    return None, None
-            coefficients.append(np.column_stack([
-                a1 + h * a2 + h * h * a3 + K * a0, 2.0 * a2 + 3.0 * h * a3 + K * a1,
-                3.0 * a3 + K * a2, K * a3,
-            ]))
-        return breaks, np.array(coefficients)
-
-    def Polynomials(self, start: float) -> tuple[list, list] | None:
-        """The command's pieces shifted to start at `start`: (breaks, per piece a (6, 1) array of
-        pydrake Polynomials in the time since the piece's start), or None where the segment is
-        not a piecewise cubic."""
-        if self._breaks is None:
-            return None
-        pieces = [np.array([[Polynomial(row)] for row in coefficients])
-                  for coefficients in self._coefficients]
-        return [start + t for t in self._breaks], pieces
-
-    def __call__(self, t: float) -> list:
-        """The command's planned part at t (s since the segment's start), six floats."""
-        if not 0.0 <= t <= self.duration:
-            return self.held
-        if self._breaks is None:
-            return self._Direct(t).tolist()
-        index = min(bisect.bisect_right(self._breaks, t), len(self._breaks) - 1) - 1
-        s = t - self._breaks[index]
-        return [((c3 * s + c2) * s + c1) * s + c0 for c0, c1, c2, c3 in self._pieces[index]]
-
-
 class BellRinger(LeafSystem):
     """Sequences the planned motion and counts strikes from the measured ee position.
 
@@ -176,19 +146,27 @@ class BellRinger(LeafSystem):
             how long the arm holds a command (its step).
         output `mode`: the `Mode` as a number.
         output `strike_count`: strikes so far.
-        output `command_source` (only after `DeclareCommandSourcePort`): which input of a
+        output `command_source` (only with a `command_source` argument): which input of a
             `PortSwitch` carries the command, the nominal one while on schedule, else this
             system's `velocity_command` (see `MakeBellRinger`).
+
+    The arguments before `config` are those the lab gives any bell ringer (the role's factory
+    arguments, `anno_drake.harness.roles`), so the class is itself a factory for the role.
 
     Args:
         plan: the planned motion.
         bell_center, waypoint_b: positions (m).
         tolerance: strike and return tolerance (m).
-        end_time: no segment starts at or after it; then the arm finishes the segment it is on
-            and holds still (mode DONE).
-        period: the state machine's update period (s).
-        position_gain: K (1/s).
+        end_time: no segment starts at or after it (s); then the arm finishes the segment it is
+            on and holds still (mode DONE).
         command_hold: h (s), the plant step over which the station holds each command.
+        config: the state machine's own settings.
+        command_source: when given, the output `command_source` is declared for a PortSwitch
+            whose inputs these are.
+
+    Raises:
+        ValueError: naming the argument, for a tolerance, end time or command hold that is
+            not a finite number of the right sign, or a point that is not 3 finite numbers.
     """
 
     def __init__(
@@ -198,24 +176,26 @@ class BellRinger(LeafSystem):
         waypoint_b,
         tolerance: float,
         end_time: float,
-        period: float = DEFAULT_RINGER_PERIOD,
-        position_gain: float = DEFAULT_POSITION_GAIN,
-        command_hold: float = 1e-3,
+        command_hold: float = DEFAULT_COMMAND_HOLD,
+        config: BellRingerConfig = BellRingerConfig(),
+        command_source: CommandSourcePort | None = None,
     ):
         super().__init__()
-        self._gain = float(position_gain)
-        # The approach, the swing to the bell and the swing back.
-        self._segments = tuple(_SegmentCommand(segment, command_hold, self._gain) for segment in
-                               (plan.approach, plan.swing, plan.swing.Reversed()))
-        self._bell = np.asarray(bell_center, dtype=float).tolist()
-        self._b = np.asarray(waypoint_b, dtype=float).tolist()
-        self._tolerance = float(tolerance)
-        self._end_time = float(end_time)
-        self._period = float(period)
+        if not isinstance(config, BellRingerConfig):
+            raise ValueError(f"config must be a BellRingerConfig, got {type(config).__name__}")
+        self._config = config
+        self._gain = float(config.position_gain)
+        self._period = float(config.period)
+        self._bell = _CheckPoint("bell_center", bell_center)
+        self._b = _CheckPoint("waypoint_b", waypoint_b)
+        self._tolerance = _CheckNumber("tolerance", tolerance, positive=True)
+        self._end_time = _CheckNumber("end_time", end_time, positive=False)
+        self._command = PlannedCommand(
+            plan, _CheckNumber("command_hold", command_hold, positive=True), self._gain)
         self._ee_pose_port = self.DeclareVectorInputPort("ee_pose", 6)
         self._state_port = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
         self._status_index = self.DeclareAbstractState(AbstractValue.Make(RingerStatus()))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Update)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._Update)
         self.DeclareVectorOutputPort(
             "velocity_command", NUM_JOINTS, self._CalcVelocityCommand,
             prerequisites_of_calc={self.time_ticket(), self.all_state_ticket(),
@@ -225,47 +205,31 @@ class BellRinger(LeafSystem):
                                      prerequisites_of_calc={self.all_state_ticket()})
         self.DeclareVectorOutputPort("strike_count", 1, self._CalcStrikeCount,
                                      prerequisites_of_calc={self.all_state_ticket()})
+        self._command_source = command_source
+        if command_source is not None:
+            self.DeclareAbstractOutputPort(
+                "command_source", lambda: AbstractValue.Make(command_source.nominal),
+                self._CalcCommandSource, prerequisites_of_calc={self.all_state_ticket()},
+            )
 
-    def DeclareCommandSourcePort(self, nominal: InputPortIndex, own: InputPortIndex) -> None:
-        """Declares the output `command_source` for a PortSwitch: `nominal` while on schedule,
-        else `own` (the switch's input that carries this system's `velocity_command`). Call
-        before any context is made."""
-        self.DeclareAbstractOutputPort(
-            "command_source", lambda: AbstractValue.Make(nominal),
-            lambda context, output: output.set_value(
-                nominal if self.Status(context).on_schedule else own),
-            prerequisites_of_calc={self.all_state_ticket()},
-        )
+    @property
+    def config(self) -> BellRingerConfig:
+        """The state machine's settings."""
+        return self._config
 
     # The sequence of segments: 0 is the approach, odd ones go to the bell, even ones back.
-    def _segment(self, index: int) -> _SegmentCommand:
-        return self._segments[0 if index == 0 else 2 - index % 2]
+    def _segment(self, index: int) -> SegmentCommand:
+        return self._command.Segment(index)
 
     def _goal(self, index: int) -> list:
         return self._bell if index % 2 == 1 else self._b
 
     def NominalPlannedCommand(self) -> PiecewisePolynomial | None:
         """The planned part of the command (mean velocity over the step + K q_plan) over the run
-        when every segment starts at its planned time: the approach at 0, then swings one after the
-        other while they start before the end time, then holding the last point. None where a
-        segment is not a piecewise cubic."""
-        breaks, pieces, start, index = [], [], 0.0, 0
-        while True:
-            segment = self._segment(index)
-            shifted = segment.Polynomials(start)
-            if shifted is None:
-                return None
-            segment_breaks, segment_pieces = shifted
-            breaks.extend(segment_breaks[:-1])
-            pieces.extend(segment_pieces)
-            start += segment.duration
-            index += 1
-            if start >= self._end_time:
-                break
-        # Then the last point, held (a constant piece; beyond it the trajectory stays constant).
-        breaks.extend([start, start + 1.0])
-        pieces.append(np.array([[Polynomial([value])] for value in segment.held]))
-        return PiecewisePolynomial(pieces, breaks)
+        when every segment starts at its planned time: the approach at 0, then swings one after
+        the other while they start before the end time, then holding the last point. None where
+        a segment is not a piecewise cubic."""
+        return self._command.Nominal(self._end_time)
 
     def Status(self, context: Context) -> RingerStatus:
         """The state machine's status in a context (strikes, mode...)."""
@@ -326,6 +290,10 @@ class BellRinger(LeafSystem):
         output.SetFromVector([planned - K * measured
                               for planned, measured in zip(segment(elapsed), q)])
 
+    def _CalcCommandSource(self, context: Context, output: AbstractValue) -> None:
+        source = self._command_source
+        output.set_value(source.nominal if self.Status(context).on_schedule else source.own)
+
     def _CalcMode(self, context: Context, output: BasicVector) -> None:
         output.SetAtIndex(0, float(self.Status(context).mode))
 
@@ -334,9 +302,8 @@ class BellRinger(LeafSystem):
 
 
 def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, end_time: float,
-                   period: float = DEFAULT_RINGER_PERIOD,
-                   position_gain: float = DEFAULT_POSITION_GAIN,
-                   command_hold: float = 1e-3) -> Diagram:
+                   command_hold: float = DEFAULT_COMMAND_HOLD,
+                   config: BellRingerConfig = BellRingerConfig()) -> Diagram:
     """The bell_ringer role as Lab 5 runs it: a `BellRinger` whose command, while on schedule,
     is evaluated by Drake's C++ systems instead of Python at every step.
 
@@ -349,33 +316,45 @@ def MakeBellRinger(plan: BellPlan, bell_center, waypoint_b, tolerance: float, en
     into the next segment until the ringer's next update notices, at most one `period`. Where
     the plan is not piecewise cubic the state machine's own command is used throughout.
 
+    Args:
+        plan, bell_center, waypoint_b, tolerance, end_time, command_hold, config: as for
+            `BellRinger`.
+
     Returns:
         The diagram, named "bell_ringer", with inputs `ee_pose`, `arm_state` and outputs
         `velocity_command`, `mode`, `strike_count`; its BellRinger (for `Status`) is its
         subsystem "state_machine". As a factory for `--use bell_ringer=...` it is the built-in.
     """
+    if not isinstance(config, BellRingerConfig):
+        raise ValueError(f"config must be a BellRingerConfig, got {type(config).__name__}")
+    gain = config.position_gain
+    hold = _CheckNumber("command_hold", command_hold, positive=True)
+    planned = PlannedCommand(plan, hold, gain).Nominal(
+        _CheckNumber("end_time", end_time, positive=False))
     builder = DiagramBuilder()
-    ringer = builder.AddNamedSystem("state_machine", BellRinger(
-        plan, bell_center, waypoint_b, tolerance, end_time, period=period,
-        position_gain=position_gain, command_hold=command_hold,
-    ))
-    builder.ExportInput(ringer.GetInputPort("ee_pose"), "ee_pose")
-    arm_state = builder.ExportInput(ringer.GetInputPort("arm_state"), "arm_state")
-    planned = ringer.NominalPlannedCommand()
+    arguments = (plan, bell_center, waypoint_b, tolerance, end_time, command_hold, config)
     if planned is None:
+        ringer = builder.AddNamedSystem("state_machine", BellRinger(*arguments))
+        builder.ExportInput(ringer.GetInputPort("ee_pose"), "ee_pose")
+        builder.ExportInput(ringer.GetInputPort("arm_state"), "arm_state")
         builder.ExportOutput(ringer.GetOutputPort("velocity_command"), "velocity_command")
     else:
+        # The switch's inputs first: the ringer's `command_source` output names them.
         switch = builder.AddNamedSystem("command_switch", PortSwitch(NUM_JOINTS))
         nominal_port = switch.DeclareInputPort("nominal")
         own_port = switch.DeclareInputPort("state_machine")
-        ringer.DeclareCommandSourcePort(nominal_port.get_index(), own_port.get_index())
+        ringer = builder.AddNamedSystem("state_machine", BellRinger(
+            *arguments, command_source=CommandSourcePort(nominal=nominal_port.get_index(),
+                                                         own=own_port.get_index())))
+        builder.ExportInput(ringer.GetInputPort("ee_pose"), "ee_pose")
+        arm_state = builder.ExportInput(ringer.GetInputPort("arm_state"), "arm_state")
         builder.Connect(ringer.GetOutputPort("velocity_command"), own_port)
         builder.Connect(ringer.GetOutputPort("command_source"),
                         switch.get_port_selector_input_port())
         source = builder.AddNamedSystem("nominal_planned_command", TrajectorySource(planned))
         identity = np.eye(NUM_JOINTS)
         feedback = builder.AddNamedSystem("position_feedback", MatrixGain(
-            -float(position_gain) * np.hstack([identity, np.zeros_like(identity)])))
+            -float(gain) * np.hstack([identity, np.zeros_like(identity)])))
         builder.ConnectInput(arm_state, feedback.get_input_port())
         total = builder.AddNamedSystem("nominal_command", Adder(2, NUM_JOINTS))
         builder.Connect(source.get_output_port(), total.get_input_port(0))
