@@ -185,10 +185,13 @@ def _Run(command: Subcommand, argv: list[str]) -> int:
         if command.module is None:
             main = _LoadScript(path).main
         try:
-            takes_arguments = bool(inspect.signature(main).parameters)
+            parameters = inspect.signature(main).parameters
         except (TypeError, ValueError):
-            takes_arguments = True
-        return _ExitStatus(main(list(argv)) if takes_arguments else main())
+            parameters = {"argv": None}
+        if not parameters:
+            return _ExitStatus(main())  # (a main that reads sys.argv itself)
+        extra = {"prog": prog} if "prog" in parameters else {}
+        return _ExitStatus(main(list(argv), **extra))
     except SystemExit as exit:
         return _ExitStatus(exit.code)
     finally:
