@@ -698,4 +698,7 @@ def DescribeRoles() -> str:
         if role.factory_arguments:
             lines.append("  a factory may take: " + "; ".join(
                 f"{key} ({meaning})" for key, meaning in role.factory_arguments.items()))
+        sizes = " or ".join(str(size) for size in _AdaptableSizes(role))
+        lines.append(f"  a system with a single output port of size {sizes} is taken under "
+                     "any port name")
     return "\n".join(lines)
