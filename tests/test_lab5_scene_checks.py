@@ -218,14 +218,14 @@ def _monitor_run(scenario, stages, period=0.01):
     from pydrake.systems.analysis import Simulator
 
     from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
-    from anno_drake.bell.monitor import CollisionMonitor
+    from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
     from anno_drake.bell.scene import AddLab5Scene
 
     ids = []
     station = MakeArmStation(StationConfig(interface="velocity"),
                              add_scene=lambda plant, parser: ids.append(
                                  AddLab5Scene(plant, parser, scenario)))
-    monitor = CollisionMonitor(ids[0], max_distance=0.05, period=period)
+    monitor = CollisionMonitor(ids[0], CollisionMonitorConfig(max_distance=0.05, period=period))
     station_context = station.CreateDefaultContext()
     monitor_context = monitor.CreateDefaultContext()
     simulator = Simulator(monitor, monitor_context)

@@ -18,7 +18,11 @@ from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.bell.config import Lab5Scenario
-from anno_drake.bell.monitor import DEFAULT_MONITOR_PERIOD, CollisionMonitor
+from anno_drake.bell.monitor import (
+    DEFAULT_MONITOR_PERIOD,
+    CollisionMonitor,
+    CollisionMonitorConfig,
+)
 from anno_drake.bell.planner import AlignPlanToSteps, BellPlan, PlanBellRinging
 from anno_drake.bell.ringer import BellRinger, MakeBellRinger
 from anno_drake.bell.scenario import MAX_DURATION, ScenarioStrikeBound
@@ -110,8 +114,8 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     builder.Connect(role.GetOutputPort("velocity_command"), station.GetInputPort("arm.velocity"))
     monitor = builder.AddNamedSystem(
         "collision_monitor",
-        CollisionMonitor(obstacle_ids[0], max_distance=MonitorRange(scenario),
-                         period=monitor_period),
+        CollisionMonitor(obstacle_ids[0], CollisionMonitorConfig(
+            max_distance=MonitorRange(scenario), period=monitor_period)),
     )
     builder.Connect(station.GetOutputPort("query_object"), monitor.GetInputPort("query_object"))
     # The state is logged at every plant step.
