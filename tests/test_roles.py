@@ -264,3 +264,84 @@ def test_a_controller_with_one_unnamed_output_keeps_its_inputs():
     # names the missing one.
     with pytest.raises(RoleContractError, match=r"no input port 'V_WE_desired'.*'u0' \(6\)"):
         BuildReplacement(MatrixGain(np.eye(6)), "controller")
+
+
+USER_CODE = '''
+import numpy as np
+
+from anno_drake.arm.kinematics import fk
+
+
+def through_the_library():
+    return fk(np.full(6, np.nan))
+
+
+def through_numpy():
+    return np.linalg.inv(np.zeros((3, 3)))
+
+
+def deep(depth):
+    if depth == 0:
+        raise RuntimeError("at the bottom")
+    return deep(depth - 1)
+'''
+
+
+def _Raised(function, *arguments):
+    try:
+        function(*arguments)
+    except Exception as error:
+        return error
+    raise AssertionError("it did not raise")
+
+
+@pytest.fixture
+def user_code(tmp_path):
+    path = tmp_path / "user_code.py"
+    path.write_text(USER_CODE)
+    return LoadReplacement(f"{path}:through_the_library").__globals__, path
+
+
+def _LineOf(text):
+    return [number for number, line in enumerate(USER_CODE.splitlines(), 1)
+            if line.strip() == text][0]
+
+
+def test_user_frames_leave_out_the_library_and_numpy(user_code):
+    from anno_drake.harness.roles import UserFrames
+
+    module, path = user_code
+    # The kinematics raise (a NaN pose) inside anno_drake, numpy inside numpy: the frames
+    # kept are the user's own line that called them, and the test's own frame here.
+    for function, line in (("through_the_library", "return fk(np.full(6, np.nan))"),
+                           ("through_numpy", "return np.linalg.inv(np.zeros((3, 3)))")):
+        error = _Raised(module[function])
+        frames = [frame for frame in UserFrames(error) if frame.filename == str(path)]
+        assert [(frame.name, frame.lineno, frame.line) for frame in frames] == [
+            (function, _LineOf(line), line)]
+        assert all("anno_drake" not in frame.filename and "numpy" not in frame.filename
+                   for frame in UserFrames(error))
+
+
+def test_deep_recursion_shows_the_innermost_frames(user_code):
+    from anno_drake.harness.roles import MAX_USER_FRAMES, FormatUserFrames
+
+    module, path = user_code
+    lines = FormatUserFrames(_Raised(module["deep"], 30))
+    # 31 frames of deep and the test's own _Raised: the innermost ten are shown.
+    assert lines[0] == f"  ... {32 - MAX_USER_FRAMES} earlier frames of your code"
+    assert len(lines) == 1 + 2 * MAX_USER_FRAMES
+    bottom = 'raise RuntimeError("at the bottom")'
+    assert lines[-2].endswith(f"user_code.py:{_LineOf(bottom)} in deep")
+    assert lines[-1] == f"    {bottom}"
+
+
+def test_frames_quoted_in_a_message_are_read_when_there_is_no_traceback(user_code):
+    from anno_drake.harness.roles import FormatUserFrames
+
+    _, path = user_code
+    line = _LineOf("return np.linalg.inv(np.zeros((3, 3)))")
+    error = RuntimeError(f'Traceback (most recent call last):\n  File "{path}", line {line}, '
+                         'in through_numpy\nnumpy.linalg.LinAlgError: Singular matrix')
+    assert FormatUserFrames(error)[-2:] == [
+        f"  {path}:{line} in through_numpy", "    return np.linalg.inv(np.zeros((3, 3)))"]
