@@ -7,7 +7,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.trajectories import BsplineTrajectory
 
 from anno_drake.arm.kinematics import fk
-from anno_drake.bell.monitor import CollisionMonitor
+from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
 from anno_drake.bell.planner import BellPlan, Segment
 from anno_drake.bell.ringer import BellRinger, BellRingerConfig, Mode
 
@@ -141,7 +141,7 @@ def test_collision_monitor_matches_scene_geometry():
     station = MakeArmStation(StationConfig(interface="velocity"),
                              add_scene=lambda plant, parser: ids.append(
                                  AddLab5Scene(plant, parser, scenario)))
-    monitor = CollisionMonitor(ids[0], max_distance=0.05)
+    monitor = CollisionMonitor(ids[0], CollisionMonitorConfig(max_distance=0.05))
     station_context = station.CreateDefaultContext()
     SetArmPositions(station, station_context, q_inside)
     monitor_context = monitor.CreateDefaultContext()
@@ -156,17 +156,23 @@ def test_collision_monitor_matches_scene_geometry():
     assert fk(q_inside)[2, 3] < scenario.obstacle.height  # the ee is low, beside the bottle
 
 
-def test_state_machine_samples_every_visit_several_times():
+@pytest.fixture(scope="module")
+def default_swing():
+    from anno_drake.bell.config import Lab5Scenario
+    from anno_drake.bell.planner import PlanBellRinging
+
+    scenario = Lab5Scenario()
+    return scenario, PlanBellRinging(scenario).swing
+
+
+def test_state_machine_samples_every_visit_several_times(default_swing):
     # DEFAULT_RINGER_PERIOD is chosen against how long the ee stays within the strike
     # tolerance of B and of the bell at each visit in the default scene (two halves: the end of
     # one swing and the start of the next), measured here on the planned path by fk.
     from anno_drake.arm.kinematics import fk_batch
-    from anno_drake.bell.config import Lab5Scenario
-    from anno_drake.bell.planner import PlanBellRinging
     from anno_drake.bell.ringer import DEFAULT_RINGER_PERIOD
 
-    scenario = Lab5Scenario()
-    swing = PlanBellRinging(scenario).swing
+    scenario, swing = default_swing
     times = np.linspace(0.0, swing.duration, 20001)
     p = fk_batch(np.array([swing.value(t) for t in times]))[:, :3, 3]
     tolerance = scenario.strike_tolerance
@@ -223,3 +229,43 @@ def test_command_source_port_is_chosen_by_the_constructor():
 def test_bad_settings_are_one_line_errors_naming_the_field(make, message):
     with pytest.raises(ValueError, match=f"^{message}$"):
         make()
+
+
+def test_monitor_period_finds_the_least_clearance(default_swing):
+    # DEFAULT_MONITOR_PERIOD is chosen against how much of the least obstacle clearance a sample
+    # at that period can miss: on the default swing, whatever the samples' phase (each swing of
+    # a run starts at a different one), against a dense sampling around the closest approach.
+    from anno_drake.bell.monitor import DEFAULT_MONITOR_PERIOD
+    from anno_drake.bell.scene import MakeLab5Geometry
+
+    scenario, swing = default_swing
+    geometry = MakeLab5Geometry(scenario)
+
+    def clearance(t):
+        return geometry.Clearances(swing.value(t))[0]
+
+    coarse = np.arange(0.0, swing.duration, DEFAULT_MONITOR_PERIOD)
+    closest = coarse[np.argmin([clearance(t) for t in coarse])]
+    fine_step = DEFAULT_MONITOR_PERIOD / 20
+    fine = np.arange(closest - 4 * DEFAULT_MONITOR_PERIOD, closest + 4 * DEFAULT_MONITOR_PERIOD,
+                     fine_step)
+    distances = np.array([clearance(t) for t in fine])
+    least = distances.min()
+    assert 0 < least < scenario.clearance_margin + 0.01  # the swing passes close by
+    # Every phase of a sampling at the period, on the fine grid.
+    missed = max(distances[phase::20].min() - least for phase in range(20))
+    assert 0 <= missed < 1e-5
+    # The culling range of the default config covers every distance that matters here.
+    assert CollisionMonitorConfig().max_distance > least
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("max_distance", 0.0, "max_distance must be a positive number, got 0.0"),
+    ("period", float("nan"), "period must be a positive number, got nan"),
+    ("period", None, "period must be a positive number, got None"),
+])
+def test_bad_monitor_settings_are_one_line_errors(field, value, message):
+    with pytest.raises(ValueError, match=f"^{message}$"):
+        CollisionMonitorConfig(**{field: value})
+    with pytest.raises(ValueError, match="^config must be a CollisionMonitorConfig, got float$"):
+        CollisionMonitor(None, 0.05)

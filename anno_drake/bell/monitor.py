@@ -3,17 +3,43 @@
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import GeometryId, QueryObject
 from pydrake.systems.framework import Context, LeafSystem, ValueProducer
 
 from anno_drake.arm.station import ARM_MODEL_NAME
 
-# Distances change smoothly (the ee moves at most 0.26 m/s in Lab 5, 2.6 mm in 10 ms):
-# sampling them every 10 ms instead of 5 ms moves Lab 5's least clearance by about 1e-6 m.
+# Distances change smoothly, and near their least value only to second order in time: a
+# sample every 10 ms finds Lab 5's least clearance almost as well as a dense one does
+# (tests/test_bell_ringer.py).
 DEFAULT_MONITOR_PERIOD = 0.01
+# Distances beyond this (m) are not computed (culling).
+DEFAULT_MONITOR_RANGE = 0.05
 # The arm's links as `CollidedPair` names them.
 _ARM_LINK_LABELS = frozenset({"base"} | {f"link{i}" for i in range(1, 7)})
+
+
+@dataclass(frozen=True)
+class CollisionMonitorConfig:
+    """The collision monitor's settings.
+
+    Attributes:
+        max_distance: distances beyond it are not computed (culling), and the least distances
+            are reported as at most this (m), positive.
+        period: the sampling period (s), positive.
+    """
+
+    max_distance: float = DEFAULT_MONITOR_RANGE
+    period: float = DEFAULT_MONITOR_PERIOD
+
+    def __post_init__(self):
+        for name in ("max_distance", "period"):
+            value = getattr(self, name)
+            is_number = (isinstance(value, (int, float, np.floating, np.integer))
+                         and not isinstance(value, bool))
+            if not (is_number and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -86,8 +112,8 @@ class CollisionMonitor(LeafSystem):
 
     The monitor only observes: its samples are publish events, and its record lives in a cache
     entry of its context that nothing invalidates, written by those events (the way Drake's
-    VectorLogSink keeps its log). An update event would do the same at about twice the cost
-    per sample (Drake copies and re-validates state around every update).
+    VectorLogSink keeps its log). An update event would do the same at a higher cost per
+    sample: Drake copies and re-validates state around every update.
 
     It records the least distance to the obstacle, to the table, and over every monitored pair
     (the arm's own pairs, and its base and shoulder against the table, are filtered out of
@@ -98,16 +124,18 @@ class CollisionMonitor(LeafSystem):
 
     Args:
         obstacle_id: the obstacle's collision geometry (other pairs count as table pairs).
-        max_distance: distances beyond it are not computed (culling); the minimum is reported
-            as at most this.
-        period: sampling period (s).
+        config: the range and the sampling period.
     """
 
-    def __init__(self, obstacle_id: GeometryId, max_distance: float = 0.05,
-                 period: float = DEFAULT_MONITOR_PERIOD):
+    def __init__(self, obstacle_id: GeometryId,
+                 config: CollisionMonitorConfig = CollisionMonitorConfig()):
         super().__init__()
+        if not isinstance(config, CollisionMonitorConfig):
+            raise ValueError(
+                f"config must be a CollisionMonitorConfig, got {type(config).__name__}")
+        self._config = config
         self._obstacle_id = obstacle_id
-        self._max_distance = float(max_distance)
+        self._max_distance = float(config.max_distance)
         self._query_port = self.DeclareAbstractInputPort(
             "query_object", AbstractValue.Make(QueryObject())
         )
@@ -117,7 +145,12 @@ class CollisionMonitor(LeafSystem):
                           calc=lambda context, value: None),
             prerequisites_of_calc={self.nothing_ticket()},
         )
-        self.DeclarePeriodicPublishEvent(period, 0.0, self._Sample)
+        self.DeclarePeriodicPublishEvent(float(config.period), 0.0, self._Sample)
+
+    @property
+    def config(self) -> CollisionMonitorConfig:
+        """The monitor's settings."""
+        return self._config
 
     def _Record(self, context: Context) -> _MonitorRecord:
         return self._record.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
