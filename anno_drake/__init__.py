@@ -3,7 +3,9 @@
 The package is grouped by concept, one folder a layer; a module imports only from its own
 folder or from a folder below it (`tests/test_layout.py` checks this, lazy imports included):
 
-1. `arm/`      the arm: kinematics, joint limits, the station (plant, servos), sensors
+0. `common/`   reading typed YAML (scenarios, configs) safely, every error naming its field
+1. `arm/`      the arm: kinematics, joint limits, the station (plant, servos), sensors, and what
+               every lab's scenario holds (the plant's and the simulator's configs)
 2. `systems/`  LeafSystems around it: IK, Jacobian controller, Cartesian reference, quintics
 3. `bell/`     Lab 5's parts: scenario, scene, strike bound, planner, ringer, collision monitor
 4. `harness/`  running a lab: the replaceable roles, the watch on their outputs, progress
@@ -34,6 +36,8 @@ _EXPORTS = {
     "StationConfig": "anno_drake.arm.station",
     "Lab5Scenario": "anno_drake.bell.config",
     "LoadLab5Scenario": "anno_drake.bell.scenario",
+    "LabScenario": "anno_drake.arm.scenario",
+    "LoadLabScenario": "anno_drake.arm.scenario",
     "MakeLab1Diagram": "anno_drake.labs.lab1_kinematics",
     "RunLab1": "anno_drake.labs.lab1_kinematics",
     "MakeLab2Diagram": "anno_drake.labs.lab2_velocity",

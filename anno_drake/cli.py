@@ -150,13 +150,6 @@ EXIT_STATUS_EPILOG = (
     "130 interrupted"
 )
 
-# The shortest plant step a script accepts (s): below it a run takes ten times longer than at
-# 1 ms for nothing the figures can show, and a typo such as 1e-6 would look like a hang.
-MIN_TIME_STEP = 1e-4
-# A simulation must cover at least this many plant steps: with fewer there is nothing to
-# measure (no logged motion, no figure).
-MIN_STEPS = 10
-
 
 class ScriptArgumentParser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line on stderr (exit status 2).
@@ -212,10 +205,85 @@ def MaxDuration() -> float:
 def CheckCoversSteps(parser: argparse.ArgumentParser, option: str, duration: float,
                      time_step: float) -> None:
     """Refuses (through `parser.error`) a duration shorter than MIN_STEPS plant steps."""
+    from anno_drake.arm.scenario import MIN_STEPS
+
     if duration < MIN_STEPS * time_step:
         parser.error(f"argument {option}: {duration:g} s is shorter than {MIN_STEPS} plant "
                      f"steps ({MIN_STEPS * time_step:g} s at a {time_step:g} s step): nothing "
                      "would be simulated to measure")
+
+
+def _AddScenarioOptions(parser: argparse.ArgumentParser, duration: bool) -> None:
+    from anno_drake.arm.scenario import MAX_TIME_STEP, MIN_STEPS, MIN_TIME_STEP
+
+    group = parser.add_argument_group(
+        "scenario",
+        "One scenario describes the run: the lab's inputs, the plant's MultibodyPlantConfig "
+        "and the SimulatorConfig. It is read from --scenario (default: the lab's own), then "
+        "each --scenario-text is laid on it in order, then --time-step"
+        + (" and --duration" if duration else "") + "; --print-scenario shows the result.")
+    group.add_argument("--scenario", type=Path, metavar="FILE",
+                       help="the scenario, a YAML file giving the fields it changes (see "
+                            "--print-scenario for every field; models/scenarios/ has examples)")
+    group.add_argument("--scenario-text", action="append", default=[], metavar="YAML",
+                       help="YAML laid on the scenario, e.g. "
+                            "'{plant_config: {time_step: 0.001}}'; may be given more than once")
+    group.add_argument("--time-step", type=TimeArgument(MIN_TIME_STEP, MAX_TIME_STEP,
+                                                        include_minimum=True), metavar="S",
+                       help="the plant's step, plant_config.time_step (default: the "
+                            f"scenario's; at least {MIN_TIME_STEP:g})")
+    if duration:
+        group.add_argument("--duration", type=TimeArgument(0.0, MaxDuration()), metavar="S",
+                           help="simulated seconds, the scenario's duration (at most "
+                                f"{MaxDuration():g}, at least {MIN_STEPS} plant steps)")
+    group.add_argument("--print-scenario", action="store_true",
+                       help="print the whole scenario as YAML (every field, defaults "
+                            "included) and exit: a start for a file of your own")
+
+
+def ScenarioOverrides(args: argparse.Namespace) -> list[str]:
+    """The YAML layers the options lay on the scenario file: each --scenario-text, then the
+    shorthands --time-step and --duration."""
+    overrides = list(getattr(args, "scenario_text", []))
+    if getattr(args, "time_step", None) is not None:
+        overrides.append(f"{{plant_config: {{time_step: {args.time_step!r}}}}}")
+    if getattr(args, "duration", None) is not None:
+        overrides.append(f"{{duration: {args.duration!r}}}")
+    return overrides
+
+
+def LoadScenario(parser: argparse.ArgumentParser, args: argparse.Namespace, load):
+    """The run's scenario from the scenario options, or the script's exit status when the run
+    ends here: 0 after --print-scenario has printed it, EXIT_BAD_INPUT after a one-line error
+    for a bad scenario.
+
+    Args:
+        parser: the script's parser.
+        args: the parsed arguments.
+        load: the lab's loader, called as `load(path, overrides=...)`; raises ScenarioError.
+
+    Returns:
+        The scenario, or an int: the status the script returns (`if isinstance(scenario, int)`).
+    """
+    from anno_drake.arm.scenario import ScenarioYaml
+    from anno_drake.common.yaml_config import ScenarioError
+
+    try:
+        scenario = load(args.scenario, overrides=ScenarioOverrides(args))
+    except ScenarioError as error:
+        # An error about a field a shorthand option set names the option; one about the file's
+        # own fields names the file.
+        message, where = str(error), f"{args.scenario}: " if args.scenario is not None else ""
+        for option, name, key in (("--time-step", "time_step", "plant_config.time_step"),
+                                  ("--duration", "duration", "duration")):
+            if getattr(args, name, None) is not None and message.startswith(key):
+                where = f"argument {option}: "
+        print(f"error: {where}{message}", file=sys.stderr, flush=True)
+        return EXIT_BAD_INPUT
+    if args.print_scenario:
+        sys.stdout.write(ScenarioYaml(scenario))
+        return 0
+    return scenario
 
 
 def _FirstExisting(path: Path) -> Path:
@@ -330,17 +398,20 @@ def _AddReplacementOptions(parser: argparse.ArgumentParser, roles: tuple[str, ..
                             "path/to/file.py:Name")
 
 
-def MakeLabArgumentParser(description: str, roles: tuple[str, ...] = ()) -> argparse.ArgumentParser:
+def MakeLabArgumentParser(description: str, roles: tuple[str, ...] = (), *,
+                          duration: bool = False) -> argparse.ArgumentParser:
     """An argument parser with the options every lab script takes.
 
     Args:
         description: what the lab does, shown by --help.
         roles: the lab's replaceable roles (anno_drake.harness.roles), offered through --use.
+        duration: whether the lab's scenario has a duration (--duration).
     """
     parser = LabArgumentParser(
         description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=EXIT_STATUS_EPILOG,
     )
+    _AddScenarioOptions(parser, duration)
     for add_group in SHARED_OPTION_GROUPS:
         add_group(parser)
     if roles:
@@ -374,12 +445,14 @@ class LabSession:
         if args.meshcat or args.record is not None:
             from anno_drake.viz.recording import (
                 BeginRecording,
+                DrawGround,
                 LiveTrail,
                 RecordingTimeline,
                 StartMeshcat,
             )
 
             self.meshcat = StartMeshcat()
+            DrawGround(self.meshcat)
             BeginRecording(self.meshcat, live=self.live)
             observers.append(RecordingTimeline(self.meshcat))
             if self.live:
@@ -602,7 +675,8 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
 
     Args:
         description: the script's docstring, for --help.
-        run: the lab's Run* function (takes gain=, controller=, meshcat=, progress=).
+        run: the lab's Run* function (takes gain=, controller=, meshcat=, progress=,
+            scenario=).
         report: results -> the report text.
         json_keys: the results written by --json.
         make_visuals: results -> the lab's visuals (see `lab_visuals`).
@@ -619,8 +693,13 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
     problem = GainProblem(args.gain)
     if problem:
         parser.error(f"argument --gain: {problem}")
+    from anno_drake.arm.scenario import LoadLabScenario
+
+    scenario = LoadScenario(parser, args, LoadLabScenario)
+    if isinstance(scenario, int):
+        return scenario
     session = LabSession(args)
-    results = session.Run(run, gain=args.gain)
+    results = session.Run(run, gain=args.gain, scenario=scenario)
     if results is None:
         return session.status
     return session.Finish(results, report(results), {key: results[key] for key in json_keys},

@@ -32,14 +32,15 @@ from anno_drake.arm.station import (
     SetArmPositions,
     StationConfig,
 )
+from anno_drake.bell.config import LAB5_TIME_STEP
 from anno_drake.bell.planner import PlanBellRinging
-from anno_drake.bell.scenario import LoadLab5Scenario
+from anno_drake.bell.scenario import SCENARIOS_DIR, LoadLab5Scenario
 from anno_drake.harness.progress import SimulationObserver, SimulationProgress
 from anno_drake.labs.lab1_kinematics import RunLab1
 from anno_drake.labs.lab2_velocity import RunLab2
 from anno_drake.labs.lab3_trajectory import RunLab3
 from anno_drake.labs.lab4_fixed_point import RunLab4
-from anno_drake.labs.lab5_bell import DEFAULT_TIME_STEP, RunLab5
+from anno_drake.labs.lab5_bell import RunLab5
 from anno_drake.viz.table import FormatTable
 
 DEFAULT_RUNS = 3
@@ -83,9 +84,9 @@ LABS = {
     "lab2": (lambda progress: RunLab2(progress=progress), 1e-3),
     "lab3": (lambda progress: RunLab3(progress=progress), 1e-3),
     "lab4": (lambda progress: RunLab4(progress=progress), 1e-3),
-    "lab5": (lambda progress: RunLab5(LoadLab5Scenario(), progress=progress), DEFAULT_TIME_STEP),
-    "lab5_1ms": (lambda progress: RunLab5(LoadLab5Scenario(), progress=progress,
-                                          time_step=1e-3), 1e-3),
+    "lab5": (lambda progress: RunLab5(LoadLab5Scenario(), progress=progress), LAB5_TIME_STEP),
+    "lab5_1ms": (lambda progress: RunLab5(LoadLab5Scenario(SCENARIOS_DIR / "lab5_one_ms.yaml"),
+                                          progress=progress), 1e-3),
 }
 
 

@@ -19,10 +19,11 @@ distance to each target over time).
 
 import sys
 
+from anno_drake.arm.scenario import MIN_STEPS, LoadLabScenario
 from anno_drake.cli import (
-    MIN_STEPS,
     CheckCoversSteps,
     LabSession,
+    LoadScenario,
     MakeLabArgumentParser,
     MaxDuration,
     RunScript,
@@ -84,12 +85,14 @@ def main(argv=None) -> int:
                         help="simulated seconds each command is held (default %(default)s; "
                              f"at most {MaxDuration():g}, at least {MIN_STEPS} plant steps)")
     args = parser.parse_args(argv)
-    from anno_drake.arm.station import StationConfig
-
-    CheckCoversSteps(parser, "--settle-time", args.settle_time, StationConfig().time_step)
+    scenario = LoadScenario(parser, args, LoadLabScenario)
+    if isinstance(scenario, int):
+        return scenario
+    CheckCoversSteps(parser, "--settle-time", args.settle_time,
+                     scenario.plant_config.time_step)
     # Lab 1 logs nothing itself: the session samples the arm every 5 ms for plots and views.
     session = LabSession(args, trace_period=TRACE_PERIOD)
-    results = session.Run(RunLab1, settle_time=args.settle_time)
+    results = session.Run(RunLab1, settle_time=args.settle_time, scenario=scenario)
     if results is None:
         return session.status
     return session.Finish(results, Report(results), results,

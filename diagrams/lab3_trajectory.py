@@ -22,7 +22,7 @@ and lab3_errors.png (tracking errors and ee speed over time, via times marked).
 
 import sys
 
-from anno_drake.cli import LabSession, MakeLabArgumentParser, RunScript
+from anno_drake.cli import LabSession, LoadScenario, MakeLabArgumentParser, RunScript
 from anno_drake.labs.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS, RunLab3
 from anno_drake.viz.table import FormatTable
 
@@ -63,8 +63,13 @@ def _Visuals(results):
 def main(argv=None) -> int:
     parser = MakeLabArgumentParser(__doc__, roles=("trajectory",))
     args = parser.parse_args(argv)
+    from anno_drake.arm.scenario import LoadLabScenario
+
+    scenario = LoadScenario(parser, args, LoadLabScenario)
+    if isinstance(scenario, int):
+        return scenario
     session = LabSession(args)
-    results = session.Run(RunLab3, role_arguments={"trajectory": "source"})
+    results = session.Run(RunLab3, role_arguments={"trajectory": "source"}, scenario=scenario)
     if results is None:
         return session.status
     return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},

@@ -44,21 +44,10 @@ terminal.
 """
 
 import sys
-from pathlib import Path
 
-from anno_drake.bell.scenario import DEFAULT_SCENARIO_PATH, LoadLab5Scenario, ScenarioError
-from anno_drake.cli import (
-    EXIT_BAD_INPUT,
-    MIN_STEPS,
-    MIN_TIME_STEP,
-    CheckCoversSteps,
-    LabSession,
-    MakeLabArgumentParser,
-    MaxDuration,
-    RunScript,
-    TimeArgument,
-)
-from anno_drake.labs.lab5_bell import DEFAULT_TIME_STEP, OTHER_REPORT_STRIKES, SEED_STRIKES, RunLab5
+from anno_drake.bell.scenario import LoadLab5Scenario
+from anno_drake.cli import LabSession, LoadScenario, MakeLabArgumentParser, RunScript
+from anno_drake.labs.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, RunLab5
 from anno_drake.viz.table import FormatTable
 
 JSON_KEYS = ("strikes", "strike_bound", "on_schedule", "route", "strike_times",
@@ -133,37 +122,13 @@ def _Visuals(results, scenario):
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__, roles=("bell_ringer",))
-    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO_PATH, metavar="FILE",
-                        help="scenario YAML (default: SPEC.md's scene, %(default)s)")
-    parser.add_argument("--duration", type=TimeArgument(0.0, MaxDuration()), metavar="S",
-                        help="simulated seconds (default: the scenario's, 100; at most "
-                             f"{MaxDuration():g}, at least {MIN_STEPS} plant steps)")
-    parser.add_argument("--time-step", type=TimeArgument(MIN_TIME_STEP, 1.0,
-                                                         include_minimum=True),
-                        default=DEFAULT_TIME_STEP, metavar="S",
-                        help="the plant's step (default %(default)g s; 0.001 is the other "
-                             f"labs'; at least {MIN_TIME_STEP:g})")
+    parser = MakeLabArgumentParser(__doc__, roles=("bell_ringer",), duration=True)
     args = parser.parse_args(argv)
-    from anno_drake.arm.station import StationConfig
-
-    try:
-        StationConfig(interface="velocity", time_step=args.time_step).check()
-    except ValueError as error:
-        parser.error(f"argument --time-step: {args.time_step:g}: {error}")
-    if args.duration is not None:
-        CheckCoversSteps(parser, "--duration", args.duration, args.time_step)
-    try:
-        scenario = LoadLab5Scenario(args.scenario)
-    except ScenarioError as error:
-        print(f"error: {args.scenario}: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if args.duration is None:
-        CheckCoversSteps(parser, f"--scenario {args.scenario}: duration", scenario.duration,
-                         args.time_step)
+    scenario = LoadScenario(parser, args, LoadLab5Scenario)
+    if isinstance(scenario, int):
+        return scenario
     session = LabSession(args)
-    results = session.Run(RunLab5, scenario, duration=args.duration, time_step=args.time_step,
-                          role_arguments={"bell_ringer": "ringer"})
+    results = session.Run(RunLab5, scenario, role_arguments={"bell_ringer": "ringer"})
     if results is None:
         return session.status
     return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},

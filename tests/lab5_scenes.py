@@ -1,13 +1,7 @@
 """Lab 5 scenes shared by several tests (YAML text for `LoadLab5Scenario(data=...)`)."""
 
+from anno_drake.bell.scenario import SCENARIOS_DIR
+
 # B, the bell and an obstacle elsewhere in reach, the obstacle on the straight line between B
-# and the bell.
-OBSTACLE_BETWEEN = """
-waypoint_b: [0.20, 0.20, 0.07]
-bell:
-  center: [0.32, -0.12, 0.10]
-obstacle:
-  center: [0.26, 0.04, 0.09]
-  radius: 0.025
-  height: 0.18
-"""
+# and the bell: the shipped scenario file, so that the tests and users run the same scene.
+OBSTACLE_BETWEEN = (SCENARIOS_DIR / "lab5_obstacle_between.yaml").read_text()

@@ -17,6 +17,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake import cli
 from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.scenario import MIN_TIME_STEP
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.harness.roles import CheckFactory, LoadReplacement, RoleContractError
 
@@ -82,7 +83,14 @@ def _raised(capsys, script, argv, user_file) -> tuple[int, str]:
      ["--settle-time", "0.005 s", "shorter than 10 plant steps"]),
 ])
 def test_time_options_are_finite_and_in_range(capsys, script, argv, words):
-    line = _refused(capsys, script, argv)
+    # argparse refuses what is no time in range (SystemExit); the scenario's checks refuse the
+    # rest before anything is built (the script returns the status).
+    try:
+        status = _script(script).main(argv)
+    except SystemExit as exit_info:
+        status = exit_info.code
+    assert status == cli.EXIT_BAD_INPUT
+    line = _one_line(capsys.readouterr().err)
     for word in words:
         assert word in line, (word, line)
 
@@ -90,7 +98,7 @@ def test_time_options_are_finite_and_in_range(capsys, script, argv, words):
 def test_time_argument_bounds():
     time = cli.TimeArgument(0.0, 3600.0)
     assert time("3600") == 3600.0 and time("1e-3") == 1e-3
-    step = cli.TimeArgument(cli.MIN_TIME_STEP, 1.0, include_minimum=True)
+    step = cli.TimeArgument(MIN_TIME_STEP, 1.0, include_minimum=True)
     assert step("1e-4") == 1e-4
     for text in ("0", "-1", "3600.001", "inf", "-inf", "nan", ""):
         with pytest.raises(Exception, match="time"):
@@ -147,7 +155,8 @@ def test_station_never_exceeds_the_velocity_limit_whatever_it_is_commanded():
     station = builder.AddNamedSystem("station", MakeArmStation(config))
     command = builder.AddNamedSystem("command", _Chatter(1, np.ones(6)))
     builder.Connect(command.get_output_port(), station.GetInputPort("arm.velocity"))
-    logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, config.time_step)
+    logger = LogVectorOutput(station.GetOutputPort("arm.state_estimated"), builder,
+                             station.plant().time_step())
     diagram = builder.Build()
     limit = np.asarray(config.velocity_limit)
     rng = np.random.default_rng(3)

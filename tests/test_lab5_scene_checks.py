@@ -290,7 +290,7 @@ def test_run_too_short_is_a_value_error():
                               (0.0, "got 0.0"), (1e9, "at most 3600 s, got 1e\\+09")):
         with pytest.raises(ValueError, match=message):
             RunLab5(Lab5Scenario(), duration=duration)  # refused before planning
-    assert CheckLab5Duration(0.004) == 0.004
+    assert CheckLab5Duration(0.004, time_step=0.002) == 0.004
     with pytest.raises(ValueError, match=r"\(0\.002 s\)"):
         CheckLab5Duration(0.0015, time_step=0.001)
 

@@ -7,15 +7,14 @@ from lab_scripts import LoadScript
 
 from anno_drake.bell.config import Lab5Scenario
 from anno_drake.bell.scenario import (
-    DEFAULT_SCENARIO_PATH,
     LoadLab5Scenario,
     ScenarioError,
     ScenarioJointTargets,
 )
 
 
-def test_default_file_is_spec_scene():
-    assert LoadLab5Scenario(DEFAULT_SCENARIO_PATH) == Lab5Scenario()
+def test_default_scenario_is_the_course_scene():
+    assert LoadLab5Scenario(data="{}") == Lab5Scenario()
     scenario = LoadLab5Scenario()
     assert scenario.bell.center == [0.28, -0.24, 0.08]
     assert scenario.waypoint_b == [0.26, 0.15, 0.08]

@@ -1,10 +1,23 @@
-"""The Lab 5 scenario's fields: the dataclasses a scenario file is read into, with
-SPEC.md's scene as their defaults (loaded and checked by `scenario.LoadLab5Scenario`).
+"""The Lab 5 scenario's fields: the dataclasses a scenario file is read into.
+
+Their defaults are the course's scene (docs/lab5-bell.md), written here and nowhere else: a
+scenario file gives only what it changes, and `diagrams/lab5_bell.py --print-scenario` prints
+the whole of it. Loaded and checked by `scenario.LoadLab5Scenario`.
 """
 
 from dataclasses import dataclass, field
 
+from pydrake.multibody.plant import MultibodyPlantConfig
+
 from anno_drake.arm.limits import MotionLimits
+from anno_drake.arm.scenario import LabScenario
+from anno_drake.arm.station import DefaultPlantConfig
+from anno_drake.bell.monitor import DEFAULT_MONITOR_PERIOD
+
+# Lab 5's plant step (s), twice the other labs': the plan is stretched to whole steps and its
+# command is exact over each held step, so the figures do not depend on the step, and the
+# longest lab runs at half the cost.
+LAB5_TIME_STEP = 2e-3
 
 
 @dataclass
@@ -35,8 +48,8 @@ class ObstacleConfig:
     height: float = 0.22
 
 
-@dataclass
-class Lab5Scenario:
+@dataclass(eq=False)
+class Lab5Scenario(LabScenario):
     """Everything the bell task depends on.
 
     Attributes:
@@ -54,6 +67,10 @@ class Lab5Scenario:
             links 2 to 6 and the table (m).
         duration: simulated time (s).
         limits: joint velocity and acceleration limits of the motion.
+        monitor_period: how often the collision monitor samples SceneGraph's distances (s,
+            at least the plant's step).
+        plant_config: as every lab's (`LabScenario`), its time step Lab 5's 2 ms.
+        simulator_config: as every lab's.
     """
 
     start_pose: list[float] = field(
@@ -69,3 +86,7 @@ class Lab5Scenario:
     clearance_margin: float = 0.010
     duration: float = 100.0
     limits: MotionLimits = field(default_factory=MotionLimits)
+    monitor_period: float = DEFAULT_MONITOR_PERIOD
+    plant_config: MultibodyPlantConfig = field(
+        default_factory=lambda: DefaultPlantConfig(LAB5_TIME_STEP)
+    )

@@ -1,27 +1,27 @@
 """The Lab 5 scenario: where A, B, the bell and the obstacle are, and the task's tolerances.
 
-Scenarios are YAML files loaded into `Lab5Scenario` with `pydrake.common.yaml.yaml_load_typed`;
-any field left out keeps its default (SPEC.md's scene). `LoadLab5Scenario` checks the file
-before anything is simulated and names the bad field in its error.
+Scenarios are YAML files loaded into `Lab5Scenario` (`anno_drake.common.yaml_config`); any field
+left out keeps its default, the course's scene (docs/lab5-bell.md), and YAML overrides may be
+laid on the file (`--scenario-text`). `LoadLab5Scenario` checks the result before anything is
+simulated and names the bad field in its error.
 """
 
-import dataclasses
 import functools
 import math
-import re
-import reprlib
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import yaml
-from pydrake.common.yaml import yaml_load_typed
 
 from anno_drake.arm.kinematics import UnreachablePoseError, ik_nearest, pose_to_transform
 from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.scenario import MIN_STEPS, CheckLabScenario
 from anno_drake.bell.config import Lab5Scenario, ObstacleConfig
 from anno_drake.bell.strike_bound import ComputeStrikeBound, StrikeBound
+from anno_drake.common.yaml_config import LoadTypedYaml, ScenarioError, Shown
 
-DEFAULT_SCENARIO_PATH = Path(__file__).resolve().parents[2] / "models" / "lab5_default.yaml"
+# The scenario files shipped with the project, each a variation of the default scene.
+SCENARIOS_DIR = Path(__file__).resolve().parents[2] / "models" / "scenarios"
 
 # Footprint of the arm's base box (m, half-widths about the base origin): an obstacle may not
 # stand on it.
@@ -34,187 +34,16 @@ BASE_HEIGHT = 0.13
 MAX_DURATION = 3600.0
 
 
-class ScenarioError(ValueError):
-    """A scenario file or value is malformed; the message names the field."""
+# The collision monitor's longest sampling period (s): the arm moves up to about 0.5 m/s, so a
+# longer period could step over a thin part of the obstacle.
+MAX_MONITOR_PERIOD = 0.05
 
-
-# What a scenario file may be: a few hundred bytes of YAML, at most three mappings deep.
-MAX_SCENARIO_BYTES = 1_000_000
-MAX_NESTING = 16
 # A strike tolerance wider than this is no longer "reaching the bell" (m).
 MAX_STRIKE_TOLERANCE = 0.02
 
-# YAML 1.2's floats: PyYAML follows YAML 1.1, where a float needs a dot, so `5e-3` and `1e9`
-# would be strings.
-_YAML12_FLOAT = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$")
-_MERGE_TAG = "tag:yaml.org,2002:merge"
 
-# Values quoted in errors are cut short: a file may hold a huge or self-referencing value (YAML
-# aliases), and an error is one line.
-_SHOWN = reprlib.Repr()
-_SHOWN.maxlevel, _SHOWN.maxlist, _SHOWN.maxdict = 3, 8, 6
-_SHOWN.maxstring = _SHOWN.maxother = 60
-
-
-def _shown(value, limit: int = 100) -> str:
-    text = _SHOWN.repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
-
-
-class _NoAliasDumper(yaml.SafeDumper):
-    """Writes a value shared by aliases in full at each place (for Drake's reader)."""
-
-    def ignore_aliases(self, data):
-        return True
-
-
-class _ScenarioLoader(yaml.SafeLoader):
-    """PyYAML's safe loader that also reads YAML 1.2's floats (5e-3, 1e9) as numbers, and
-    refuses nesting deeper than MAX_NESTING."""
-
-    _depth = 0
-
-    def compose_node(self, parent, index):
-        # PyYAML composes nested nodes recursively: a deep enough file would raise
-        # RecursionError from inside it. Counting the depth stops it first.
-        self._depth += 1
-        try:
-            if self._depth > MAX_NESTING:
-                line = self.peek_event().start_mark.line + 1
-                raise ScenarioError(
-                    f"the scenario is nested more than {MAX_NESTING} deep (at line {line}); "
-                    "its fields are at most three mappings deep"
-                )
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-
-# Added after YAML 1.1's int resolver, so that "10" stays an int and only what is no int or
-# 1.1 float (an exponent without a dot) is read by this one.
-_ScenarioLoader.add_implicit_resolver("tag:yaml.org,2002:float", _YAML12_FLOAT,
-                                      list("-+0123456789."))
-
-
-def _one_line(error: yaml.YAMLError) -> str:
-    """A YAML error in one line: what is wrong and where (PyYAML's own message spans lines)."""
-    problem = getattr(error, "problem", None)
-    mark = getattr(error, "problem_mark", None)
-    if problem and mark is not None:
-        return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
-    return " ".join(str(error).split())
-
-
-def _check_duplicates(node, path: str = "", seen: set | None = None) -> None:
-    """Names a key given twice in the same mapping, at any depth (PyYAML keeps the last)."""
-    # Each node once: aliases share nodes, and nested aliases would otherwise be walked an
-    # exponential number of times.
-    seen = set() if seen is None else seen
-    if id(node) in seen:
-        return
-    seen.add(id(node))
-    if isinstance(node, yaml.MappingNode):
-        lines = {}
-        for key_node, value_node in node.value:
-            if key_node.tag == _MERGE_TAG:
-                continue
-            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
-            name = f"{path}.{key}" if path else str(key)
-            if key is not None:
-                line = key_node.start_mark.line + 1
-                if key in lines:
-                    raise ScenarioError(
-                        f"field '{name}' is given twice (lines {lines[key]} and {line})"
-                    )
-                lines[key] = line
-            _check_duplicates(value_node, name, seen)
-    elif isinstance(node, yaml.SequenceNode):
-        for index, item in enumerate(node.value):
-            _check_duplicates(item, f"{path}[{index}]", seen)
-
-
-def _ParseScenarioText(text: str):
-    """The scenario's YAML as Python values, checked for depth and duplicate keys.
-
-    Returns:
-        The document's value (None for an empty or comment-only text).
-    """
-    try:
-        loader = _ScenarioLoader(text)
-        try:
-            node = loader.get_single_node()
-            if node is None:
-                return None
-            _check_duplicates(node)
-            return loader.construct_document(node)
-        finally:
-            loader.dispose()
-    except yaml.YAMLError as error:
-        raise ScenarioError(f"the scenario is not valid YAML: {_one_line(error)}") from error
-
-
-def _ReadScenarioFile(path: Path) -> str:
-    """The text of a scenario file; a ScenarioError for what is not a UTF-8 text file."""
-    if not path.exists():
-        raise ScenarioError(f"scenario file {path} does not exist")
-    if path.is_dir():
-        raise ScenarioError(f"scenario path {path} is a directory, not a YAML file")
-    try:
-        size = path.stat().st_size
-        if size > MAX_SCENARIO_BYTES:
-            raise ScenarioError(
-                f"scenario file {path} is {size} bytes, more than a scenario can need "
-                f"({MAX_SCENARIO_BYTES})"
-            )
-        raw = path.read_bytes()
-    except OSError as error:
-        raise ScenarioError(f"cannot read scenario file {path}: {error.strerror}") from error
-    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
-        raise ScenarioError(f"scenario file {path} is UTF-16 text; save it as UTF-8")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as error:
-        raise ScenarioError(
-            f"scenario file {path} is not UTF-8 text (byte 0x{raw[error.start]:02x} at offset "
-            f"{error.start}): a scenario is a YAML text file"
-        ) from error
-    if "\0" in text:
-        raise ScenarioError(f"scenario file {path} contains NUL bytes: not a YAML text file")
-    return text
-
-
-def _check_fields(data, schema, path: str) -> None:
-    """Names unknown keys and wrong kinds with their full path (yaml_load_typed does not)."""
-    if not isinstance(data, dict):
-        raise ScenarioError(
-            f"{path or 'the scenario'} must be a mapping of fields, got {_shown(data)}"
-        )
-    fields = {item.name: item for item in dataclasses.fields(schema)}
-    for key, value in data.items():
-        name = f"{path}.{key}" if path else str(key)
-        if key not in fields:
-            raise ScenarioError(f"unknown field '{name}'; known fields: {', '.join(fields)}")
-        if value is None:
-            # `bell:` followed by nothing (a truncated file, a value forgotten): YAML reads it as
-            # null, and keeping the default would hide the mistake.
-            raise ScenarioError(f"{name} is given no value")
-        default = getattr(schema(), key)
-        if dataclasses.is_dataclass(default):
-            _check_fields(value, type(default), name)
-        elif isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise ScenarioError(f"{name} must be true or false, got {_shown(value)}")
-        elif isinstance(default, (int, float)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ScenarioError(f"{name} must be a number, got {_shown(value)}")
-        elif isinstance(default, list):
-            if not isinstance(value, list) or not all(
-                isinstance(item, (int, float)) and not isinstance(item, bool) for item in value
-            ):
-                raise ScenarioError(f"{name} must be a list of numbers, got {_shown(value)}")
-
-
-def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = None):
+def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = None,
+                     overrides: Sequence[str] = ()) -> Lab5Scenario:
     """Loads and checks a scenario from a YAML file (or YAML text); defaults fill the rest.
 
     Numbers are read as a person writes them (`5e-3` and `1e9` too, which YAML 1.1 would read
@@ -222,8 +51,10 @@ def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = N
     be.
 
     Args:
-        filename: the scenario file; default `models/lab5_default.yaml`.
+        filename: the scenario file; default none: the default scene.
         data: YAML text instead of a file.
+        overrides: YAML mappings laid on the file in order (`--scenario-text`), e.g.
+            `"{duration: 20, plant_config: {time_step: 0.001}}"`.
 
     Returns:
         The checked `Lab5Scenario`.
@@ -233,24 +64,11 @@ def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = N
             a directory, not UTF-8 text or too large; YAML that is malformed, nested too deep,
             empty, or gives a key twice; unknown keys, fields without a value, wrong kinds, bad
             sizes, negative sizes, limits <= 0, a duration over MAX_DURATION, a strike
-            tolerance too wide for the scene; B or the bell out of reach or closer than the
-            clearance margin to the obstacle, the table or the arm's base (see
-            `CheckLab5Scenario`).
+            tolerance too wide for the scene, a bad plant or simulator config; B or the bell
+            out of reach or closer than the clearance margin to the obstacle, the table or the
+            arm's base (see `CheckLab5Scenario`).
     """
-    if data is None:
-        path = Path(filename) if filename is not None else DEFAULT_SCENARIO_PATH
-        data = _ReadScenarioFile(path)
-    raw = _ParseScenarioText(data)
-    if raw is None:
-        raise ScenarioError(
-            "the scenario is empty (no fields): give the fields to change, or {} for the "
-            "default scene"
-        )
-    _check_fields(raw, Lab5Scenario, "")
-    # Drake reads the values PyYAML read, written back as YAML: each float by its shortest
-    # repr, which reads back to the same double, so both parsers see the same numbers.
-    scenario = yaml_load_typed(schema=Lab5Scenario, data=yaml.dump(raw, Dumper=_NoAliasDumper),
-                               defaults=Lab5Scenario())
+    scenario = LoadTypedYaml(Lab5Scenario, path=filename, text=data, overrides=overrides)
     CheckLab5Scenario(scenario)
     return scenario
 
@@ -258,13 +76,13 @@ def LoadLab5Scenario(filename: str | Path | None = None, *, data: str | None = N
 def _vector(value, size: int, name: str) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise ScenarioError(f"{name} must be {size} finite numbers, got {_shown(value)}")
+        raise ScenarioError(f"{name} must be {size} finite numbers, got {Shown(value)}")
     return array
 
 
 def _positive(value, name: str) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ScenarioError(f"{name} must be a positive number, got {_shown(value)}")
+        raise ScenarioError(f"{name} must be a positive number, got {Shown(value)}")
     return float(value)
 
 
@@ -329,6 +147,20 @@ def CheckLab5Scenario(scenario: Lab5Scenario) -> None:
     if scenario.duration > MAX_DURATION:
         raise ScenarioError(
             f"duration must be at most {MAX_DURATION:g} s, got {scenario.duration:g}"
+        )
+    CheckLabScenario(scenario)
+    time_step = scenario.plant_config.time_step
+    if scenario.duration < MIN_STEPS * time_step:
+        raise ScenarioError(
+            f"duration {scenario.duration:g} s is shorter than {MIN_STEPS} plant steps "
+            f"({MIN_STEPS * time_step:g} s at a {time_step:g} s step): nothing would be "
+            "simulated to measure"
+        )
+    period = _positive(scenario.monitor_period, "monitor_period")
+    if not time_step <= period <= MAX_MONITOR_PERIOD:
+        raise ScenarioError(
+            f"monitor_period must be in [{time_step:g} (the plant's step), "
+            f"{MAX_MONITOR_PERIOD:g}] s, got {period:g}"
         )
     try:
         scenario.limits.validated("limits")

@@ -7,7 +7,7 @@ The arm starts at home, settles under its servos, and the ee pose is read from t
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 
 from anno_drake.arm.kinematics import (
@@ -18,6 +18,7 @@ from anno_drake.arm.kinematics import (
     transform_to_pose,
 )
 from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement
@@ -63,26 +64,32 @@ class Lab1Diagram:
     station: Diagram
     command: str
     watches: list = field(default_factory=list)
+    scenario: LabScenario = field(default_factory=LabScenario)
 
 
-def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=None) -> Lab1Diagram:
+def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=None,
+                    scenario: LabScenario | None = None) -> Lab1Diagram:
     """Wires the position-controlled arm, with the IK role in front of it for poses.
 
     Args:
         command: "joints" to command joint positions, "pose" to command ee poses through IK.
         ik: a system (or a factory of one) for the IK role, see `anno_drake.harness.roles`: inputs
             `ee_pose`, `position_measured`; output `position_command`. Default `IkSystem`.
+        meshcat: optional Meshcat instance to draw the arm in.
+        scenario: the plant's and simulator's configs (default `LabScenario()`).
 
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
-        meshcat: optional Meshcat instance to draw the arm in.
     """
     if command not in ("joints", "pose"):
         raise ValueError(f"command must be 'joints' or 'pose', got {command!r}")
+    scenario = scenario or LabScenario()
     builder = DiagramBuilder()
     watches = []
     station = builder.AddNamedSystem(
-        "station", MakeArmStation(StationConfig(interface="position"), meshcat=meshcat)
+        "station",
+        MakeArmStation(StationConfig(interface="position", initial_positions=HOME.tolist()),
+                       plant_config=scenario.plant_config, meshcat=meshcat),
     )
     if command == "joints":
         builder.ExportInput(station.GetInputPort("arm.position"), "q_command")
@@ -99,7 +106,8 @@ def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=Non
     builder.ExportOutput(station.GetOutputPort("arm.position_measured"), "position_measured")
     diagram = builder.Build()
     diagram.set_name("lab1_" + command)
-    return Lab1Diagram(diagram=diagram, station=station, command=command, watches=watches)
+    return Lab1Diagram(diagram=diagram, station=station, command=command, watches=watches,
+                       scenario=scenario)
 
 
 def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAULT_SETTLE_TIME,
@@ -117,6 +125,7 @@ def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAUL
     port_name = "q_command" if lab.command == "joints" else "ee_pose_command"
     lab.diagram.GetInputPort(port_name).FixValue(context, np.asarray(command_value, float))
     simulator = Simulator(lab.diagram, context)
+    ApplySimulatorConfig(lab.scenario.simulator_config, simulator)
     AdvanceWatched(simulator, settle_time, lab.watches, progress)
     pose = lab.diagram.GetOutputPort("ee_pose_measured").Eval(context)
     q = lab.diagram.GetOutputPort("position_measured").Eval(context)
@@ -127,16 +136,18 @@ def SimulateCommand(lab: Lab1Diagram, command_value, settle_time: float = DEFAUL
 
 
 def RunLab1(settle_time: float = DEFAULT_SETTLE_TIME, ik: System | None = None, *,
-            meshcat=None, progress: SimulationProgress | None = None) -> dict:
-    """Runs every FK group and IK target of SPEC.md in simulation.
+            meshcat=None, progress: SimulationProgress | None = None,
+            scenario: LabScenario | None = None) -> dict:
+    """Runs every FK group and IK target of the lab (docs/lab1-kinematics.md) in simulation.
 
-    `meshcat` (optional) draws the arm; `progress` (optional) advances the simulations.
+    `meshcat` (optional) draws the arm; `progress` (optional) advances the simulations;
+    `scenario` (optional) sets the plant's and simulator's configs.
 
     Returns:
         {"fk": [...], "ik": [...]} as documented for `--json` in diagrams/lab1_kinematics.py.
     """
     results = {"fk": [], "ik": []}
-    joints_lab = MakeLab1Diagram("joints", meshcat=meshcat)
+    joints_lab = MakeLab1Diagram("joints", meshcat=meshcat, scenario=scenario)
     for q in FK_GROUPS:
         X_computed = fk(q)
         X_simulated, _, _ = SimulateCommand(joints_lab, q, settle_time, progress)
@@ -147,7 +158,7 @@ def RunLab1(settle_time: float = DEFAULT_SETTLE_TIME, ik: System | None = None, 
             "position_error": float(np.linalg.norm(X_simulated[:3, 3] - X_computed[:3, 3])),
             "orientation_error": rotation_angle(X_simulated[:3, :3], X_computed[:3, :3]),
         })
-    pose_lab = MakeLab1Diagram("pose", ik=ik, meshcat=meshcat)
+    pose_lab = MakeLab1Diagram("pose", ik=ik, meshcat=meshcat, scenario=scenario)
     for target in IK_TARGETS:
         X_target = pose_to_transform(target)
         X_simulated, _, q_ik = SimulateCommand(pose_lab, target, settle_time, progress)

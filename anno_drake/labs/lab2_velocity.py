@@ -9,6 +9,7 @@ from pydrake.systems.framework import System
 
 from anno_drake.arm.kinematics import fk
 from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.scenario import LabScenario
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.labs.velocity import (
     MakeVelocityControlDiagram,
@@ -41,12 +42,14 @@ def MakeLab2Reference() -> CartesianReference:
 
 
 def MakeLab2Diagram(
-    gain: float = DEFAULT_GAIN, controller: System | None = None, meshcat=None
+    gain: float = DEFAULT_GAIN, controller: System | None = None, meshcat=None,
+    scenario: LabScenario | None = None,
 ) -> VelocityLabDiagram:
     """The Lab 2 diagram: line reference, controller (built-in with `gain`, or a replacement),
     velocity-controlled arm."""
     return MakeVelocityControlDiagram(
-        MakeLab2Reference(), gain=gain, controller=controller, meshcat=meshcat, name="lab2"
+        MakeLab2Reference(), gain=gain, controller=controller, meshcat=meshcat, name="lab2",
+        scenario=scenario,
     )
 
 
@@ -70,16 +73,19 @@ def _measure(lab: VelocityLabDiagram, progress: SimulationProgress | None = None
 
 
 def RunLab2(gain: float = DEFAULT_GAIN, controller: System | None = None, *, meshcat=None,
-            progress: SimulationProgress | None = None) -> dict:
+            progress: SimulationProgress | None = None,
+            scenario: LabScenario | None = None) -> dict:
     """Simulates Lab 2 closed loop (or with `controller`) and once open loop (K = 0).
 
-    `meshcat` (optional) draws the closed-loop run; `progress` (optional) advances both.
+    `meshcat` (optional) draws the closed-loop run; `progress` (optional) advances both;
+    `scenario` (optional) sets the plant's and simulator's configs of both.
 
     Returns:
         The figures of `diagrams/lab2_velocity.py --json` plus "run" (the logs).
     """
     closed, open_loop = MeasureClosedAndOpenLoop(MakeLab2Diagram, _measure, gain, controller,
-                                                 meshcat=meshcat, progress=progress)
+                                                 meshcat=meshcat, progress=progress,
+                                                 scenario=scenario)
     return {
         "theoretical_stop": THEORETICAL_STOP,
         "simulated_stop": closed["simulated_stop"],

@@ -18,13 +18,15 @@ integrated reference does not trail the plan by half a step.
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer
+from pydrake.systems.primitives import MatrixGain, Multiplexer
 
 from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
 from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER, MotionLimits
+from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement
 from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
@@ -76,10 +78,12 @@ class Lab3Diagram:
     trajectory: QuinticTrajectory
     state_logger: object
     watches: list
+    scenario: LabScenario
 
 
 def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System | None = None,
-                    position_gain: float = DEFAULT_POSITION_GAIN, meshcat=None) -> Lab3Diagram:
+                    position_gain: float = DEFAULT_POSITION_GAIN, meshcat=None,
+                    scenario: LabScenario | None = None) -> Lab3Diagram:
     """Wires the trajectory role, the follower and the velocity-controlled arm.
 
     Args:
@@ -89,11 +93,15 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
             `acceleration` (6). Default a `QuinticTrajectorySource` of the trajectory. The lab
             still measures at the trajectory's via times.
         position_gain: K (1/s) of the follower.
+        meshcat: optional Meshcat instance.
+        scenario: the plant's and simulator's configs (default `LabScenario()`).
     """
     trajectory = trajectory or MakeLab3Trajectory()
+    scenario = scenario or LabScenario()
     builder = DiagramBuilder()
     station = builder.AddNamedSystem(
-        "station", MakeArmStation(StationConfig(interface="velocity"), meshcat=meshcat)
+        "station", MakeArmStation(StationConfig(interface="velocity"),
+                                  plant_config=scenario.plant_config, meshcat=meshcat)
     )
     if source is None:
         source = QuinticTrajectorySource(trajectory)
@@ -120,7 +128,8 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
         builder.Connect(source.GetOutputPort("acceleration"), mux.get_input_port(2))
     builder.Connect(mux.get_output_port(), follower.get_input_port())
     builder.Connect(follower.get_output_port(), station.GetInputPort("arm.velocity"))
-    state_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, LOG_PERIOD)
+    state_logger = LogPeriodically(station.GetOutputPort("arm.state_estimated"), builder,
+                                   LOG_PERIOD)
     state_logger.set_name("log_state")
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)
     watches = [WatchRoleOutput(builder, source, "trajectory", "state",
@@ -129,11 +138,12 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
                                "the joint limits and the arm's velocity limit")]
     diagram = builder.Build()
     diagram.set_name("lab3")
-    return Lab3Diagram(diagram, station, trajectory, state_logger, watches)
+    return Lab3Diagram(diagram, station, trajectory, state_logger, watches, scenario)
 
 
 def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
-            progress: SimulationProgress | None = None) -> dict:
+            progress: SimulationProgress | None = None,
+            scenario: LabScenario | None = None) -> dict:
     """Simulates Lab 3 and measures the ee at each via time from the plant.
 
     Args:
@@ -141,13 +151,15 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
         source: a replacement for the trajectory role (see `MakeLab3Diagram`).
         meshcat: optional Meshcat to draw the arm in.
         progress: optional SimulationProgress that advances the simulation.
+        scenario: the plant's and simulator's configs (default `LabScenario()`).
 
     Returns:
         The figures of `diagrams/lab3_trajectory.py --json` plus "trajectory" and the logged
         "times" (T,), "q" and "v" (T, 6).
     """
     velocity_limit, acceleration_limit = (limits or MotionLimits()).validated("limits")
-    lab = MakeLab3Diagram(MakeLab3Trajectory(limits), source=source, meshcat=meshcat)
+    lab = MakeLab3Diagram(MakeLab3Trajectory(limits), source=source, meshcat=meshcat,
+                          scenario=scenario)
     trajectory = lab.trajectory
     context = lab.diagram.CreateDefaultContext()
     station_context = lab.station.GetMyMutableContextFromRoot(context)
@@ -156,6 +168,7 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
     plant_context = plant.GetMyContextFromRoot(context)
     ee = plant.GetFrameByName(EE_FRAME_NAME)
     simulator = Simulator(lab.diagram, context)
+    ApplySimulatorConfig(lab.scenario.simulator_config, simulator)
     time_step = plant.time_step()
     end_time = trajectory.end_time() + SETTLE_TIME
 

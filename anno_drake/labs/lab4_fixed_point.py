@@ -11,6 +11,7 @@ from pydrake.systems.framework import System
 
 from anno_drake.arm.kinematics import fk, rotation_angle
 from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.scenario import LabScenario
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.labs.velocity import (
     MakeVelocityControlDiagram,
@@ -50,11 +51,13 @@ def MakeLab4Reference() -> CartesianReference:
 
 
 def MakeLab4Diagram(
-    gain: float = DEFAULT_GAIN, controller: System | None = None, meshcat=None
+    gain: float = DEFAULT_GAIN, controller: System | None = None, meshcat=None,
+    scenario: LabScenario | None = None,
 ) -> VelocityLabDiagram:
     """The Lab 4 diagram: rotation reference, controller, velocity-controlled arm."""
     return MakeVelocityControlDiagram(
-        MakeLab4Reference(), gain=gain, controller=controller, meshcat=meshcat, name="lab4"
+        MakeLab4Reference(), gain=gain, controller=controller, meshcat=meshcat, name="lab4",
+        scenario=scenario,
     )
 
 
@@ -74,16 +77,19 @@ def _measure(lab: VelocityLabDiagram, progress: SimulationProgress | None = None
 
 
 def RunLab4(gain: float = DEFAULT_GAIN, controller: System | None = None, *, meshcat=None,
-            progress: SimulationProgress | None = None) -> dict:
+            progress: SimulationProgress | None = None,
+            scenario: LabScenario | None = None) -> dict:
     """Simulates Lab 4 closed loop (or with `controller`) and once open loop (K = 0).
 
-    `meshcat` (optional) draws the closed-loop run; `progress` (optional) advances both.
+    `meshcat` (optional) draws the closed-loop run; `progress` (optional) advances both;
+    `scenario` (optional) sets the plant's and simulator's configs of both.
 
     Returns:
         The figures of `diagrams/lab4_fixed_point.py --json` plus "run" (the logs).
     """
     closed, open_loop = MeasureClosedAndOpenLoop(MakeLab4Diagram, _measure, gain, controller,
-                                                 meshcat=meshcat, progress=progress)
+                                                 meshcat=meshcat, progress=progress,
+                                                 scenario=scenario)
     return {
         "max_drift": closed["max_drift"],
         "rotation_deg": closed["rotation_deg"],

@@ -1,7 +1,7 @@
 """Lab 5: ring the bell around the obstacle, as often as the motion limits allow.
 
     planner (before the simulation) -> BellRinger --velocity_command--> station (arm.velocity)
-                                          ^-- arm.ee_pose_measured, arm.state --'
+                                    ^-- arm.ee_pose_measured, arm.state_estimated --'
     station.query_object -> CollisionMonitor
 """
 
@@ -10,23 +10,19 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.bell.config import Lab5Scenario
-from anno_drake.bell.monitor import (
-    DEFAULT_MONITOR_PERIOD,
-    CollisionMonitor,
-    CollisionMonitorConfig,
-)
+from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
 from anno_drake.bell.planner import AlignPlanToSteps, BellPlan, PlanBellRinging
 from anno_drake.bell.ringer import BellRinger, MakeBellRinger
 from anno_drake.bell.scenario import MAX_DURATION, ScenarioStrikeBound
 from anno_drake.bell.scene import AddLab5Scene, MakeLab5Geometry
+from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement
 from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
@@ -37,10 +33,6 @@ from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
 SEED_STRIKES = 10
 OTHER_REPORT_STRIKES = 9
 STRIKE_BOUND = 13
-# The plant's step (s) for Lab 5: 2 ms, where its figures are those of 1 ms (strikes,
-# clearance, peak ratios; the strike distance 4e-11 m instead of 2e-12 m; each swing 1 ms
-# longer to land on whole steps), at twice the speed. `diagrams/lab5_bell.py --time-step`.
-DEFAULT_TIME_STEP = 2e-3
 
 
 @dataclass
@@ -58,9 +50,7 @@ class Lab5Diagram:
 
 
 def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshcat=None,
-                    duration: float | None = None, ringer=None,
-                    time_step: float = DEFAULT_TIME_STEP,
-                    monitor_period: float = DEFAULT_MONITOR_PERIOD) -> Lab5Diagram:
+                    duration: float | None = None, ringer=None) -> Lab5Diagram:
     """Plans (unless given a plan) and wires the Lab 5 diagram for a checked scenario.
 
     Args:
@@ -72,13 +62,14 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
         ringer: a system (or a factory of one) for the bell_ringer role, see
             `anno_drake.harness.roles`: inputs `ee_pose` (6), `arm_state` (12); output
             `velocity_command` (6). Default `MakeBellRinger`'s. The lab counts strikes itself.
-        time_step: the plant's step (s); the state is logged at every step.
-        monitor_period: the collision monitor's sampling period (s).
 
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
     """
-    # On the plant's step grid, so that the arm is at B and at the bell exactly at a step.
+    # The plant's step and the monitor's period are the scenario's; the state is logged at
+    # every step. On the plant's step grid, so that the arm is at B and at the bell exactly
+    # at a step.
+    time_step, monitor_period = scenario.plant_config.time_step, scenario.monitor_period
     plan = AlignPlanToSteps(plan or PlanBellRinging(scenario), time_step)
     duration = scenario.duration if duration is None else duration
     builder = DiagramBuilder()
@@ -89,8 +80,10 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
 
     station = builder.AddNamedSystem(
         "station",
-        MakeArmStation(StationConfig(interface="velocity", time_step=time_step),
-                       add_scene=add_scene, meshcat=meshcat),
+        MakeArmStation(StationConfig(interface="velocity",
+                                     initial_positions=list(plan.targets["A"])),
+                       plant_config=scenario.plant_config, add_scene=add_scene,
+                       meshcat=meshcat),
     )
     if ringer is None:
         role = MakeBellRinger(
@@ -110,7 +103,8 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     if isinstance(role, Diagram) and role.HasSubsystemNamed("state_machine"):
         ringer = role.GetSubsystemByName("state_machine")
     builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), role.GetInputPort("ee_pose"))
-    builder.Connect(station.GetOutputPort("arm.state"), role.GetInputPort("arm_state"))
+    builder.Connect(station.GetOutputPort("arm.state_estimated"),
+                    role.GetInputPort("arm_state"))
     builder.Connect(role.GetOutputPort("velocity_command"), station.GetInputPort("arm.velocity"))
     monitor = builder.AddNamedSystem(
         "collision_monitor",
@@ -119,7 +113,8 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     )
     builder.Connect(station.GetOutputPort("query_object"), monitor.GetInputPort("query_object"))
     # The state is logged at every plant step.
-    state_logger = LogVectorOutput(station.GetOutputPort("arm.state"), builder, time_step)
+    state_logger = LogPeriodically(station.GetOutputPort("arm.state_estimated"), builder,
+                                   time_step)
     state_logger.set_name("log_state")
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)
     watches = [WatchRoleOutput(builder, role, "bell_ringer", "velocity_command", -limit, limit,
@@ -190,7 +185,7 @@ def peak_ratios(times, state, scenario) -> tuple[float, float]:
             float(np.max(np.abs(acceleration) / acceleration_limit)))
 
 
-def CheckLab5Duration(duration, time_step: float = DEFAULT_TIME_STEP) -> float:
+def CheckLab5Duration(duration, time_step: float) -> float:
     """The simulated time of a run, checked: finite, at most MAX_DURATION, at least two plant
     steps (a run needs two logged states for its accelerations).
 
@@ -215,13 +210,12 @@ def _collided_pairs(monitor) -> list[dict]:
 
 
 def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, *,
-            meshcat=None, progress: SimulationProgress | None = None,
-            time_step: float = DEFAULT_TIME_STEP,
-            monitor_period: float = DEFAULT_MONITOR_PERIOD) -> dict:
+            meshcat=None, progress: SimulationProgress | None = None) -> dict:
     """Plans, simulates and measures Lab 5.
 
     `meshcat` (optional) draws the arm and the scene; `progress` (optional) advances the
-    simulation; `time_step` and `monitor_period` as for `MakeLab5Diagram`.
+    simulation. The plant's step, the monitor's period and the simulator's settings are the
+    scenario's (`duration`, when given, replaces the scenario's).
 
     Returns:
         The figures of `diagrams/lab5_bell.py --json` (see there) plus "plan" and the logged
@@ -231,19 +225,20 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
         ValueError: for a duration that is not finite and positive, over MAX_DURATION or
             shorter than two plant steps (`CheckLab5Duration`).
     """
+    time_step = scenario.plant_config.time_step
     duration = CheckLab5Duration(scenario.duration if duration is None else duration,
                                  time_step)
     bound = ScenarioStrikeBound(scenario, duration)
     start = time.perf_counter()
     plan = PlanBellRinging(scenario, MakeLab5Geometry(scenario))
     planning_time = time.perf_counter() - start
-    lab = MakeLab5Diagram(scenario, plan, meshcat=meshcat, duration=duration, ringer=ringer,
-                          time_step=time_step, monitor_period=monitor_period)
+    lab = MakeLab5Diagram(scenario, plan, meshcat=meshcat, duration=duration, ringer=ringer)
     context = lab.diagram.CreateDefaultContext()
     plan = lab.plan  # as run: aligned to the plant's steps
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context),
                     plan.targets["A"])
     simulator = Simulator(lab.diagram, context)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
     wall = time.perf_counter()
     AdvanceWatched(simulator, duration, lab.watches, progress)
     simulation_time = time.perf_counter() - wall

@@ -1,19 +1,20 @@
 """The diagram shared by the velocity labs (2 and 4): reference -> controller -> arm.
 
     reference (V_WE, X_WE) --> controller --velocity_command--> station (arm.velocity)
-                                   ^----------- arm.state ----------'
+                                   ^------ arm.state_estimated -------'
 """
 
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement
 from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
@@ -40,6 +41,7 @@ class VelocityLabDiagram:
     reference: CartesianReference
     loggers: dict
     watches: list
+    scenario: LabScenario
 
 
 def MakeVelocityControlDiagram(
@@ -49,6 +51,7 @@ def MakeVelocityControlDiagram(
     controller: System | None = None,
     meshcat=None,
     name: str = "velocity_lab",
+    scenario: LabScenario | None = None,
 ) -> VelocityLabDiagram:
     """Wires a Cartesian reference, a controller and the velocity-controlled arm.
 
@@ -59,13 +62,17 @@ def MakeVelocityControlDiagram(
             `anno_drake.harness.roles`: inputs `V_WE_desired` (6), optionally `X_WE_desired` (6),
             `arm_state` (12); output `velocity_command` (6).
         meshcat: optional Meshcat instance.
+        name: the diagram's name.
+        scenario: the plant's and simulator's configs (default `LabScenario()`).
 
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
     """
+    scenario = scenario or LabScenario()
     builder = DiagramBuilder()
     config = StationConfig(interface="velocity")
-    station = builder.AddNamedSystem("station", MakeArmStation(config, meshcat=meshcat))
+    station = builder.AddNamedSystem(
+        "station", MakeArmStation(config, plant_config=scenario.plant_config, meshcat=meshcat))
     source = builder.AddNamedSystem("reference", CartesianReferenceSource(reference))
     if controller is None:
         controller = JacobianVelocityController(gain=gain, velocity_limit=config.velocity_limit)
@@ -77,18 +84,20 @@ def MakeVelocityControlDiagram(
     builder.Connect(source.GetOutputPort("V_WE"), controller.GetInputPort("V_WE_desired"))
     if controller.HasInputPort("X_WE_desired"):
         builder.Connect(source.GetOutputPort("X_WE"), controller.GetInputPort("X_WE_desired"))
-    builder.Connect(station.GetOutputPort("arm.state"), controller.GetInputPort("arm_state"))
+    builder.Connect(station.GetOutputPort("arm.state_estimated"),
+                    controller.GetInputPort("arm_state"))
     builder.Connect(controller.GetOutputPort("velocity_command"),
                     station.GetInputPort("arm.velocity"))
     # The ee path is not logged: it is fk of the logged joint positions (the plant's ee pose
     # equals fk to 1e-15 m, tests/test_arm.py), computed after the run instead of a sensor read
     # at every step.
     loggers = {
-        "state": LogVectorOutput(station.GetOutputPort("arm.state"), builder, LOG_PERIOD),
-        "velocity_commanded": LogVectorOutput(
+        "state": LogPeriodically(station.GetOutputPort("arm.state_estimated"), builder,
+                                 LOG_PERIOD),
+        "velocity_commanded": LogPeriodically(
             station.GetOutputPort("arm.velocity_commanded"), builder, LOG_PERIOD
         ),
-        "reference_pose": LogVectorOutput(source.GetOutputPort("X_WE"), builder, LOG_PERIOD),
+        "reference_pose": LogPeriodically(source.GetOutputPort("X_WE"), builder, LOG_PERIOD),
     }
     limit = np.asarray(config.velocity_limit, dtype=float)
     watches = [WatchRoleOutput(builder, controller, "controller", "velocity_command", -limit,
@@ -97,7 +106,7 @@ def MakeVelocityControlDiagram(
         logger.set_name(f"log_{key}")
     diagram = builder.Build()
     diagram.set_name(name)
-    return VelocityLabDiagram(diagram, station, reference, loggers, watches)
+    return VelocityLabDiagram(diagram, station, reference, loggers, watches, scenario)
 
 
 @dataclass
@@ -122,6 +131,7 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
     context = lab.diagram.CreateDefaultContext()
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context), q_start)
     simulator = Simulator(lab.diagram, context)
+    ApplySimulatorConfig(lab.scenario.simulator_config, simulator)
     AdvanceWatched(simulator, duration, lab.watches, progress)
     logs = {key: logger.FindLog(context) for key, logger in lab.loggers.items()}
     q = logs["state"].data()[:NUM_JOINTS].T
@@ -136,19 +146,21 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
 
 
 def MeasureClosedAndOpenLoop(make_diagram, measure, gain: float, controller=None, *,
-                             meshcat=None, progress: SimulationProgress | None = None):
+                             meshcat=None, progress: SimulationProgress | None = None,
+                             scenario: LabScenario | None = None):
     """Runs a velocity lab twice: with the controller (built-in with `gain`, or a replacement)
     and open loop (the built-in with K = 0, the course's method), for comparison.
 
     Args:
-        make_diagram: the lab's Make*Diagram(gain=, controller=, meshcat=).
+        make_diagram: the lab's Make*Diagram(gain=, controller=, meshcat=, scenario=).
         measure: the lab's figures from a built diagram and the progress.
         meshcat: draws the first run only.
+        scenario: the plant's and simulator's configs, for both runs.
 
     Returns:
         (figures of the first run, figures of the open-loop run).
     """
-    first = make_diagram(gain=gain, controller=controller, meshcat=meshcat)
+    first = make_diagram(gain=gain, controller=controller, meshcat=meshcat, scenario=scenario)
     # The two runs share their diagram's name: the status line tells them apart.
     name = first.diagram.get_name()
     kind = "your controller" if controller is not None else f"closed loop (K = {gain:g})"
@@ -158,7 +170,7 @@ def MeasureClosedAndOpenLoop(make_diagram, measure, gain: float, controller=None
         closed = measure(first, progress)
         if progress is not None:
             progress.SetLabel(f"{name}, open loop (K = 0)")
-        open_loop = measure(make_diagram(gain=0.0), progress)
+        open_loop = measure(make_diagram(gain=0.0, scenario=scenario), progress)
     finally:
         if progress is not None:
             progress.SetLabel(None)

@@ -1,0 +1,1 @@
+"""What every layer may use: reading typed YAML files (scenarios, configs) safely."""
