@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatParams, Rgba, Sphere
+from pydrake.geometry import Box, Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform
 
 from anno_drake.harness.progress import SimulationObserver
@@ -40,6 +40,20 @@ TARGET_COLOR = Rgba(0.1, 0.7, 0.3, 0.9)
 SECOND_MARKER_COLOR = Rgba(0.95, 0.55, 0.1, 0.9)
 START_MARKER_COLOR = Rgba(0.1, 0.1, 0.1, 0.9)
 
+GROUND_PATH = "/ground"
+# The ground: a floor of this size (m) under the arm, with lines every GROUND_LINE_SPACING.
+# Meshcat's own grid is hidden instead: framed for a 0.5 m arm, its far edge shows as a band
+# of lines near the horizon, and it says nothing about where the arm stands.
+GROUND_SIZE = 2.0
+GROUND_THICKNESS = 0.01
+GROUND_LINE_SPACING = 0.1
+GROUND_COLOR = Rgba(0.66, 0.68, 0.71, 1.0)
+GROUND_LINE_COLOR = Rgba(0.52, 0.54, 0.57, 1.0)
+# The ground's top: a millimetre under the arm's base (z = 0), so that in Lab 5, where the arm
+# stands on a table whose top is z = 0, the ground inside the table is hidden by it instead of
+# flickering through its top.
+GROUND_HEIGHT = -1e-3
+
 
 def StartMeshcat(port: int | None = None) -> Meshcat:
     """Starts a Meshcat server bound to localhost (the first free port from 7000 by default).
@@ -59,6 +73,30 @@ def StartMeshcat(port: int | None = None) -> Meshcat:
         return Meshcat(params)
     finally:
         logger.setLevel(level)
+
+
+def DrawGround(meshcat: Meshcat, height: float = GROUND_HEIGHT) -> None:
+    """Hides Meshcat's grid and lays a floor whose top is at z = `height` (m), with lines
+    every GROUND_LINE_SPACING, under the arm (at /ground; `SetGroundHeight` moves it)."""
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetObject(f"{GROUND_PATH}/floor", Box(GROUND_SIZE, GROUND_SIZE, GROUND_THICKNESS),
+                      GROUND_COLOR)
+    # The floor's top a hair below its lines, so that they are drawn on it, not in it.
+    meshcat.SetTransform(f"{GROUND_PATH}/floor",
+                         RigidTransform([0.0, 0.0, -0.5 * GROUND_THICKNESS - 5e-4]))
+    half = 0.5 * GROUND_SIZE
+    ticks = np.arange(-half, half + 1e-9, GROUND_LINE_SPACING)
+    start = np.array([[-half, tick, 0.0] for tick in ticks]
+                     + [[tick, -half, 0.0] for tick in ticks])
+    end = np.array([[half, tick, 0.0] for tick in ticks]
+                   + [[tick, half, 0.0] for tick in ticks])
+    meshcat.SetLineSegments(f"{GROUND_PATH}/lines", start.T, end.T, 1.0, GROUND_LINE_COLOR)
+    SetGroundHeight(meshcat, height)
+
+
+def SetGroundHeight(meshcat: Meshcat, height: float) -> None:
+    """Moves the floor drawn by `DrawGround` so that its top is at z = `height` (m)."""
+    meshcat.SetTransform(GROUND_PATH, RigidTransform([0.0, 0.0, float(height)]))
 
 
 def BeginRecording(meshcat: Meshcat, live: bool) -> None:
