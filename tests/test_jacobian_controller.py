@@ -12,6 +12,7 @@ from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT
 from anno_drake.systems.jacobian_controller import (
     MAX_DAMPING,
     SINGULAR_THRESHOLD,
+    JacobianControllerConfig,
     JacobianVelocityController,
     damped_pseudoinverse_solve,
     rotation_error_vector,
@@ -122,10 +123,57 @@ def test_rotation_error_vector():
 def test_bad_arguments():
     with pytest.raises(ValueError, match="gain"):
         JacobianVelocityController(gain=-1.0)
-    with pytest.raises(ValueError, match="period"):
-        JacobianVelocityController(period=0.0)
     with pytest.raises(ValueError, match="velocity_limit"):
         JacobianVelocityController(velocity_limit=[1.0] * 5)
+    with pytest.raises(ValueError, match="^config must be a JacobianControllerConfig, got "
+                                         "float$"):
+        JacobianVelocityController(config=1e-3)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("period", 0.0, "period must be a positive number, got 0.0"),
+    ("period", float("inf"), "period must be a positive number, got inf"),
+    ("singular_threshold", -0.02, "singular_threshold must be a positive number, got -0.02"),
+    ("max_damping", float("nan"), "max_damping must be a number >= 0, got nan"),
+    ("max_damping", "0.02", "max_damping must be a number >= 0, got '0.02'"),
+])
+def test_bad_config_is_a_one_line_error_naming_the_field(field, value, message):
+    with pytest.raises(ValueError, match=f"^{message}$"):
+        JacobianControllerConfig(**{field: value})
+
+
+def test_config_sets_the_period_and_the_damping():
+    # A wider, stronger damped band than the default, where the default damps nothing: the
+    # command is the damped least-squares closed form of the config's own figures.
+    config = JacobianControllerConfig(period=4e-3, singular_threshold=0.2, max_damping=0.05)
+    controller = JacobianVelocityController(gain=0.0, config=config)
+    assert controller.config is config
+    q = WRIST_SINGULAR_Q.copy()
+    q[4] += 0.3
+    J = jacobian(q)
+    sigma_min = np.linalg.svd(J, compute_uv=False)[-1]
+    assert SINGULAR_THRESHOLD < sigma_min < config.singular_threshold
+    damping_squared = config.max_damping**2 * (1.0 - (sigma_min / config.singular_threshold)**2)
+    V = np.array([0.0, 0.0, 0.01, 0.01, 0.0, -0.01])
+    expected = np.linalg.solve(J.T @ J + damping_squared * np.eye(6), J.T @ V)
+    command = _command(controller, q, V)
+    np.testing.assert_allclose(command, expected, rtol=0, atol=1e-11 * np.linalg.norm(expected))
+    default = _command(JacobianVelocityController(gain=0.0), q, V)
+    np.testing.assert_allclose(default, np.linalg.lstsq(J, V, rcond=None)[0], atol=1e-11)
+    assert np.linalg.norm(default - command) > 1e-3 * np.linalg.norm(expected)
+    # The period: the command is sampled at 0 and 4 ms, so a change of V at 1 ms shows at 4 ms.
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("V_WE_desired").FixValue(context, V)
+    controller.GetInputPort("arm_state").FixValue(context, np.concatenate([q, np.zeros(6)]))
+    simulator = Simulator(controller, context)
+    simulator.AdvanceTo(1e-3)
+    controller.GetInputPort("V_WE_desired").FixValue(context, 2 * V)
+    simulator.AdvanceTo(3.9e-3)
+    np.testing.assert_allclose(controller.GetOutputPort("velocity_command").Eval(context),
+                               command, rtol=1e-12)
+    simulator.AdvanceTo(4.1e-3)
+    np.testing.assert_allclose(controller.GetOutputPort("velocity_command").Eval(context),
+                               2 * command, rtol=1e-9)
 
 
 def test_open_loop_has_no_pose_input():

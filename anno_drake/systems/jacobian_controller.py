@@ -6,6 +6,7 @@ down together when a joint would exceed its velocity limit.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -25,6 +26,34 @@ SINGULAR_THRESHOLD = 0.02
 MAX_DAMPING = 0.02
 
 
+@dataclass(frozen=True)
+class JacobianControllerConfig:
+    """The controller's own settings (the gain and the velocity limit, which the lab gives any
+    controller, are constructor arguments).
+
+    Attributes:
+        period: the sampling period (s), positive.
+        singular_threshold: the smallest singular value of J below which the damping starts
+            (J's units: m/rad for the translational rows, 1 for the rotational), positive.
+        max_damping: the damping lambda at a singular value of 0 (J's units), >= 0.
+    """
+
+    period: float = DEFAULT_CONTROL_PERIOD
+    singular_threshold: float = SINGULAR_THRESHOLD
+    max_damping: float = MAX_DAMPING
+
+    def __post_init__(self):
+        for name, positive in (("period", True), ("singular_threshold", True),
+                               ("max_damping", False)):
+            value = getattr(self, name)
+            is_number = (isinstance(value, (int, float, np.floating, np.integer))
+                         and not isinstance(value, bool))
+            if not (is_number and math.isfinite(value) and (value > 0 if positive else
+                                                             value >= 0)):
+                what = "a positive number" if positive else "a number >= 0"
+                raise ValueError(f"{name} must be {what}, got {value!r}")
+
+
 def rotation_error_vector(R_actual: np.ndarray, R_desired: np.ndarray) -> np.ndarray:
     """The rotation vector (axis * angle, world frame) that turns R_actual into R_desired."""
     return np.array(_rotation_error(np.asarray(R_actual, dtype=float).tolist(),
@@ -32,8 +61,8 @@ def rotation_error_vector(R_actual: np.ndarray, R_desired: np.ndarray) -> np.nda
 
 
 def _rotation_error(a: list, d: list) -> list:
-    """`rotation_error_vector` on rows of floats (numpy costs a microsecond a call on 3 x 3
-    matrices, and this runs at every control step)."""
+    """`rotation_error_vector` on rows of floats: this runs at every control step, where
+    numpy's overhead per call outweighs the arithmetic of 3 x 3 matrices."""
     (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
     (d00, d01, d02), (d10, d11, d12), (d20, d21, d22) = d
     # R = R_desired R_actual^T, R_ij = d_i . a_j.
@@ -54,8 +83,19 @@ def _rotation_error(a: list, d: list) -> list:
     return [scale * skew[0], scale * skew[1], scale * skew[2]]
 
 
-def damped_pseudoinverse_solve(J: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, float]:
+def damped_pseudoinverse_solve(J: np.ndarray, V: np.ndarray,
+                               singular_threshold: float = SINGULAR_THRESHOLD,
+                               max_damping: float = MAX_DAMPING) -> tuple[np.ndarray, float]:
     """Solves J qdot = V in the damped least-squares sense.
+
+    The damping lambda is 0 while the smallest singular value sigma_min of J is at least
+    `singular_threshold`; below it lambda^2 = max_damping^2 (1 - (sigma_min / threshold)^2).
+
+    Args:
+        J: the (6, n) Jacobian.
+        V: the (6,) spatial velocity to reach.
+        singular_threshold: where the damping starts (J's units).
+        max_damping: lambda at sigma_min = 0 (J's units).
 
     Returns:
         (qdot, smallest singular value of J).
@@ -63,8 +103,8 @@ def damped_pseudoinverse_solve(J: np.ndarray, V: np.ndarray) -> tuple[np.ndarray
     U, sigma, Vt = np.linalg.svd(J)
     sigma_min = sigma[-1]
     damping_squared = 0.0
-    if sigma_min < SINGULAR_THRESHOLD:
-        damping_squared = MAX_DAMPING**2 * (1.0 - (sigma_min / SINGULAR_THRESHOLD) ** 2)
+    if sigma_min < singular_threshold:
+        damping_squared = max_damping**2 * (1.0 - (sigma_min / singular_threshold) ** 2)
     gains = sigma / (sigma**2 + damping_squared)
     return Vt.T @ (gains * (U.T @ V)), sigma_min
 
@@ -86,26 +126,36 @@ class JacobianVelocityController(LeafSystem):
         input `arm_state`: the arm's measured `[q; v]` (12).
         output `velocity_command`: joint velocities (rad/s), held between samples.
 
+    The gain and the velocity limit are the arguments the lab gives any controller (the role's
+    factory arguments, `anno_drake.harness.roles`), so the class is itself a factory for the
+    role; the rest of its settings are in `config`.
+
     Args:
         gain: K (1/s), the feedback on the pose error; 0 is the course's open-loop method.
-        period: sampling period (s).
         velocity_limit: per-joint speed limits (rad/s) the command is scaled into.
+        config: the sampling period and the damping near singularities.
         plant: a plant of the arm for the Jacobian (default: a new arm-only plant); the system
             keeps its own context of it.
+
+    Raises:
+        ValueError: naming the argument, for a gain that is not a finite number >= 0, a
+            velocity limit that is not 6 positive numbers, or a config of the wrong type.
     """
 
     def __init__(
         self,
         gain: float = DEFAULT_GAIN,
-        period: float = DEFAULT_CONTROL_PERIOD,
         velocity_limit=HARDWARE_VELOCITY_LIMIT,
+        config: JacobianControllerConfig = JacobianControllerConfig(),
         plant: MultibodyPlant | None = None,
     ):
         super().__init__()
+        if not isinstance(config, JacobianControllerConfig):
+            raise ValueError(
+                f"config must be a JacobianControllerConfig, got {type(config).__name__}")
         if not (np.isfinite(gain) and gain >= 0):
             raise ValueError(f"gain must be >= 0, got {gain!r}")
-        if not (np.isfinite(period) and period > 0):
-            raise ValueError(f"period must be positive, got {period!r}")
+        self._config = config
         self._velocity_limit = np.asarray(velocity_limit, dtype=float)
         if self._velocity_limit.shape != (NUM_JOINTS,) or np.any(self._velocity_limit <= 0):
             raise ValueError(f"velocity_limit must be 6 positive numbers, got {velocity_limit}")
@@ -123,11 +173,16 @@ class JacobianVelocityController(LeafSystem):
         self._command_index = self.DeclareDiscreteState(NUM_JOINTS)
         self.DeclareInitializationDiscreteUpdateEvent(self._Update)
         self.DeclarePeriodicDiscreteUpdateEvent(
-            period_sec=period, offset_sec=0.0, update=self._Update
+            period_sec=config.period, offset_sec=0.0, update=self._Update
         )
         # The held command is the state itself: no Python call to read it.
         self.DeclareStateOutputPort("velocity_command", self._command_index)
         self._zero = np.zeros(3)
+
+    @property
+    def config(self) -> JacobianControllerConfig:
+        """The controller's period and damping settings."""
+        return self._config
 
     def CalcVelocityCommand(self, q: np.ndarray, V_desired: np.ndarray, pose_desired=None):
         """The command for joint positions q (what a sample computes), for tests and tools."""
@@ -146,9 +201,10 @@ class JacobianVelocityController(LeafSystem):
             w = _rotation_error([row[:3] for row in X_WE], rotation_rows(roll, pitch, yaw))
             V += (K * w[0], K * w[1], K * w[2],
                   K * (x - X_WE[0][3]), K * (y - X_WE[1][3]), K * (z - X_WE[2][3]))
-        # (An inverse instead of the SVD where J is well conditioned would save a third of this
-        # call, but moves Lab 2's stop error within its rounding floor, 1.3e-10 -> 1.2e-9 m.)
-        qdot, _ = damped_pseudoinverse_solve(J, V)
+        # The SVD even where J is well conditioned: an inverse there would be cheaper, but it
+        # rounds worse, which shows in Lab 2's stop error (tests/test_lab2.py).
+        qdot, _ = damped_pseudoinverse_solve(J, V, self._config.singular_threshold,
+                                             self._config.max_damping)
         return scale_to_limits(qdot, self._velocity_limit)
 
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
