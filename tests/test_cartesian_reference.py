@@ -9,11 +9,11 @@ from anno_drake.labs.lab4_fixed_point import MakeLab4Reference
 from anno_drake.systems.cartesian_reference import (
     AxisRotation,
     CartesianReference,
-    CartesianReferenceSource,
     ConeSweep,
     LinearMove,
     PiecewiseLinearSpeed,
 )
+from anno_drake.systems.cartesian_reference_source import CartesianReferenceSource
 
 
 def _finite_difference_velocity(reference, t, h=1e-6):

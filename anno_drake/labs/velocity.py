@@ -18,7 +18,8 @@ from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement
 from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
-from anno_drake.systems.cartesian_reference import CartesianReference, CartesianReferenceSource
+from anno_drake.systems.cartesian_reference import CartesianReference
+from anno_drake.systems.cartesian_reference_source import CartesianReferenceSource
 from anno_drake.systems.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
 
 # Loggers sample every 5 ms: the figures (stops, drifts, peaks) change slowly on that scale.

@@ -9,7 +9,8 @@ A reference is a chain of segments, each starting where the previous one ended:
   the ee origin, position fixed (Lab 4).
 
 Each gives the pose and the spatial velocity `V_WE = [w; v]` in closed form, so the velocity is
-exactly the derivative of the pose.
+exactly the derivative of the pose. `CartesianReferenceSource`
+(`anno_drake.systems.cartesian_reference_source`) is a reference as a system.
 """
 
 import bisect
@@ -18,12 +19,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
-
-from anno_drake.arm.kinematics import pose_from_transform
 
 # The segments below are evaluated at every control step: their small rotations are worked out
-# in floats (numpy costs about a microsecond a call on 3 x 3 matrices).
+# in plain floats, where numpy's overhead per call would outweigh the arithmetic of 3 x 3
+# matrices.
 
 
 def _unit(vector) -> tuple[float, float, float]:
@@ -212,41 +211,3 @@ class CartesianReference:
         return self.segments[index].evaluate(
             t - self._segment_times[index], self._segment_starts[index]
         )
-
-
-class CartesianReferenceSource(LeafSystem):
-    """A `CartesianReference` as a system of time alone.
-
-    Ports:
-        output `V_WE`: reference spatial velocity `[w; v]` of the ee in the world (rad/s, m/s).
-        output `X_WE`: the reference pose `[x, y, z, roll, pitch, yaw]` (m, rad).
-    """
-
-    def __init__(self, reference: CartesianReference):
-        super().__init__()
-        self._reference = reference
-        # Both outputs come from one evaluation; the reference is a pure function of time, so
-        # remembering the last time's result is safe across contexts.
-        self._last_time = None
-        self._last_value = None
-        self.DeclareVectorOutputPort("V_WE", 6, self._CalcVelocity,
-                                     prerequisites_of_calc={self.time_ticket()})
-        self.DeclareVectorOutputPort("X_WE", 6, self._CalcPose,
-                                     prerequisites_of_calc={self.time_ticket()})
-
-    @property
-    def reference(self) -> CartesianReference:
-        return self._reference
-
-    def _Evaluate(self, time: float):
-        if time != self._last_time:
-            X, V = self._reference.evaluate(time)
-            self._last_value = (pose_from_transform(X), V)
-            self._last_time = time
-        return self._last_value
-
-    def _CalcVelocity(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._Evaluate(context.get_time())[1])
-
-    def _CalcPose(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._Evaluate(context.get_time())[0])
