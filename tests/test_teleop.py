@@ -124,7 +124,7 @@ def test_pose_mode_reaches_the_pose_on_the_nearest_branch():
     # The joint sliders follow the IK's answer.
     np.testing.assert_allclose(teleop.Sliders(JOINT_SLIDERS), q, rtol=0,
                                atol=0.5 * SLIDER_STEP + 1e-12)
-    assert "target: reached" in teleop.meshcat.GetButtonNames()
+    assert "pose mode: target reached" in teleop.meshcat.GetButtonNames()
 
 
 def test_one_slider_moves_one_coordinate():
@@ -140,6 +140,27 @@ def test_one_slider_moves_one_coordinate():
     expected[2] = 0.40
     position_error, orientation_error = _PoseErrors(pose, expected)
     assert position_error < 1e-9 and orientation_error < 1e-9
+
+
+def test_the_other_modes_sliders_follow_the_arm():
+    teleop = Teleop()
+    set_to = teleop.Set(JOINT_SLIDERS, JOINT_TARGET)
+    teleop.Advance(0.1)
+    shown = teleop.Sliders(POSE_SLIDERS)
+    # A pose slider moved by hand in joint mode snaps back and moves nothing.
+    teleop.Set(["x (m)"], [0.0])
+    teleop.Advance()
+    np.testing.assert_allclose(teleop.Sliders(POSE_SLIDERS), shown, rtol=0, atol=0)
+    np.testing.assert_allclose(teleop.q(), set_to, rtol=0, atol=1e-9)
+    assert "joint mode: pose follows" in teleop.meshcat.GetButtonNames()
+    # And a joint slider moved by hand in pose mode.
+    teleop.Set([MODE_SLIDER], [1.0])
+    teleop.Advance(0.1)
+    shown = teleop.Sliders(JOINT_SLIDERS)
+    teleop.Set(["q1 (rad)"], [-1.0])
+    teleop.Advance(0.5)
+    np.testing.assert_allclose(teleop.Sliders(JOINT_SLIDERS), shown, rtol=0, atol=0)
+    np.testing.assert_allclose(teleop.q(), set_to, rtol=0, atol=1e-9)
 
 
 def test_changing_mode_leaves_the_arm_where_it_is():
@@ -190,7 +211,8 @@ def test_an_unreachable_pose_leaves_the_arm_still_and_says_so(case):
     teleop.Advance()
     position_error, orientation_error = _PoseErrors(teleop.plant_pose(), set_to)
     assert position_error < 1e-9 and orientation_error < 1e-9
-    assert teleop.status().reachable and "target: reached" in teleop.meshcat.GetButtonNames()
+    assert teleop.status().reachable
+    assert "pose mode: target reached" in teleop.meshcat.GetButtonNames()
 
 
 def test_joint_sliders_span_the_joint_limits():

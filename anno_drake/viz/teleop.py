@@ -183,7 +183,8 @@ class TeleopStatus:
         side = ("lower" if self.q_command[joint] - POSITION_LOWER[joint]
                 <= POSITION_UPPER[joint] - self.q_command[joint] else "upper")
         if self.reachable:
-            target = "target: reached" if self.mode is TeleopMode.POSE else "target: joints"
+            target = ("pose mode: target reached" if self.mode is TeleopMode.POSE
+                      else "joint mode: pose follows")
         else:
             excess = ReachExcess(self.requested_pose)
             target = (f"UNREACHABLE: {excess:.3f} m out of reach" if excess > 0.0
@@ -344,14 +345,16 @@ class TeleopSliders(LeafSystem):
                 q = np.where(moved, joint_sliders, status.q_command)
                 q = np.clip(q, POSITION_LOWER, POSITION_UPPER)
                 status = self._Status(mode, q, True, None)
+            if any(moved) or pose_sliders != previous.pose_sliders:
+                # The pose sliders follow the arm (one moved by hand in this mode snaps back).
                 pose_sliders = self._Mirror(status)[1]
         else:
             moved = [a != b for a, b in zip(pose_sliders, previous.pose_sliders)]
             if any(moved):
                 requested = tuple(np.where(moved, pose_sliders, status.requested_pose))
                 status = self._Solve(status, requested)
-                if status.reachable:
-                    joint_sliders = self._Mirror(status)[0]
+            if (any(moved) and status.reachable) or joint_sliders != previous.joint_sliders:
+                joint_sliders = self._Mirror(status)[0]
         if status is previous.status and (joint_sliders, pose_sliders, mode_slider) == (
                 previous.joint_sliders, previous.pose_sliders, previous.mode_slider):
             return  # nothing moved: the state stays as it is
