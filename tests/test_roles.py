@@ -199,6 +199,8 @@ def test_trajectory_source_is_taken_under_its_own_port_name(order, taken):
     with ReportAdaptations(notes.append):
         system = BuildReplacement(source, "trajectory")
     assert isinstance(system, OutputsRenamed) and system.system is source
+    # An unnamed system stays unnamed for the lab to name (not after its address).
+    assert system.get_name() == "" and source.get_name() == "TrajectorySource"
     assert len(notes) == 1 and taken in notes[0] and "no output 'state'" in notes[0]
     for time in (0.3, 1.7, 3.2):
         outputs = _Outputs(system, time)

@@ -262,6 +262,11 @@ class OutputsRenamed(Diagram):
 
     def __init__(self, system: System, ports: list, note: str):
         super().__init__()
+        name = system.get_name()
+        if not name:
+            # (A builder names an unnamed system after its address; its class reads better in
+            # the diagram's graph. The wrapper keeps the empty name: the lab names it.)
+            system.set_name(type(system).__name__)
         builder = DiagramBuilder()
         inner = builder.AddSystem(system)
         output = inner.get_output_port(0)
@@ -277,7 +282,7 @@ class OutputsRenamed(Diagram):
             builder.ExportInput(inner.get_input_port(index),
                                 inner.get_input_port(index).get_name())
         builder.BuildInto(self)
-        self.set_name(system.get_name())
+        self.set_name(name)
         self.system = system
         self.note = note
 
