@@ -172,3 +172,12 @@ def test_importing_the_command_is_light():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True)
     assert result.stdout.strip() == "[]"
+
+
+def test_teleop_is_wired_when_its_module_is_there(capsys):
+    teleop = {entry.name: entry for entry in command.SUBCOMMANDS}["teleop"]
+    if not teleop.available():
+        pytest.skip("anno_drake/viz/teleop.py is not in this tree")
+    assert command.main(["teleop", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: anno-drake teleop")
