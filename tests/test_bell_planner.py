@@ -115,6 +115,12 @@ def test_swing_and_approach_are_close_to_their_bounds(planned):
         assert plan.swing.duration <= SWING_TARGET * plan.swing_lower_bound
     assert (plan.approach_lower_bound <= plan.approach.duration
             <= APPROACH_TARGET * plan.approach_lower_bound)
+    if name == "default":
+        # What NUM_CONTROL_POINTS is chosen for: the spline's smoothness costs the default swing
+        # about a millisecond against the bang-bang optimum, and the approach, which must start
+        # at rest, a ramp of one piece (about 2 % of its bound).
+        assert plan.swing.duration - plan.swing_lower_bound < 2e-3
+        assert plan.approach.duration < 1.025 * plan.approach_lower_bound
 
 
 def test_plan_starts_at_rest_and_meets_the_swing_c2_at_b(planned):

@@ -1,3 +1,3 @@
 """Lab 5, the bell task, below the lab that wires it: the scenario (its fields, loading and
 checks), the scene, the strike bound, the time-optimal planner, the ringer state machine and
-the collision monitor. They build on `anno_drake.arm`."""
+its planned command, and the collision monitor. They build on `anno_drake.arm`."""

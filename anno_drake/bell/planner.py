@@ -36,9 +36,10 @@ from anno_drake.bell.scenario import ScenarioJointTargets
 from anno_drake.bell.scene import Lab5Geometry, MakeLab5Geometry
 from anno_drake.bell.strike_bound import RestToRestTimes
 
-# 32 cubic pieces: fine enough that the bang-bang optimum of the binding joint loses about
-# 1 ms a swing to the spline's smoothness (48 gains 0.4 ms); the approach loses a ramp of one
-# piece at its start, where it must begin at rest (about 1.8 % of its bound).
+# 32 cubic pieces: fine enough that a swing loses little to the spline's smoothness against
+# the bang-bang optimum of its binding joint, and more pieces would gain less than they cost in
+# planning; the approach loses a ramp of one piece at its start, where it must begin at rest
+# (tests/test_bell_planner.py holds both to the default scene's figures).
 NUM_CONTROL_POINTS = 32
 # The optimiser's bounds are the limits times this, so that its constraint tolerance (about
 # 1e-6) cannot leave a planned peak above the limit.
@@ -228,8 +229,8 @@ def AlignPlanToSteps(plan: BellPlan, step: float) -> BellPlan:
     """The plan on a simulation's time grid: every segment a whole number of steps long.
 
     The arm is then at B and at the bell exactly at a step of a simulation with that step (a
-    swing ending between steps is seen a fraction of a step early or late, about 5e-8 m away
-    at 2 ms). The swing and the approach are stretched by one factor, the one that rounds the
+    swing ending between steps is seen a fraction of a step early or late, a little short of
+    its goal). The swing and the approach are stretched by one factor, the one that rounds the
     swing's duration up to whole steps (so a swing grows by less than a step); one factor keeps
     them C2 where they meet at B. The approach then starts with a rest at A, shorter than a
     step, so that it too ends on a step. Peak velocity and acceleration only go down.

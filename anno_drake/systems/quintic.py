@@ -615,10 +615,10 @@ def time_quintic_trajectory(
     5. Stretch the result so that its binding peak sits 1e-9 below its limit, measured on the
        final trajectory itself, repeating until it does.
 
-    The result has every peak <= its limit and the binding one tight (ratio 1 - 1e-9). On random
-    4-point, 6-joint paths its total time came within 0.1 % of a brute-force grid search over
-    the proportions; it takes about 0.2 s for 4 points and 6 joints. No segment is made
-    shorter than about MIN_SEGMENT_DURATION.
+    The result has every peak <= its limit and the binding one tight (ratio 1 - 1e-9); on a
+    three-point path its total time is within 0.1 % of a grid search over the split
+    (tests/test_quintic.py). It is meant for planning before a run, not for every step. No
+    segment is made shorter than about MIN_SEGMENT_DURATION.
 
     Two consecutive identical via points (no joint moves) are rejected when the durations are
     to be chosen: the segment between them has no shortest duration (the shorter it is, the
