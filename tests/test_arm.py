@@ -2,11 +2,20 @@
 
 import numpy as np
 import pytest
+from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlantConfig
+from pydrake.planning import RobotDiagram
 from pydrake.systems.analysis import Simulator
 
 from anno_drake.arm.kinematics import fk, pose_to_transform, rotation_angle
 from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT
-from anno_drake.arm.station import LAB5_SCENE_URL, MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.arm.station import (
+    LAB5_SCENE_URL,
+    CheckPlantConfig,
+    DefaultPlantConfig,
+    MakeArmStation,
+    SetArmPositions,
+    StationConfig,
+)
 
 Q_TEST = np.array([0.322, -0.855, -0.021, 0.0, 0.877, 0.322])
 
@@ -44,7 +53,7 @@ def test_position_interface_respects_velocity_limit():
         simulator.AdvanceTo(0.001 * step)
         commanded = station.GetOutputPort("arm.velocity_commanded").Eval(context)
         peak_reference = np.maximum(peak_reference, np.abs(commanded))
-        measured = station.GetOutputPort("arm.velocity_measured").Eval(context)
+        measured = station.GetOutputPort("arm.velocity_estimated").Eval(context)
         peak_measured = np.maximum(peak_measured, np.abs(measured))
     assert np.all(peak_reference <= HARDWARE_VELOCITY_LIMIT + 1e-12)
     # The reference's acceleration is limited too, so the servos' torque stays within the
@@ -63,7 +72,7 @@ def test_velocity_interface_holds_still_under_zero_command():
     # An arm on its reference stays on it to rounding (measured 6e-19 rad and 4e-17 rad/s).
     q = station.GetOutputPort("arm.position_measured").Eval(context)
     np.testing.assert_allclose(q, Q_TEST, rtol=0, atol=1e-15)
-    v = station.GetOutputPort("arm.velocity_measured").Eval(context)
+    v = station.GetOutputPort("arm.velocity_estimated").Eval(context)
     assert np.abs(v).max() < 1e-14
 
 
@@ -80,7 +89,7 @@ def test_velocity_interface_constant_command_gives_constant_speed():
     # The computed torque gives the plant's step exactly the reference's acceleration, so once
     # the command's first step is taken the speed is constant to rounding.
     np.testing.assert_allclose((q_end - q_start) / 1.0, command, atol=1e-12)
-    v = station.GetOutputPort("arm.velocity_measured").Eval(context)
+    v = station.GetOutputPort("arm.velocity_estimated").Eval(context)
     np.testing.assert_allclose(v, command, atol=1e-12)
 
 
@@ -121,9 +130,13 @@ def test_scene_loads_and_arm_self_collisions_are_filtered():
     "field, value, words",
     [
         ("interface", "torque", "interface"),
-        ("contact_approximation", "tamsi", "contact_approximation"),
-        ("time_step", 0.0, "time_step"),
         ("velocity_limit", [1.0] * 5, "velocity_limit"),
+        ("initial_positions", [0.0] * 5, r"initial_positions must be 6 .* shape \(5,\)"),
+        # Joint 3's upper limit is 3.8397 rad.
+        ("initial_positions", [0.0, 0.0, 3.9, 0.0, 0.0, 0.0],
+         r"initial_positions\[2\] \(joint 3\) .* \[-0.6981, 3.8397\] rad, got 3.9"),
+        ("initial_positions", [0.0, float("nan"), 0.0, 0.0, 0.0, 0.0],
+         r"initial_positions\[1\] \(joint 2\) must be finite .* got nan"),
         ("servo_frequency", -1.0, "servo_frequency"),
         # omega h = 0.6 at 1 ms: the explicit PD loop would ring or diverge.
         ("servo_frequency", 600.0, "too stiff"),
@@ -141,3 +154,84 @@ def test_set_arm_positions_rejects_wrong_size():
     context = station.CreateDefaultContext()
     with pytest.raises(ValueError, match="q must be 6"):
         SetArmPositions(station, context, np.zeros(5))
+
+
+def test_plant_config_is_applied():
+    station = MakeArmStation(plant_config=DefaultPlantConfig(2e-3))
+    assert isinstance(station, RobotDiagram)
+    plant = station.plant()
+    assert plant is station.GetSubsystemByName("plant")
+    assert station.scene_graph() is station.GetSubsystemByName("scene_graph")
+    assert plant.time_step() == 2e-3
+    assert plant.get_discrete_contact_approximation() == DiscreteContactApproximation.kSap
+    assert not plant.has_sampled_output_ports()
+    # Any of Drake's settings passes through as given.
+    other = MultibodyPlantConfig(time_step=5e-4, discrete_contact_approximation="lagged",
+                                 use_sampled_output_ports=True)
+    plant = MakeArmStation(plant_config=other).plant()
+    assert plant.time_step() == 5e-4
+    assert plant.get_discrete_contact_approximation() == DiscreteContactApproximation.kLagged
+    assert plant.has_sampled_output_ports()
+
+
+@pytest.mark.parametrize(
+    "field, value, words",
+    [
+        ("time_step", 0.0, r"time_step must be positive and finite \(the servo is discrete\)"),
+        ("time_step", float("inf"), "time_step .* got inf"),
+        ("time_step", -1e-3, "time_step .* got -0.001"),
+        ("discrete_contact_approximation", "tamsi", "discrete_contact_approximation .* 'tamsi'"),
+        ("discrete_contact_approximation", "", "discrete_contact_approximation .* got ''"),
+        ("contact_model", "springs", "contact_model .* got 'springs'"),
+        ("contact_surface_representation", "mesh", "contact_surface_representation"),
+        ("penetration_allowance", -1.0, "penetration_allowance .* got -1.0"),
+        ("stiction_tolerance", float("nan"), "stiction_tolerance .* got nan"),
+        ("sap_near_rigid_threshold", -1.0, "sap_near_rigid_threshold .* got -1.0"),
+    ],
+)
+def test_bad_plant_config_is_one_line_naming_the_field(field, value, words):
+    # Drake itself aborts the process on some of these (a NaN stiction tolerance, a negative
+    # near-rigid threshold): they must be refused before it sees them.
+    plant_config = DefaultPlantConfig()
+    setattr(plant_config, field, value)
+    with pytest.raises(ValueError, match=words) as error:
+        CheckPlantConfig(plant_config)
+    assert "\n" not in str(error.value)
+    with pytest.raises(ValueError, match=words):
+        MakeArmStation(plant_config=plant_config)
+
+
+def test_plant_config_must_be_drakes():
+    with pytest.raises(ValueError, match="plant_config must be a MultibodyPlantConfig, got dict"):
+        MakeArmStation(plant_config={"time_step": 1e-3})
+
+
+def test_servo_too_stiff_for_the_plant_step():
+    # omega h = 1.5 at 10 ms.
+    with pytest.raises(ValueError, match="too stiff for time step 0.01 s"):
+        MakeArmStation(plant_config=DefaultPlantConfig(0.01))
+
+
+@pytest.mark.parametrize("interface", ["position", "velocity"])
+def test_default_context_is_at_rest_on_its_reference(interface):
+    station = MakeArmStation(StationConfig(interface=interface, initial_positions=Q_TEST.tolist(),
+                                           scene_directives=LAB5_SCENE_URL))
+    context = station.CreateDefaultContext()
+    np.testing.assert_array_equal(
+        station.GetOutputPort("arm.state_estimated").Eval(context),
+        np.concatenate([Q_TEST, np.zeros(6)]))
+    np.testing.assert_array_equal(
+        station.GetOutputPort("arm.desired_state").Eval(context),
+        np.concatenate([Q_TEST, np.zeros(6)]))
+    command = Q_TEST if interface == "position" else np.zeros(6)
+    station.GetInputPort(f"arm.{interface}").FixValue(context, command)
+    # Still and on its reference, the computed torque is gravity's alone: tau = -g(q).
+    plant = station.plant()
+    gravity = plant.CalcGravityGeneralizedForces(plant.GetMyContextFromRoot(context))
+    np.testing.assert_allclose(station.GetOutputPort("arm.torque_commanded").Eval(context),
+                               -gravity, rtol=0, atol=1e-12)
+    assert np.abs(gravity).max() > 0.1  # (so the check above is not of zeros)
+    _simulate(station, context, 1.0)
+    q = station.GetOutputPort("arm.position_measured").Eval(context)
+    np.testing.assert_allclose(q, Q_TEST, rtol=0, atol=1e-12)
+    assert np.abs(station.GetOutputPort("arm.velocity_estimated").Eval(context)).max() < 1e-12

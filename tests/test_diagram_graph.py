@@ -58,8 +58,8 @@ def test_lab2_graph_names_its_systems_and_ports(tmp_path, dot):
     texts = _texts(path)
     for system in ("station", "reference", "controller", "log_state"):
         assert f"name={system}" in texts, system
-    for port in ("arm.velocity", "arm.state", "V_WE_desired", "X_WE_desired", "arm_state",
-                 "velocity_command"):
+    for port in ("arm.velocity", "arm.state_estimated", "V_WE_desired", "X_WE_desired",
+                 "arm_state", "velocity_command"):
         assert port in texts, port
     assert texts.count("name=lab2") == 1
     # The station is one block (depth 1): its plant is not drawn.

@@ -47,15 +47,17 @@ def _recurrence(h, steps):
 def _simulate_off_reference(command, steps):
     """The arm started off a reference moving at `command`; the errors at every step."""
     station = MakeArmStation(StationConfig(interface="velocity"))
-    h = station.GetSubsystemByName("plant").time_step()
+    h = station.plant().time_step()
     context = station.CreateDefaultContext()
     SetArmPositions(station, context, Q_REF)
     # The reference at Q_REF moving at `command` (its last command is `command` too, so the
     # servo's feed-forward acceleration is zero); the plant off it.
-    reference = station.GetSubsystemByName("servo_reference")
-    station.GetMutableSubsystemContext(reference, context).SetDiscreteState(
+    servo = station.GetSubsystemByName("servo")
+    reference = servo.GetSubsystemByName("reference")
+    servo_context = station.GetMutableSubsystemContext(servo, context)
+    servo.GetMutableSubsystemContext(reference, servo_context).SetDiscreteState(
         np.concatenate([Q_REF, command]))
-    plant = station.GetSubsystemByName("plant")
+    plant = station.plant()
     plant_context = station.GetMutableSubsystemContext(plant, context)
     plant.SetPositions(plant_context, Q_REF + POSITION_ERROR)
     plant.SetVelocities(plant_context, command + VELOCITY_ERROR)
@@ -66,7 +68,7 @@ def _simulate_off_reference(command, steps):
     for n in range(1, steps + 1):
         simulator.AdvanceTo(n * h)
         q = station.GetOutputPort("arm.position_measured").Eval(context)
-        v = station.GetOutputPort("arm.velocity_measured").Eval(context)
+        v = station.GetOutputPort("arm.velocity_estimated").Eval(context)
         # The reference at step n, integrated exactly: Q_REF + n h command.
         positions.append(q - (Q_REF + n * h * command))
         velocities.append(v - command)

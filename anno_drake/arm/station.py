@@ -1,7 +1,8 @@
-"""The Anno arm in a Drake diagram: plant, SceneGraph and the servo interfaces.
+"""The Anno arm in a Drake diagram: plant, SceneGraph and the joint servos.
 
-`MakeArmStation` returns a diagram in the manner of a hardware station: a discrete
-MultibodyPlant (1 ms, SAP) whose joints are driven by computed-torque servos (Drake's
+`MakeArmStation` returns a `RobotDiagram` in the manner of a hardware station: a discrete
+MultibodyPlant (configured by Drake's own `MultibodyPlantConfig`; `DefaultPlantConfig` is 1 ms,
+SAP, unsampled output ports) whose joints are driven by computed-torque servos (Drake's
 `InverseDynamics` on the same plant: tau = M(q) vd + C(q, v) v - g(q), the acceleration vd from
 the reference and a PD term), behind one of two command interfaces like the course's ROS
 controllers:
@@ -14,17 +15,32 @@ controllers:
   at no more than the velocity limit (a first-order slew, clipped, its acceleration limited at
   the start of a move), through the same integrator, and settles on it exactly.
 
-Outputs (both interfaces): `arm.state` [q; v], `arm.position_measured`, `arm.velocity_measured`,
-`arm.ee_pose_measured` (the ee pose read from the plant, `[x, y, z, roll, pitch, yaw]`),
-`arm.position_commanded` and `arm.velocity_commanded` (the servo reference, after clipping),
-`arm.desired_state` (the state the arm should be in now: the reference position and the
-velocity commanded over the last step), `body_poses` and `query_object`.
+The servo is a sub-diagram of its own, "servo" (inputs `command` and `state_estimated`, outputs
+`generalized_force`, `desired_state` and `velocity_commanded`). The station's ports are named as
+Drake's hardware drivers name theirs; in order:
+
+| port | direction | size | what |
+|---|---|---|---|
+| `arm.position` or `arm.velocity` | input | 6 | the command of the chosen interface |
+| `arm.state_estimated` | output | 12 | [q; v], read from the plant |
+| `arm.position_measured` | output | 6 | q |
+| `arm.velocity_estimated` | output | 6 | v |
+| `arm.ee_pose_measured` | output | 6 | the ee pose from the plant, `[x, y, z, roll, pitch, yaw]` |
+| `arm.position_commanded` | output | 6 | the servo's reference position |
+| `arm.velocity_commanded` | output | 6 | the command the reference moves at (after clipping) |
+| `arm.desired_state` | output | 12 | the reference position and the last step's command |
+| `arm.torque_commanded` | output | 6 | the servo's generalized force, the plant's actuation |
+| `body_poses` | output | abstract | the plant's body poses |
+| `query_object` | output | abstract | SceneGraph's query object |
+
+A default context is consistent: the arm at rest at `StationConfig.initial_positions` (the
+plant's default positions) and the servo's reference there too, so that it holds still.
 
 Why computed torque rather than the plant's own PD servos: with the plant's PD gains SAP
-solves a constrained problem at every step (about 4 times the cost of the step itself here),
-while the same tracking comes from torques computed outside the plant, and the plant's step
-stays unconstrained and cheap. The PD term runs on the state at the start of the step, so its
-gains are kept well inside the discrete stability limit (omega h = 0.15 at 1 ms).
+solves a constrained problem at every step, while the same tracking comes from torques computed
+outside the plant, and the plant's step stays unconstrained and cheap. The PD term runs on the
+state at the start of the step, so its gains are kept well inside the discrete stability limit
+(omega h = 0.15 at 1 ms).
 """
 
 from collections.abc import Callable
@@ -39,10 +55,12 @@ from pydrake.multibody.parsing import (
     ProcessModelDirectives,
 )
 from pydrake.multibody.plant import (
-    AddMultibodyPlant,
+    ApplyMultibodyPlantConfig,
     MultibodyPlant,
     MultibodyPlantConfig,
 )
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.planning import RobotDiagram, RobotDiagramBuilder
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -55,7 +73,12 @@ from pydrake.systems.primitives import (
     Saturation,
 )
 
-from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
+from anno_drake.arm.limits import (
+    HARDWARE_VELOCITY_LIMIT,
+    NUM_JOINTS,
+    POSITION_LOWER,
+    POSITION_UPPER,
+)
 from anno_drake.arm.sensors import EePoseSensor
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
@@ -64,9 +87,15 @@ LAB5_SCENE_URL = "package://anno_drake/lab5_scene.dmd.yaml"
 ARM_MODEL_NAME = "anno"
 EE_FRAME_NAME = "ee"
 BASE_FRAME_NAME = "base"
+SERVO_NAME = "servo"
+SERVO_REFERENCE_NAME = "reference"
 
 INTERFACES = ("position", "velocity")
+DEFAULT_TIME_STEP = 1e-3
+# Drake's discrete solvers that this station accepts ("tamsi", Drake's fourth, is deprecated).
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
+CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
+CONTACT_SURFACE_REPRESENTATIONS = ("triangle", "polygon")
 
 # The servos' closed loop per joint, in acceleration units (the computed torque decouples the
 # joints): natural frequency (rad/s) and damping ratio. The PD term is explicit (it acts on the
@@ -114,17 +143,81 @@ def MakeArmControlPlant() -> MultibodyPlant:
     return plant
 
 
+def DefaultPlantConfig(time_step: float = DEFAULT_TIME_STEP) -> MultibodyPlantConfig:
+    """The station's plant settings: discrete at `time_step`, SAP, unsampled output ports.
+
+    Args:
+        time_step: the plant's discrete step (s).
+
+    Returns:
+        A MultibodyPlantConfig to pass to `MakeArmStation` as `plant_config`.
+    """
+    # Unsampled output ports: with sampled ones (Drake's default) the state the servos and the
+    # controllers read during a step is the one sampled at the previous step, a one-step delay
+    # that a position feedback loop turns into a lag of a full step behind its plan.
+    return MultibodyPlantConfig(
+        time_step=time_step,
+        discrete_contact_approximation="sap",
+        use_sampled_output_ports=False,
+    )
+
+
+def _CheckChoice(name: str, value, choices: tuple[str, ...], note: str = "") -> None:
+    if value not in choices:
+        listed = ", ".join(repr(choice) for choice in choices)
+        raise ValueError(f"{name} must be one of {listed}{note}, got {value!r}")
+
+
+def _CheckPositive(name: str, value, *, allow_zero: bool = False) -> None:
+    number = float(value)
+    if not (np.isfinite(number) and (number >= 0.0 if allow_zero else number > 0.0)):
+        kind = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{name} must be a {kind} finite number, got {value!r}")
+
+
+def CheckPlantConfig(plant_config: MultibodyPlantConfig) -> None:
+    """Checks a plant config before Drake sees it (Drake aborts on some bad values).
+
+    Args:
+        plant_config: the settings for the station's plant.
+
+    Raises:
+        ValueError: in one line naming the first bad field: a time step that is not positive
+            and finite (the servo is discrete, so the plant must be too), a discrete contact
+            approximation, contact model or surface representation Drake does not know, or a
+            contact tolerance that is not positive.
+    """
+    if not isinstance(plant_config, MultibodyPlantConfig):
+        raise ValueError(
+            f"plant_config must be a MultibodyPlantConfig, got {type(plant_config).__name__}"
+        )
+    step = plant_config.time_step
+    if not (np.isfinite(step) and step > 0.0):
+        raise ValueError(
+            f"time_step must be positive and finite (the servo is discrete), got {step!r}"
+        )
+    _CheckChoice("discrete_contact_approximation", plant_config.discrete_contact_approximation,
+                 CONTACT_APPROXIMATIONS, " (Drake's discrete solvers; 'tamsi' is deprecated)")
+    _CheckChoice("contact_model", plant_config.contact_model, CONTACT_MODELS)
+    _CheckChoice("contact_surface_representation", plant_config.contact_surface_representation,
+                 CONTACT_SURFACE_REPRESENTATIONS)
+    _CheckPositive("penetration_allowance", plant_config.penetration_allowance)
+    _CheckPositive("stiction_tolerance", plant_config.stiction_tolerance)
+    _CheckPositive("sap_near_rigid_threshold", plant_config.sap_near_rigid_threshold,
+                   allow_zero=True)
+
+
 @dataclass
 class StationConfig:
-    """How the simulated arm is built.
+    """How the simulated arm is built (the plant's own settings are a `MultibodyPlantConfig`).
 
     Attributes:
         interface: "position" or "velocity" (see the module docstring).
-        time_step: the plant's discrete step (s).
-        contact_approximation: "sap", "lagged" or "similar" (the discrete solver; the arm
-            alone makes no contact, so they agree).
         scene_directives: a `package://` or file URL of model directives to add (e.g. the lab-5
             scene), or None for the arm alone.
+        initial_positions: the arm's start pose (rad): the plant's default positions and the
+            servo reference's default state, so that a default context is the arm at rest
+            there, on its reference.
         velocity_limit: per-joint clip of the velocity interface (rad/s).
         servo_frequency: the servo loop's natural frequency (rad/s), the same for every joint.
         damping_ratio: the servo loop's damping ratio.
@@ -139,9 +232,8 @@ class StationConfig:
     """
 
     interface: str = "position"
-    time_step: float = 1e-3
-    contact_approximation: str = "sap"
     scene_directives: str | None = None
+    initial_positions: list[float] = field(default_factory=lambda: [0.0] * NUM_JOINTS)
     velocity_limit: list[float] = field(
         default_factory=lambda: HARDWARE_VELOCITY_LIMIT.tolist()
     )
@@ -151,17 +243,26 @@ class StationConfig:
     acceleration_feedforward: bool = True
     command_acceleration_limit: float = DEFAULT_COMMAND_ACCELERATION_LIMIT
 
-    def check(self) -> None:
-        """Raises ValueError naming the first bad field."""
-        if self.interface not in INTERFACES:
-            raise ValueError(f"interface must be one of {INTERFACES}, got {self.interface!r}")
-        if self.contact_approximation not in CONTACT_APPROXIMATIONS:
+    def check(self, time_step: float) -> None:
+        """Raises ValueError naming the first bad field.
+
+        Args:
+            time_step: the plant's step (s), against which the servo's stiffness is checked.
+        """
+        _CheckChoice("interface", self.interface, INTERFACES)
+        _CheckPositive("time_step", time_step)
+        q = np.asarray(self.initial_positions, dtype=float)
+        if q.shape != (NUM_JOINTS,):
             raise ValueError(
-                f"contact_approximation must be one of {CONTACT_APPROXIMATIONS}, "
-                f"got {self.contact_approximation!r}"
+                f"initial_positions must be {NUM_JOINTS} joint positions, got shape {q.shape}"
             )
-        if not (np.isfinite(self.time_step) and self.time_step > 0):
-            raise ValueError(f"time_step must be positive, got {self.time_step!r}")
+        for joint in range(NUM_JOINTS):
+            lower, upper = POSITION_LOWER[joint], POSITION_UPPER[joint]
+            if not (np.isfinite(q[joint]) and lower <= q[joint] <= upper):
+                raise ValueError(
+                    f"initial_positions[{joint}] (joint {joint + 1}) must be finite and within "
+                    f"the joint limits [{lower:g}, {upper:g}] rad, got {float(q[joint])!r}"
+                )
         values = np.asarray(self.velocity_limit, dtype=float)
         if values.shape != (NUM_JOINTS,) or not np.all(np.isfinite(values) & (values > 0)):
             raise ValueError(f"velocity_limit must be {NUM_JOINTS} positive numbers, got {values}")
@@ -172,11 +273,11 @@ class StationConfig:
                 raise ValueError(f"{name} must be positive, got {value!r}")
         # The explicit PD loop on the plant's semi-implicit Euler step is stable for h kd < 2
         # and h^2 kp < 4 - 2 h kd; keep well inside: h kd <= 1 and h^2 kp <= 0.25.
-        h, omega = self.time_step, self.servo_frequency
+        h, omega = time_step, self.servo_frequency
         if h * 2.0 * self.damping_ratio * omega > 1.0 or (h * omega) ** 2 > 0.25:
             raise ValueError(
                 f"servo_frequency {omega!r} rad/s with damping_ratio {self.damping_ratio!r} is "
-                f"too stiff for time_step {h!r} s: the explicit servo needs "
+                f"too stiff for time step {h!r} s: the explicit servo needs "
                 "2 zeta omega h <= 1 and (omega h)^2 <= 0.25"
             )
 
@@ -184,115 +285,184 @@ class StationConfig:
 def MakeArmStation(
     config: StationConfig | None = None,
     *,
+    plant_config: MultibodyPlantConfig | None = None,
     add_scene: Callable[[MultibodyPlant, Parser], None] | None = None,
     meshcat=None,
-) -> Diagram:
+) -> RobotDiagram:
     """Builds the simulated arm as a diagram with ports named `arm.<signal>`.
 
     Args:
-        config: how to build it; default: position interface, 1 ms, SAP, arm alone.
+        config: how to build it; default: position interface, arm alone, at rest at zero.
+        plant_config: the plant's settings; default `DefaultPlantConfig()` (1 ms, SAP,
+            unsampled output ports).
         add_scene: optional callback adding more models or geometry to the plant before it is
             finalized (the lab-5 scenario uses it).
         meshcat: if given, a MeshcatVisualizer of the illustration geometry is added inside.
 
     Returns:
-        The diagram, named "station"; its subsystems "plant" and "scene_graph" are reachable
-        with `GetSubsystemByName`.
+        The RobotDiagram, named "station": `station.plant()` and `station.scene_graph()` (also
+        reachable as "plant" and "scene_graph" by `GetSubsystemByName`), the servo as "servo".
+
+    Raises:
+        ValueError: naming the bad field of `config` or `plant_config`, or a scene that adds
+            degrees of freedom.
     """
     config = config or StationConfig()
-    config.check()
-    builder = DiagramBuilder()
-    # Unsampled output ports: with sampled ones (Drake's default) the state the controllers
-    # read during a step is the one sampled at the previous step, a one-step delay that a
-    # position feedback loop turns into a lag of a full step behind its plan.
-    plant_config = MultibodyPlantConfig(
-        time_step=config.time_step,
-        discrete_contact_approximation=config.contact_approximation,
-        use_sampled_output_ports=False,
-    )
-    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
-    parser = Parser(plant)
+    plant_config = DefaultPlantConfig() if plant_config is None else plant_config
+    CheckPlantConfig(plant_config)
+    config.check(plant_config.time_step)
+    robot_builder = RobotDiagramBuilder(time_step=plant_config.time_step)
+    # The plant's own settings (solver, sampled ports), before any model is added.
+    ApplyMultibodyPlantConfig(plant_config, robot_builder.plant())
+    # The arm and the scene; the plant finalized, its default the arm at rest at the start pose.
+    arm = _AddArmAndScene(robot_builder, config, add_scene)
+    # The pairs that never touch, or do not matter, left out of collision queries.
+    ApplyArmCollisionFilters(robot_builder.plant(), robot_builder.scene_graph())
+    # The joint servos between the command and the plant's actuation.
+    servo = _AddServo(robot_builder, arm, config, plant_config.time_step)
+    # The station's ports.
+    _ExportPorts(robot_builder, arm, servo, config.interface)
+    # A view of the arm and the scene, if asked for.
+    if meshcat is not None:
+        _AddVisualizer(robot_builder, meshcat)
+    station = robot_builder.Build()
+    station.set_name("station")
+    return station
+
+
+def _AddArmAndScene(robot_builder: RobotDiagramBuilder, config: StationConfig,
+                    add_scene) -> ModelInstanceIndex:
+    """Adds the arm and the scene, finalizes the plant, sets the start pose; returns the arm."""
+    plant, parser = robot_builder.plant(), robot_builder.parser()
     arm = AddAnnoArm(plant, parser)
     if config.scene_directives is not None:
         directives = LoadModelDirectives(_resolve(parser, config.scene_directives))
         ProcessModelDirectives(directives, plant, parser)
     if add_scene is not None:
         add_scene(plant, parser)
-
     plant.Finalize()
-    ApplyArmCollisionFilters(plant, scene_graph)
     if plant.num_positions() != NUM_JOINTS or plant.num_velocities() != NUM_JOINTS:
         raise ValueError(
             "the scene must not add degrees of freedom to the station's plant, got "
             f"{plant.num_positions()} positions"
         )
+    # (The default velocities are zero: at rest.)
+    plant.SetDefaultPositions(arm, np.asarray(config.initial_positions, dtype=float))
+    return arm
 
-    # The servos: tau = M(q) vd + C(q, v) v - g(q) from the measured state, by Drake's
-    # InverseDynamics on this plant (owned by the diagram, so it lives as long as the system
-    # does; the scene is welded, so the arm has all the dofs).
-    servo = builder.AddNamedSystem(
-        "servo", InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics)
-    )
-    builder.Connect(plant.get_state_output_port(arm), servo.get_input_port_estimated_state())
-    builder.Connect(servo.get_output_port_generalized_force(),
+
+def _AddServo(robot_builder: RobotDiagramBuilder, arm, config: StationConfig,
+              time_step: float) -> Diagram:
+    """Adds the servo sub-diagram and closes its loop on the plant; returns it."""
+    builder, plant = robot_builder.builder(), robot_builder.plant()
+    servo = builder.AddNamedSystem(SERVO_NAME, _MakeServo(plant, config, time_step))
+    builder.Connect(plant.get_state_output_port(arm), servo.GetInputPort("state_estimated"))
+    builder.Connect(servo.GetOutputPort("generalized_force"),
                     plant.get_actuation_input_port(arm))
-    limit = np.asarray(config.velocity_limit, dtype=float)
-    clip = builder.AddNamedSystem("velocity_clip", Saturation(-limit, limit))
-    reference, acceleration = _ServoReference(config)
-    reference = builder.AddNamedSystem("servo_reference", reference)
-    desired_state = reference.get_output_port()
-    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
-    if config.interface == "velocity":
-        builder.ExportInput(clip.get_input_port(), "arm.velocity")
-        command = _AddCommandRateLimit(builder, config, clip.get_output_port(), desired_state)
-    else:
-        command = _AddPositionSlew(builder, config, clip, desired_state)
-    builder.Connect(command, reference.get_input_port())
-    acceleration = builder.AddNamedSystem("servo_acceleration", acceleration)
-    acceleration_input = builder.AddNamedSystem(
-        "servo_acceleration_input", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS, 2 * NUM_JOINTS])
-    )
-    builder.Connect(command, acceleration_input.get_input_port(0))
-    builder.Connect(desired_state, acceleration_input.get_input_port(1))
-    builder.Connect(plant.get_state_output_port(arm), acceleration_input.get_input_port(2))
-    builder.Connect(acceleration_input.get_output_port(), acceleration.get_input_port())
-    builder.Connect(acceleration.get_output_port(), servo.get_input_port_desired_acceleration())
-    builder.ExportOutput(desired_state, "arm.desired_state")
-    position_reference = builder.AddNamedSystem(
-        "position_reference", MatrixGain(np.hstack([identity, zeros]))
-    )
-    builder.Connect(desired_state, position_reference.get_input_port())
-    builder.ExportOutput(position_reference.get_output_port(), "arm.position_commanded")
-    builder.ExportOutput(command, "arm.velocity_commanded")
+    return servo
 
+
+def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
+                 interface: str) -> None:
+    """Exports the station's ports, in the module docstring's order."""
+    builder, plant = robot_builder.builder(), robot_builder.plant()
+    scene_graph = robot_builder.scene_graph()
+    builder.ExportInput(servo.GetInputPort("command"), f"arm.{interface}")
+
+    state = plant.get_state_output_port(arm)
+    builder.ExportOutput(state, "arm.state_estimated")
     demux = builder.AddNamedSystem("state_demux", Demultiplexer([NUM_JOINTS, NUM_JOINTS]))
-    builder.Connect(plant.get_state_output_port(arm), demux.get_input_port())
-    builder.ExportOutput(plant.get_state_output_port(arm), "arm.state")
+    builder.Connect(state, demux.get_input_port())
     builder.ExportOutput(demux.get_output_port(0), "arm.position_measured")
-    builder.ExportOutput(demux.get_output_port(1), "arm.velocity_measured")
-
+    builder.ExportOutput(demux.get_output_port(1), "arm.velocity_estimated")
     sensor = builder.AddNamedSystem(
         "ee_pose_sensor", EePoseSensor(plant, plant.GetFrameByName(EE_FRAME_NAME, arm))
     )
     builder.Connect(scene_graph.get_query_output_port(), sensor.get_input_port())
     builder.ExportOutput(sensor.get_output_port(), "arm.ee_pose_measured")
+
+    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
+    desired_state = servo.GetOutputPort("desired_state")
+    position_reference = builder.AddNamedSystem(
+        "position_reference", MatrixGain(np.hstack([identity, zeros]))
+    )
+    builder.Connect(desired_state, position_reference.get_input_port())
+    builder.ExportOutput(position_reference.get_output_port(), "arm.position_commanded")
+    builder.ExportOutput(servo.GetOutputPort("velocity_commanded"), "arm.velocity_commanded")
+    builder.ExportOutput(desired_state, "arm.desired_state")
+    builder.ExportOutput(servo.GetOutputPort("generalized_force"), "arm.torque_commanded")
+
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
 
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
 
-        MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
-        )
-    diagram = builder.Build()
-    diagram.set_name("station")
-    return diagram
+def _AddVisualizer(robot_builder: RobotDiagramBuilder, meshcat) -> None:
+    """Adds a MeshcatVisualizer of the illustration geometry."""
+    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
+
+    MeshcatVisualizer.AddToBuilder(
+        robot_builder.builder(), robot_builder.scene_graph(), meshcat,
+        MeshcatVisualizerParams(role=Role.kIllustration),
+    )
 
 
-def _AddPositionSlew(builder: DiagramBuilder, config: StationConfig, clip: Saturation,
-                     desired_state):
-    """The position interface: exports `arm.position` and returns the velocity command port.
+def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float) -> Diagram:
+    """The joint servo as a diagram named "servo".
+
+    Inputs `command` (6: joint positions or velocities, as the interface) and `state_estimated`
+    (12: the plant's [q; v]); outputs `generalized_force` (6, for the plant's actuation),
+    `desired_state` (12: the reference [q_ref; u_prev]) and `velocity_commanded` (6: the
+    command the reference moves at this step, after the interface's limits).
+
+    Inside: the command interface (the velocity interface's clip and rate limit, or the
+    position interface's slew), the reference integrator, the acceleration gain and Drake's
+    InverseDynamics on the station's plant (which the station owns, so it outlives the servo's
+    use of it; the scene is welded, so the arm has all the plant's dofs).
+    """
+    builder = DiagramBuilder()
+    limit = np.asarray(config.velocity_limit, dtype=float)
+    clip = builder.AddNamedSystem("velocity_clip", Saturation(-limit, limit))
+    reference, acceleration = _ServoReference(config, time_step)
+    reference = builder.AddNamedSystem(SERVO_REFERENCE_NAME, reference)
+    reference.configure_default_state(
+        np.concatenate([np.asarray(config.initial_positions, dtype=float),
+                        np.zeros(NUM_JOINTS)]))
+    desired_state = reference.get_output_port()
+    if config.interface == "velocity":
+        builder.ExportInput(clip.get_input_port(), "command")
+        command = _AddCommandRateLimit(builder, config, time_step, clip.get_output_port(),
+                                       desired_state)
+    else:
+        command = _AddPositionSlew(builder, config, time_step, clip, desired_state)
+    builder.Connect(command, reference.get_input_port())
+
+    inverse_dynamics = builder.AddNamedSystem(
+        "inverse_dynamics",
+        InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics),
+    )
+    builder.ExportInput(inverse_dynamics.get_input_port_estimated_state(), "state_estimated")
+    acceleration = builder.AddNamedSystem("acceleration", acceleration)
+    acceleration_input = builder.AddNamedSystem(
+        "acceleration_input", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS, 2 * NUM_JOINTS])
+    )
+    builder.Connect(command, acceleration_input.get_input_port(0))
+    builder.Connect(desired_state, acceleration_input.get_input_port(1))
+    builder.ConnectInput("state_estimated", acceleration_input.get_input_port(2))
+    builder.Connect(acceleration_input.get_output_port(), acceleration.get_input_port())
+    builder.Connect(acceleration.get_output_port(),
+                    inverse_dynamics.get_input_port_desired_acceleration())
+
+    builder.ExportOutput(inverse_dynamics.get_output_port_generalized_force(),
+                         "generalized_force")
+    builder.ExportOutput(desired_state, "desired_state")
+    builder.ExportOutput(command, "velocity_commanded")
+    servo = builder.Build()
+    servo.set_name(SERVO_NAME)
+    return servo
+def _AddPositionSlew(builder: DiagramBuilder, config: StationConfig, time_step: float,
+                     clip: Saturation, desired_state):
+    """The position interface: exports the servo's `command` input and returns the velocity
+    command's port.
 
     The reference's speed is k (q_command - q_reference), clipped to the velocity limit (a step
     fed straight to the servos would swing the arm at tens of rad/s), and its change per step
@@ -301,12 +471,12 @@ def _AddPositionSlew(builder: DiagramBuilder, config: StationConfig, clip: Satur
     joints' effort limits, and the arm does not overshoot the speed limit catching up).
     """
     identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
-    k, h = config.position_slew_rate, config.time_step
+    k, h = config.position_slew_rate, time_step
     limit = np.asarray(config.velocity_limit, dtype=float)
     error_mux = builder.AddNamedSystem(
         "position_error_mux", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS])
     )
-    builder.ExportInput(error_mux.get_input_port(0), "arm.position")
+    builder.ExportInput(error_mux.get_input_port(0), "command")
     builder.Connect(desired_state, error_mux.get_input_port(1))
     slew = builder.AddNamedSystem(
         "position_slew", MatrixGain(k * np.hstack([identity, -identity, zeros]))
@@ -361,8 +531,8 @@ def _AddExactClip(builder: DiagramBuilder, name: str, value, bounds_input, D: np
     return limited.get_output_port()
 
 
-def _AddCommandRateLimit(builder: DiagramBuilder, config: StationConfig, command,
-                         desired_state):
+def _AddCommandRateLimit(builder: DiagramBuilder, config: StationConfig, time_step: float,
+                         command, desired_state):
     """The velocity interface's command, its change per step limited to a_max h; returns
     the limited command's port.
 
@@ -372,7 +542,7 @@ def _AddCommandRateLimit(builder: DiagramBuilder, config: StationConfig, command
     torques throw the light wrist joints about). A command that changes by less than a_max h
     a step passes unchanged, to the bit.
     """
-    h = config.time_step
+    h = time_step
     change = np.full(NUM_JOINTS, float(config.command_acceleration_limit) * h)
     identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
     inputs = builder.AddNamedSystem("command_rate_mux", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS]))
@@ -385,7 +555,8 @@ def _AddCommandRateLimit(builder: DiagramBuilder, config: StationConfig, command
                          np.concatenate([change, -change]))
 
 
-def _ServoReference(config: StationConfig) -> tuple[LinearSystem, MatrixGain]:
+def _ServoReference(config: StationConfig,
+                    time_step: float) -> tuple[LinearSystem, MatrixGain]:
     """The servos' reference and desired acceleration: (reference, acceleration).
 
     `reference`, a discrete linear system with state and output [q_ref; u_prev], the reference
@@ -404,7 +575,7 @@ def _ServoReference(config: StationConfig) -> tuple[LinearSystem, MatrixGain]:
     out. (Two systems, not one: the reference has no feedthrough, which the position
     interface's slew needs.)
     """
-    h = config.time_step
+    h = time_step
     omega, zeta = config.servo_frequency, config.damping_ratio
     kp, kd = omega**2, 2.0 * zeta * omega
     feedforward = 1.0 / h if config.acceleration_feedforward else 0.0
@@ -456,7 +627,10 @@ def ApplyArmCollisionFilters(plant: MultibodyPlant, scene_graph: SceneGraph) -> 
 
 
 def SetArmPositions(station: Diagram, station_context: Context, q) -> None:
-    """Puts the arm at rest at q, with the servo reference (if integrated) at q too.
+    """Puts the arm at rest at q, with the servo reference at q too.
+
+    (A default context is already at rest at the config's `initial_positions`; this moves a
+    context to another pose.)
 
     Args:
         station: a diagram from `MakeArmStation`.
@@ -468,10 +642,12 @@ def SetArmPositions(station: Diagram, station_context: Context, q) -> None:
     if q.shape != (NUM_JOINTS,) or not np.all(np.isfinite(q)):
         raise ValueError(f"q must be {NUM_JOINTS} finite joint positions, got {q}")
     plant = station.GetSubsystemByName("plant")
+    arm = plant.GetModelInstanceByName(ARM_MODEL_NAME)
     plant_context = station.GetMutableSubsystemContext(plant, station_context)
-    plant.SetPositions(plant_context, plant.GetModelInstanceByName(ARM_MODEL_NAME), q)
-    plant.SetVelocities(plant_context, plant.GetModelInstanceByName(ARM_MODEL_NAME),
-                        np.zeros(NUM_JOINTS))
-    reference = station.GetSubsystemByName("servo_reference")
-    reference_context = station.GetMutableSubsystemContext(reference, station_context)
+    plant.SetPositions(plant_context, arm, q)
+    plant.SetVelocities(plant_context, arm, np.zeros(NUM_JOINTS))
+    servo = station.GetSubsystemByName(SERVO_NAME)
+    servo_context = station.GetMutableSubsystemContext(servo, station_context)
+    reference = servo.GetSubsystemByName(SERVO_REFERENCE_NAME)
+    reference_context = servo.GetMutableSubsystemContext(reference, servo_context)
     reference_context.SetDiscreteState(np.concatenate([q, np.zeros(NUM_JOINTS)]))

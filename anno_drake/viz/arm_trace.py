@@ -17,7 +17,7 @@ STATION_NAME = "station"
 def _station_outputs(simulator):
     diagram = simulator.get_system()
     station = diagram.GetSubsystemByName(STATION_NAME)
-    return station, station.GetOutputPort("arm.state"), station.GetOutputPort(
+    return station, station.GetOutputPort("arm.state_estimated"), station.GetOutputPort(
         "arm.ee_pose_measured")
 
 
