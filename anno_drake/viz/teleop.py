@@ -193,7 +193,7 @@ class TeleopStatus:
             f"ee x {x:.3f} y {y:.3f} z {z:.3f} m",
             f"ee rpy {roll:.3f} {pitch:.3f} {yaw:.3f} rad",
             f"shoulder {self.branch.shoulder}, elbow {self.branch.elbow}",
-            f"wrist {self.branch.wrist}, {self.branch_count} of 8 branches",
+            f"wrist {self.branch.wrist}; {self.branch_count}/8 branches in limits",
             f"limit: q{joint + 1} {margins[joint]:.3f} rad from {side}",
             target,
         ]
