@@ -16,7 +16,12 @@ class EePoseSensor(LeafSystem):
     Input `query_object` (SceneGraph's query port, which the plant keeps posed); output
     `ee_pose`, the frame's pose in the world as `[x, y, z, roll, pitch, yaw]`
     (R = Rz(yaw) Ry(pitch) Rx(roll)). (The plant's `body_poses` port would give the same pose,
-    but only as a Python list of every body's, which costs more than the rest of the sensor.)
+    but only inside a Python list of every body's pose, built anew at each evaluation.)
+
+    Args:
+        plant: the plant the frame belongs to, registered with SceneGraph.
+        frame: the frame whose pose is read, fixed to a body with geometry frames in
+            SceneGraph.
     """
 
     def __init__(self, plant: MultibodyPlant, frame: Frame):
