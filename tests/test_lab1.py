@@ -81,3 +81,9 @@ def test_ik_system_output_matches_ik_nearest():
         ik_nearest(pose_to_transform(pose), q_near),
         atol=0,
     )
+
+
+@pytest.mark.parametrize("period", [0.0, -0.01, float("nan"), float("inf"), "0.01", None])
+def test_ik_system_refuses_a_bad_period_in_one_line(period):
+    with pytest.raises(ValueError, match=r"^period must be a positive number of seconds, got "):
+        IkSystem(period)

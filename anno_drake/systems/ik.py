@@ -1,5 +1,7 @@
 """IkSystem: ee pose in, joint position command out (the Lab 1 role "ik")."""
 
+import math
+
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
@@ -21,12 +23,19 @@ class IkSystem(LeafSystem):
     The command is solved at initialization and then every `period` seconds; a position command
     needs no more (it is slewed to at the velocity limit anyway). An unreachable pose raises
     `UnreachablePoseError` naming the pose and the reason.
+
+    Args:
+        period: the sampling period (s), a positive finite number.
+
+    Raises:
+        ValueError: naming the period, when it is not a positive finite number.
     """
 
     def __init__(self, period: float = DEFAULT_IK_PERIOD):
         super().__init__()
-        if not period > 0:
-            raise ValueError(f"period must be positive, got {period!r}")
+        is_number = isinstance(period, (int, float)) and not isinstance(period, bool)
+        if not (is_number and math.isfinite(period) and period > 0):
+            raise ValueError(f"period must be a positive number of seconds, got {period!r}")
         self._ee_pose_port = self.DeclareVectorInputPort("ee_pose", 6)
         self._position_measured_port = self.DeclareVectorInputPort(
             "position_measured", NUM_JOINTS
