@@ -33,6 +33,7 @@ from anno_drake.viz.teleop import (
     ElbowPoint,
     MakeTeleopDiagram,
     ReachExcess,
+    RunTeleop,
     TeleopMode,
     WristCentre,
     main,
@@ -257,6 +258,32 @@ def test_main_prints_the_url_and_stops_after_its_duration(capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("Meshcat: open http://localhost:") and STOP_BUTTON in out[0]
     assert out[-1] == "teleop stopped"
+
+
+def _ClickButton(meshcat, name: str) -> None:
+    """A click on a page's button, as the page sends it (msgpack {"type", "name"})."""
+    def text(value: str) -> bytes:
+        return bytes([0xa0 | len(value)]) + value.encode()
+
+    meshcat._InjectWebsocketMessage(
+        bytes([0x82]) + text("type") + text("button") + text("name") + text(name))
+
+
+def test_run_reports_unreachable_targets_and_stops_at_the_button(capsys):
+    teleop = Teleop()
+    teleop.Set([MODE_SLIDER], [1.0])
+    teleop.Advance(0.1)
+    teleop.Set(list(OUT_OF_REACH), list(OUT_OF_REACH.values()))
+    assert RunTeleop(teleop.parts, 0.3, realtime_rate=0.0,
+                     simulator=teleop.simulator) == pytest.approx(0.3)
+    teleop.Set(POSE_SLIDERS, POSE_TARGET)
+    RunTeleop(teleop.parts, 0.3, realtime_rate=0.0, simulator=teleop.simulator)
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 2 and out[0].startswith("target unreachable, the arm stays: pose at")
+    assert "out of reach" in out[0] and out[1] == "target reachable again"
+    _ClickButton(teleop.meshcat, STOP_BUTTON)
+    assert teleop.parts.teleop.stop_requested()
+    assert RunTeleop(teleop.parts, 100.0, realtime_rate=0.0, simulator=teleop.simulator) == 0.0
 
 
 @pytest.mark.parametrize("argv, words", [

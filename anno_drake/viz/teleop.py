@@ -548,31 +548,53 @@ def main(argv=None, prog: str | None = None) -> int:
         teleop = MakeTeleopDiagram(meshcat, args.start)
     except ValueError as error:
         parser.error(f"argument --start: {error}")
-    simulator = teleop.CreateSimulator()
-    simulator.set_target_realtime_rate(1.0)
-    context = teleop.teleop.GetMyContextFromRoot(simulator.get_context())
     print(f"Meshcat: open {meshcat.web_url()} to jog the arm; stop with Ctrl-C or the "
           f"page's '{STOP_BUTTON}' button", flush=True)
-    reported = ""
-    try:
-        while not teleop.teleop.stop_requested():
-            now = simulator.get_context().get_time()
-            if args.duration is not None and now >= args.duration - 1e-12:
-                break
-            end = now + CHUNK if args.duration is None else min(now + CHUNK, args.duration)
-            simulator.AdvanceTo(end)
-            message = teleop.teleop.status(context).message
-            if message != reported and not args.quiet:
-                if message:
-                    print(f"target unreachable, the arm stays: {message}", flush=True)
-                else:
-                    print("target reachable again", flush=True)
-            reported = message
-    except KeyboardInterrupt:
-        pass  # Ctrl-C is how a teleop session ends
+    RunTeleop(teleop, args.duration, quiet=args.quiet)
     print("teleop stopped", flush=True)
     return 0
 
+
+def RunTeleop(teleop: TeleopDiagram, duration: float | None = None, *, quiet: bool = False,
+              realtime_rate: float = 1.0, stream=None, simulator=None) -> float:
+    """Simulates the teleop until the page's Stop button, Ctrl-C or `duration`.
+
+    Prints a line when a target turns out unreachable (with the reason) and when one is
+    reachable again, unless `quiet`.
+
+    Args:
+        teleop: from `MakeTeleopDiagram`.
+        duration: simulated seconds to stop after (None: until stopped).
+        quiet: print nothing.
+        realtime_rate: the simulator's target real-time rate (0: as fast as it can).
+        stream: where the lines go (default sys.stdout).
+        simulator: one from `teleop.CreateSimulator()` to go on with (default: a new one,
+            the arm at its start).
+
+    Returns:
+        The simulated time it ran for (s).
+    """
+    stream = sys.stdout if stream is None else stream
+    simulator = teleop.CreateSimulator() if simulator is None else simulator
+    simulator.set_target_realtime_rate(realtime_rate)
+    context = teleop.teleop.GetMyContextFromRoot(simulator.get_context())
+    start = simulator.get_context().get_time()
+    reported = teleop.teleop.status(context).message
+    try:
+        while not teleop.teleop.stop_requested():
+            now = simulator.get_context().get_time()
+            if duration is not None and now >= start + duration - 1e-12:
+                break
+            end = now + CHUNK if duration is None else min(now + CHUNK, start + duration)
+            simulator.AdvanceTo(end)
+            message = teleop.teleop.status(context).message
+            if message != reported and not quiet:
+                print(f"target unreachable, the arm stays: {message}" if message
+                      else "target reachable again", file=stream, flush=True)
+            reported = message
+    except KeyboardInterrupt:
+        pass  # Ctrl-C is how a teleop session ends
+    return simulator.get_context().get_time() - start
 
 if __name__ == "__main__":
     sys.exit(main())
