@@ -525,7 +525,7 @@ class LabSession:
         """
         from anno_drake.harness.roles import (
             FormatRaised,
-            RaisedIn,
+            RaisedBy,
             ReplacementError,
             ReportAdaptations,
             RoleContractError,
@@ -556,10 +556,8 @@ class LabSession:
             self._Fail(EXIT_ROLE_FAILURE, f"stopped: {error}. No figures: the run did not "
                        "finish.")
         except Exception as error:
-            raised_by = [role for role, replacement in replacements.items()
-                         if RaisedIn(error, replacement)]
-            if raised_by:
-                role = raised_by[0]
+            role = RaisedBy(error, replacements)
+            if role is not None:
                 time = SimulatedTimeOf(error)
                 when = (f"at t = {time:.3f} s simulated" if time is not None
                         else "while the lab was built")

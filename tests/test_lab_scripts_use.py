@@ -248,3 +248,50 @@ def test_a_drake_trajectory_source_runs_lab3(tmp_path, capsys):
     # With its acceleration fed forward the arm passes the waypoints as closely as the
     # built-in does.
     assert max(entry["error"] for entry in results["waypoints"]) < 1e-7
+
+
+HELPER_BASE = '''
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+class Base(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("V_WE_desired", 6)
+        self.DeclareVectorInputPort("arm_state", 12)
+        self.DeclareVectorOutputPort("velocity_command", 6, self._Calc)
+
+    def _Calc(self, context, output):
+        output.SetFromVector(np.ones(6) / self.scale())
+
+    def scale(self):
+        return [1.0, 2.0][2]
+'''
+
+
+def test_an_exception_in_a_file_beside_yours_is_still_yours(tmp_path, capsys):
+    # The replacement's class only inherits its callbacks from a helper file of the user's:
+    # its own file is not in the traceback, the helper's is.
+    (tmp_path / "my_helpers.py").write_text(HELPER_BASE)
+    (tmp_path / "mine.py").write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {str(tmp_path)!r})\n"
+        "from my_helpers import Base\n"
+        "\n"
+        "class Mine(Base):\n"
+        "    pass\n")
+    status = _script("lab2_velocity.py").main(
+        ["--quiet", "--use", f"controller={tmp_path / 'mine.py'}:Mine"])
+    assert status == 4
+    lines = capsys.readouterr().err.strip().splitlines()
+    helper = _Shown(tmp_path / "my_helpers.py")
+    assert lines == [
+        "error: the controller replacement Mine raised IndexError: list index out of range at "
+        "t = 0.000 s simulated",
+        f"  {helper}:{_Line(HELPER_BASE, 'output.SetFromVector(np.ones(6) / self.scale())')} "
+        "in _Calc",
+        "    output.SetFromVector(np.ones(6) / self.scale())",
+        f"  {helper}:{_Line(HELPER_BASE, 'return [1.0, 2.0][2]')} in scale",
+        "    return [1.0, 2.0][2]",
+    ]

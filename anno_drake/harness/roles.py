@@ -615,14 +615,20 @@ def _IsUserFile(filename: str, library: list[Path]) -> bool:
 _QUOTED_FRAME_IN = re.compile(r'File "([^"]+)", line (\d+)(?:, in ([^\s]+))?')
 
 
-def UserFrames(error: BaseException) -> list[traceback.FrameSummary]:
+def UserFrames(error: BaseException, own_file: str | None = None) -> list[traceback.FrameSummary]:
     """The frames of an exception's traceback that are in the user's own files, outermost
     first: those outside this package, the project's scripts, pydrake, the standard library
     and installed packages (numpy's own frames are left out too). When the traceback has none
-    (an exception passed through C++ as text), the frames quoted in its message."""
+    (an exception passed through C++ as text), the frames quoted in its message.
+
+    Args:
+        error: the exception.
+        own_file: a file that counts as the user's wherever it is (the replacement's own, even
+            when it is an installed package's).
+    """
     library = _LibraryFolders()
     frames = [frame for frame in traceback.extract_tb(error.__traceback__)
-              if _IsUserFile(frame.filename, library)]
+              if _IsUserFile(frame.filename, library) or _same_file(frame.filename, own_file)]
     if frames:
         return frames
     quoted = []
@@ -638,10 +644,10 @@ def UserFrames(error: BaseException) -> list[traceback.FrameSummary]:
 MAX_USER_FRAMES = 10
 
 
-def FormatUserFrames(error: BaseException) -> list[str]:
+def FormatUserFrames(error: BaseException, own_file: str | None = None) -> list[str]:
     """The user's own frames of an exception (`UserFrames`) as lines to print, two a frame
     (`file:line in function`, then the source line), innermost last, like a traceback."""
-    frames = UserFrames(error)
+    frames = UserFrames(error, own_file)
     lines = []
     if len(frames) > MAX_USER_FRAMES:
         lines.append(f"  ... {len(frames) - MAX_USER_FRAMES} earlier frames of your code")
@@ -664,7 +670,7 @@ def FormatRaised(role_name: str, replacement, error: BaseException, when: str) -
         error: what it raised.
         when: e.g. "while the lab was built" or "at t = 0.500 s simulated".
     """
-    frames = FormatUserFrames(error)
+    frames = FormatUserFrames(error, ReplacementFile(replacement))
     head = DescribeRaised(role_name, replacement, error, when)
     return "\n".join([head, *frames])
 
@@ -672,6 +678,26 @@ def FormatRaised(role_name: str, replacement, error: BaseException, when: str) -
 def RaisedIn(error: BaseException, replacement) -> bool:
     """Whether an exception passed through a replacement's own file."""
     return UserFrame(error, ReplacementFile(replacement)) is not None
+
+
+def RaisedBy(error: BaseException, replacements: dict) -> str | None:
+    """The role whose replacement raised an exception the lab caught, or None for the lab's own.
+
+    The one whose file the traceback passes through; else, when the lab has one replacement
+    and the traceback passes through the user's own files at all (a replacement that inherits
+    its callbacks from a file of its own beside it, say), that one: the lab calls no other
+    code of the user's.
+
+    Args:
+        error: the exception, with the traceback from where the lab caught it.
+        replacements: the replacements by role.
+    """
+    for role, replacement in replacements.items():
+        if RaisedIn(error, replacement):
+            return role
+    if len(replacements) == 1 and UserFrames(error):
+        return next(iter(replacements))
+    return None
 
 
 def DescribeRaised(role_name: str, replacement, error: BaseException, when: str) -> str:
