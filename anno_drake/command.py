@@ -3,14 +3,16 @@
     anno-drake lab1 ... lab5 [OPTIONS]   one lab (`anno-drake lab3 --help` for its options)
     anno-drake report [RESULTS]          the report across the labs, from their --json files
     anno-drake bench [OPTIONS]           the speed figures
+    anno-drake teleop [OPTIONS]          jog the arm in Meshcat
     anno-drake --version
 
 Each subcommand runs one of the project's scripts (`diagrams/lab1_kinematics.py` ...,
 `diagrams/report.py`, `benchmarks/run_benchmarks.py`) with the arguments that follow it, so its
 options, its messages and its exit status are the script's. The scripts live in the source tree
 beside the package, which is why the project is installed from a clone (`pip install -e .`),
-as it is for its models. A subcommand that is a module of the package (the arm's teleoperation,
-once it is there) is imported only when it is asked for.
+as it is for its models. A subcommand that is a module of the package (`teleop`, in
+`anno_drake.viz.teleop`) is imported only when it is asked for, and listed only when its
+module is there.
 
 The command's own exit statuses: 0 after --help or --version; 2 for a subcommand or an option
 it does not know; 1 when the scripts' source tree is not where the package is; otherwise the
