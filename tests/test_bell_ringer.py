@@ -9,7 +9,7 @@ from pydrake.trajectories import BsplineTrajectory
 from anno_drake.arm.kinematics import fk
 from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
 from anno_drake.bell.planner import BellPlan, Segment
-from anno_drake.bell.ringer import BellRinger, BellRingerConfig, Mode
+from anno_drake.bell.ringer import BellRinger, BellRingerConfig, MakeBellRinger, Mode
 
 BELL = np.array([0.28, -0.24, 0.08])
 B = np.array([0.26, 0.15, 0.08])
@@ -225,6 +225,10 @@ def test_command_source_port_is_chosen_by_the_constructor():
      r"waypoint_b must be 3 finite numbers \(m\), got \[0.26, nan, 0.08\]"),
     (lambda: BellRinger(_plan(), BELL, B, TOLERANCE, end_time=1.0, config={"period": 0.05}),
      "config must be a BellRingerConfig, got dict"),
+    (lambda: MakeBellRinger(_plan(), BELL, B, TOLERANCE, end_time=1.0, config=0.05),
+     "config must be a BellRingerConfig, got float"),
+    (lambda: MakeBellRinger(_plan(), BELL, B, TOLERANCE, end_time=1.0, command_hold=0),
+     "command_hold must be a positive number, got 0"),
 ])
 def test_bad_settings_are_one_line_errors_naming_the_field(make, message):
     with pytest.raises(ValueError, match=f"^{message}$"):
