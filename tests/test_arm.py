@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlantConfig
+from pydrake.multibody.tree import SpatialInertia
 from pydrake.planning import RobotDiagram
 from pydrake.systems.analysis import Simulator
 
@@ -235,3 +236,13 @@ def test_default_context_is_at_rest_on_its_reference(interface):
     q = station.GetOutputPort("arm.position_measured").Eval(context)
     np.testing.assert_allclose(q, Q_TEST, rtol=0, atol=1e-12)
     assert np.abs(station.GetOutputPort("arm.velocity_estimated").Eval(context)).max() < 1e-12
+
+
+def test_scene_adding_degrees_of_freedom_is_refused():
+    def add_free_ball(plant, parser):
+        plant.AddRigidBody("ball", plant.AddModelInstance("ball"),
+                           SpatialInertia.SolidSphereWithMass(0.1, 0.01))
+
+    # A free body adds 7 positions (a quaternion and a point) to the arm's 6.
+    with pytest.raises(ValueError, match="must not add degrees of freedom .* got 13 positions"):
+        MakeArmStation(add_scene=add_free_ball)
