@@ -7,8 +7,9 @@ orientation fixed. The controller sends qdot = J^+ (V_des + K * pose error) to t
 velocity interface; K = 10/s by default, and a second run with K = 0 (the course's open-loop
 qdot = J^-1 v) shows what the feedback buys. The stop is read from the simulated plant.
 
-JSON (--json FILE): {"theoretical_stop", "simulated_stop", "stop_error", "max_path_deviation",
-"max_joint_speed", "open_loop_stop_error"} (m, m/s, rad/s).
+JSON (--json FILE): {"controller_label" (which controller ran), "theoretical_stop",
+"simulated_stop", "stop_error", "max_path_deviation", "max_joint_speed", "open_loop_stop_error"
+(always the built-in controller at K = 0, for comparison)} (m, m/s, rad/s).
 
 Viewing: --meshcat and --record FILE.html show the closed-loop run with the reference line
 and the ee's trail; --plots DIR writes lab2_joints.png (q, qdot, qddot against the limits),
@@ -25,10 +26,10 @@ from anno_drake.labs.lab2_velocity import (
     SEED_SIMULATED_STOP,
     RunLab2,
 )
-from anno_drake.viz.table import FormatTable
+from anno_drake.viz.table import FormatTable, OpenLoopLabel
 
-JSON_KEYS = ("theoretical_stop", "simulated_stop", "stop_error", "max_path_deviation",
-             "max_joint_speed", "open_loop_stop_error")
+JSON_KEYS = ("controller_label", "theoretical_stop", "simulated_stop", "stop_error",
+             "max_path_deviation", "max_joint_speed", "open_loop_stop_error")
 
 
 def _point(p) -> str:
@@ -44,10 +45,12 @@ def Report(results: dict) -> str:
          f"{SEED_ACTUAL_ERROR:.2e} (reported {SEED_REPORTED_ERROR:.0e})"],
         ["max deviation from the line (m)", f"{results['max_path_deviation']:.2e}", "-"],
         ["max joint speed (rad/s)", f"{results['max_joint_speed']:.4f}", "-"],
-        ["open loop (K = 0) stop error (m)", f"{results['open_loop_stop_error']:.2e}", "-"],
+        [OpenLoopLabel(results, "stop error (m)"), f"{results['open_loop_stop_error']:.2e}",
+         "-"],
     ]
     return "\n".join([
         "Lab 2 - straight line by the Jacobian (velocity control)",
+        f"controller: {results['controller_label']}",
         FormatTable(["figure", "this simulation", "seed"], rows),
         f"(the seed reported an error of {SEED_REPORTED_ERROR:.0e} m; its own stop "
         f"coordinates give {SEED_ACTUAL_ERROR:.2e} m, almost all of it in x)",

@@ -10,7 +10,15 @@ shortest that keep every joint within the course's velocity and acceleration lim
 feed-forward, with position feedback on the planned q; the ee position and speed at each via
 time are read from the simulated plant.
 
-JSON (--json FILE): {"waypoints": [{"target", "reached", "error", "speed"}, ...], "duration",
+With a trajectory of your own (--use trajectory=...) the report names it, its tracking is
+measured against its own output, and the ee is measured at its own via times when its system
+declares them (a `via_times()` method: the start and the three via times, s); else at the
+built-in's, and the report says so.
+
+JSON (--json FILE): {"trajectory_label", "waypoints": [{"target", "time", "reached", "error",
+"speed"}, ...], "via_times" (where the ee was measured), "via_times_declared" (null for the
+built-in), "duration", "motion_end" (when the role's commanded speeds last moved),
+"still_moving_at_end", "max_joint_tracking_error" (rad, arm against the role's own output),
 "max_velocity_ratio", "max_acceleration_ratio"} (m, m/s, s; ratios are the simulated peak
 |qdot| / v_max and |qddot| / a_max over all joints).
 
@@ -26,7 +34,9 @@ from anno_drake.cli import LabSession, LoadScenario, MakeLabArgumentParser, RunS
 from anno_drake.labs.lab3_trajectory import SEED_ERRORS, SEED_SPEEDS, RunLab3
 from anno_drake.viz.table import FormatTable
 
-JSON_KEYS = ("waypoints", "duration", "max_velocity_ratio", "max_acceleration_ratio")
+JSON_KEYS = ("trajectory_label", "waypoints", "via_times", "via_times_declared", "duration",
+             "motion_end", "still_moving_at_end", "max_joint_tracking_error",
+             "max_velocity_ratio", "max_acceleration_ratio")
 
 
 def Report(results: dict) -> str:
@@ -42,15 +52,33 @@ def Report(results: dict) -> str:
             f"{entry['error']:.1e}", f"{seed_error:.1e}", f"{entry['speed']:.4f}",
             f"{seed_speed:.3f}" if index < 2 else "~0",
         ])
-    return "\n".join([
-        "Lab 3 - quintic trajectory through via points (velocity control)",
+    label = results["trajectory_label"]
+    if results["via_times_declared"] is False:
+        if results["still_moving_at_end"]:
+            duration = (f"it was still moving when the run ended at "
+                        f"{results['motion_end']:.3f} s (declare its via times and the run "
+                        "lasts to its last one)")
+        else:
+            duration = (f"its motion ends at {results['motion_end']:.3f} s (its own commanded "
+                        "speeds)")
+    else:
+        duration = (f"duration {results['duration']:.3f} s (segments "
+                    + ", ".join(f"{d:.3f}" for d in results["segment_durations"]) + " s)")
+    lines = [
+        f"Lab 3 - {label} through the via points (velocity control)",
         FormatTable(["point", "time (s)", "target (m)", "error (m)", "seed error (m)",
                      "ee speed (m/s)", "seed speed (m/s)"], rows),
-        f"duration {results['duration']:.3f} s (segments "
-        + ", ".join(f"{d:.3f}" for d in results["segment_durations"]) + " s); "
-        f"peak |qdot| / v_max = {results['max_velocity_ratio']:.4f}, "
-        f"peak |qddot| / a_max = {results['max_acceleration_ratio']:.4f} (simulated)",
-    ])
+        f"{duration}; peak |qdot| / v_max = {results['max_velocity_ratio']:.4f}, "
+        f"peak |qddot| / a_max = {results['max_acceleration_ratio']:.4f} (simulated); "
+        f"the arm stayed within {results['max_joint_tracking_error']:.1e} rad of what "
+        f"{label} commanded",
+    ]
+    if results["via_times_declared"] is False:
+        lines.append(
+            f"(measured at the built-in trajectory's via times: {label} declares none; give "
+            "its system a via_times() method returning the start and its three via times, "
+            "in s, and the lab measures at those)")
+    return "\n".join(lines)
 
 
 def _Visuals(results):

@@ -8,8 +8,9 @@ rotation, V = [w; 0]; the controller sends qdot = J^+ (V + K * pose error) to th
 interface, K = 10/s by default, and a second run with K = 0 (the course's qdot = J^-1 [0; w])
 shows the drift without feedback. Positions are read from the simulated plant.
 
-JSON (--json FILE): {"max_drift", "rotation_deg", "final_orientation_error",
-"open_loop_max_drift"} (m, degrees, rad).
+JSON (--json FILE): {"controller_label" (which controller ran), "max_drift", "rotation_deg",
+"final_orientation_error", "open_loop_max_drift" (always the built-in controller at K = 0, for
+comparison)} (m, degrees, rad).
 
 Viewing: --meshcat and --record FILE.html show the closed-loop run with the fixed point, the
 planned path of a point 0.1 m along the tool axis and its trail; --plots DIR writes
@@ -22,9 +23,10 @@ import sys
 
 from anno_drake.cli import RunScript, VelocityLabMain
 from anno_drake.labs.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
-from anno_drake.viz.table import FormatTable
+from anno_drake.viz.table import FormatTable, OpenLoopLabel
 
-JSON_KEYS = ("max_drift", "rotation_deg", "final_orientation_error", "open_loop_max_drift")
+JSON_KEYS = ("controller_label", "max_drift", "rotation_deg", "final_orientation_error",
+             "open_loop_max_drift")
 
 
 def Report(results: dict) -> str:
@@ -35,10 +37,12 @@ def Report(results: dict) -> str:
         ["largest rotation from the start (deg)", f"{results['rotation_deg']:.2f}", ">= 40"],
         ["final orientation error (rad)", f"{results['final_orientation_error']:.2e}", "-"],
         ["max joint speed (rad/s)", f"{results['max_joint_speed']:.4f}", "-"],
-        ["open loop (K = 0) largest drift (m)", f"{results['open_loop_max_drift']:.2e}", "-"],
+        [OpenLoopLabel(results, "largest drift (m)"), f"{results['open_loop_max_drift']:.2e}",
+         "-"],
     ]
     return "\n".join([
         "Lab 4 - rotation about a fixed point (velocity control)",
+        f"controller: {results['controller_label']}",
         FormatTable(["figure", "this simulation", "seed"], rows),
     ])
 

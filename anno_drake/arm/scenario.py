@@ -20,9 +20,8 @@ from pydrake.systems.primitives import ConstantVectorSource
 from anno_drake.arm.station import CheckPlantConfig, DefaultPlantConfig, StationConfig
 from anno_drake.common.yaml_config import LoadTypedYaml, ScenarioError
 
-# The plant's step (s): below the shortest a run takes many times longer than at 1 ms for
-# nothing the figures can show (and a typo such as 1e-6 would look like a hang); a step longer
-# than a second steps over a whole lab's motion.
+# The plant's step (s): a shorter one adds steps the figures cannot show (and a typo such as
+# 1e-6 would look like a hang); a step longer than a second steps over a whole lab's motion.
 MIN_TIME_STEP = 1e-4
 MAX_TIME_STEP = 1.0
 # A run must cover at least this many plant steps: with fewer there is nothing to measure (no

@@ -16,7 +16,7 @@ from anno_drake.bell.monitor import DEFAULT_MONITOR_PERIOD
 
 # Lab 5's plant step (s), twice the other labs': the plan is stretched to whole steps and its
 # command is exact over each held step, so the figures do not depend on the step, and the
-# longest lab runs at half the cost.
+# longest lab takes fewer steps.
 LAB5_TIME_STEP = 2e-3
 
 

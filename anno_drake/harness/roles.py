@@ -733,3 +733,20 @@ def DescribeRoles() -> str:
         lines.append(f"  a system with a single output port of size {sizes} is taken under "
                      "any port name")
     return "\n".join(lines)
+
+
+def ReplacementLabel(replacement, built: System | None = None) -> str:
+    """How reports and plots name a replacement: "your <name>", the name its system was given
+    (`set_name`), else its class's or factory's name.
+
+    Args:
+        replacement: the object given for the role (a system, a class or a function).
+        built: the system built from it, if already built (its name is preferred).
+    """
+    name = built.get_name() if built is not None else ""
+    if isinstance(replacement, System) and not name:
+        name = replacement.get_name()
+    if not name:
+        name = (getattr(replacement, "__qualname__", None)
+                or type(replacement).__name__)
+    return f"your {name}"

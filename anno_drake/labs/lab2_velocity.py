@@ -87,6 +87,7 @@ def RunLab2(gain: float = DEFAULT_GAIN, controller: System | None = None, *, mes
                                                  meshcat=meshcat, progress=progress,
                                                  scenario=scenario)
     return {
+        "controller_label": closed["controller_label"],
         "theoretical_stop": THEORETICAL_STOP,
         "simulated_stop": closed["simulated_stop"],
         "stop_error": closed["stop_error"],

@@ -28,7 +28,7 @@ from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
-from anno_drake.harness.roles import BuildReplacement
+from anno_drake.harness.roles import BuildReplacement, ReplacementLabel, RoleContractError
 from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
 from anno_drake.systems.quintic import QuinticTrajectory, time_quintic_trajectory
 from anno_drake.systems.quintic_source import QuinticTrajectorySource
@@ -48,6 +48,10 @@ DEFAULT_POSITION_GAIN = 20.0
 LIMIT_SAFETY = 0.999
 SETTLE_TIME = 1.0
 LOG_PERIOD = 1e-3
+BUILT_IN_LABEL = "the built-in quintic trajectory"
+# A planned joint speed below this (rad/s) counts as at rest, for where a trajectory that does
+# not declare its via times ends.
+AT_REST_SPEED = 1e-9
 
 
 def Lab3JointWaypoints(waypoints=WAYPOINTS) -> np.ndarray:
@@ -79,6 +83,37 @@ class Lab3Diagram:
     state_logger: object
     watches: list
     scenario: LabScenario
+    label: str = BUILT_IN_LABEL
+    via_times: np.ndarray | None = None
+    via_times_declared: bool | None = None
+    planned_logger: object = None
+
+
+def DeclaredViaTimes(system: System, default) -> tuple[np.ndarray, bool]:
+    """The times a trajectory replacement declares for the start and its three via points
+    (a `via_times` method or attribute of its system), or `default` when it declares none.
+
+    Returns:
+        (the four times, whether the system declared them).
+
+    Raises:
+        RoleContractError: for declared times that are not four increasing finite times >= 0.
+    """
+    declared = getattr(system, "via_times", None)
+    if declared is None:
+        return np.asarray(default, dtype=float), False
+    value = declared() if callable(declared) else declared
+    try:
+        times = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        times = None
+    count = len(WAYPOINTS)
+    if (times is None or times.shape != (count,) or not np.all(np.isfinite(times))
+            or times[0] < 0 or np.any(np.diff(times) <= 0)):
+        raise RoleContractError(
+            f"the trajectory replacement's via_times must be {count} increasing times >= 0 "
+            f"(s: the start and the three via points), got {value!r}")
+    return times, True
 
 
 def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System | None = None,
@@ -103,15 +138,19 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
         "station", MakeArmStation(StationConfig(interface="velocity"),
                                   plant_config=scenario.plant_config, meshcat=meshcat)
     )
+    label, via_times, declared = BUILT_IN_LABEL, np.asarray(trajectory.via_times()), None
     if source is None:
         source = QuinticTrajectorySource(trajectory)
     else:
         velocity_limit, acceleration_limit = MotionLimits().validated("limits")
+        replacement = source
         source = BuildReplacement(
             source, "trajectory", q_points=Lab3JointWaypoints(), velocity_limit=velocity_limit,
             acceleration_limit=acceleration_limit, via_times=trajectory.via_times(),
             trajectory=trajectory,
         )
+        label = ReplacementLabel(replacement, source)
+        via_times, declared = DeclaredViaTimes(source, via_times)
     source = builder.AddNamedSystem("trajectory", source)
     time_step = station.GetSubsystemByName("plant").time_step()
     has_acceleration = source.HasOutputPort("acceleration")
@@ -131,6 +170,9 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     state_logger = LogPeriodically(station.GetOutputPort("arm.state_estimated"), builder,
                                    LOG_PERIOD)
     state_logger.set_name("log_state")
+    # The role's own output, so that plots and figures say what it planned.
+    planned_logger = LogPeriodically(source.GetOutputPort("state"), builder, LOG_PERIOD)
+    planned_logger.set_name("log_planned")
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)
     watches = [WatchRoleOutput(builder, source, "trajectory", "state",
                                np.concatenate([POSITION_LOWER, -limit]),
@@ -138,7 +180,8 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
                                "the joint limits and the arm's velocity limit")]
     diagram = builder.Build()
     diagram.set_name("lab3")
-    return Lab3Diagram(diagram, station, trajectory, state_logger, watches, scenario)
+    return Lab3Diagram(diagram, station, trajectory, state_logger, watches, scenario, label,
+                       via_times, declared, planned_logger)
 
 
 def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
@@ -170,7 +213,8 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
     simulator = Simulator(lab.diagram, context)
     ApplySimulatorConfig(lab.scenario.simulator_config, simulator)
     time_step = plant.time_step()
-    end_time = trajectory.end_time() + SETTLE_TIME
+    via_times = lab.via_times
+    end_time = via_times[-1] + SETTLE_TIME
 
     def ee_now():
         X_WE = plant.CalcRelativeTransform(plant_context, plant.world_frame(), ee)
@@ -178,7 +222,7 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
         return np.array(X_WE.translation()), np.array(V_WE.translational())
 
     waypoints = []
-    for target, via_time in zip(WAYPOINTS[1:], trajectory.via_times()[1:]):
+    for target, via_time in zip(WAYPOINTS[1:], via_times[1:]):
         # The discrete plant's state is defined at its steps: take the steps on either side
         # of the via time and interpolate linearly between them. (Any time in (t_n, t_n + h]
         # holds the state of step n + 1, so half a step on is a safe place to read it.)
@@ -201,16 +245,43 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
     log = lab.state_logger.FindLog(context)
     v = log.data()[NUM_JOINTS:].T
     acceleration = np.diff(v, axis=0) / np.diff(log.sample_times())[:, None]
+    planned = lab.planned_logger.FindLog(context)
+    planned_times = planned.sample_times()
+    planned_q, planned_v = planned.data()[:NUM_JOINTS].T, planned.data()[NUM_JOINTS:].T
+    if lab.label == BUILT_IN_LABEL:
+        # The quintic's own peaks, exact (the logs sample them every millisecond).
+        planned_velocity = trajectory.peak_velocity()
+        planned_acceleration = trajectory.peak_acceleration()
+    else:
+        planned_velocity = np.max(np.abs(planned_v), axis=0)
+        planned_acceleration = np.max(
+            np.abs(np.diff(planned_v, axis=0)) / np.diff(planned_times)[:, None], axis=0)
+    moving = np.flatnonzero(np.max(np.abs(planned_v), axis=1) > AT_REST_SPEED)
+    motion_end = float(planned_times[moving[-1]]) if moving.size else 0.0
+    # Tracking: the arm against what the role itself commanded, sample by sample.
+    count = min(len(planned_times), len(log.sample_times()))
+    joint_tracking = np.max(np.abs(log.data()[:NUM_JOINTS].T[:count] - planned_q[:count]))
     return {
         "waypoints": waypoints,
-        "duration": float(trajectory.end_time() - trajectory.start_time()),
+        "trajectory_label": lab.label,
+        "via_times": via_times.tolist(),
+        # None for the built-in; whether a replacement declared its own via times.
+        "via_times_declared": lab.via_times_declared,
+        # The built-in's or the declared span of the via times; else the end of the motion.
+        "duration": (float(via_times[-1] - via_times[0]) if lab.via_times_declared is not False
+                     else motion_end),
+        # When the role's commanded joint speeds last moved (s): the end of its motion.
+        "motion_end": motion_end,
+        "still_moving_at_end": bool(np.max(np.abs(planned_v[-1])) > AT_REST_SPEED),
+        "max_joint_tracking_error": float(joint_tracking),
         "max_velocity_ratio": float(np.max(np.abs(v) / velocity_limit)),
         "max_acceleration_ratio": float(np.max(np.abs(acceleration) / acceleration_limit)),
-        "planned_velocity_ratio": float(np.max(trajectory.peak_velocity() / velocity_limit)),
-        "planned_acceleration_ratio": float(
-            np.max(trajectory.peak_acceleration() / acceleration_limit)
-        ),
-        "segment_durations": trajectory.segment_durations(),
+        "planned_velocity_ratio": float(np.max(planned_velocity / velocity_limit)),
+        "planned_acceleration_ratio": float(np.max(planned_acceleration / acceleration_limit)),
+        "segment_durations": (np.diff(via_times).tolist()
+                              if lab.via_times_declared is not False else None),
+        "planned_times": planned_times,
+        "planned_q": planned_q,
         "trajectory": trajectory,
         "times": log.sample_times(),
         "q": log.data()[:NUM_JOINTS].T,

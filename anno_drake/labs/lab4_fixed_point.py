@@ -91,6 +91,7 @@ def RunLab4(gain: float = DEFAULT_GAIN, controller: System | None = None, *, mes
                                                  meshcat=meshcat, progress=progress,
                                                  scenario=scenario)
     return {
+        "controller_label": closed["controller_label"],
         "max_drift": closed["max_drift"],
         "rotation_deg": closed["rotation_deg"],
         "final_orientation_error": closed["final_orientation_error"],

@@ -16,7 +16,7 @@ from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
-from anno_drake.harness.roles import BuildReplacement
+from anno_drake.harness.roles import BuildReplacement, ReplacementLabel
 from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
 from anno_drake.systems.cartesian_reference import CartesianReference
 from anno_drake.systems.cartesian_reference_source import CartesianReferenceSource
@@ -159,12 +159,16 @@ def MeasureClosedAndOpenLoop(make_diagram, measure, gain: float, controller=None
         scenario: the plant's and simulator's configs, for both runs.
 
     Returns:
-        (figures of the first run, figures of the open-loop run).
+        (figures of the first run, figures of the open-loop run); the first also holds
+        "controller_label", how reports and plots name the controller that ran.
     """
     first = make_diagram(gain=gain, controller=controller, meshcat=meshcat, scenario=scenario)
     # The two runs share their diagram's name: the status line tells them apart.
     name = first.diagram.get_name()
-    kind = "your controller" if controller is not None else f"closed loop (K = {gain:g})"
+    if controller is not None:
+        kind = ReplacementLabel(controller)
+    else:
+        kind = f"the built-in controller, closed loop (K = {gain:g})"
     try:
         if progress is not None:
             progress.SetLabel(f"{name}, {kind}")
@@ -175,4 +179,5 @@ def MeasureClosedAndOpenLoop(make_diagram, measure, gain: float, controller=None
     finally:
         if progress is not None:
             progress.SetLabel(None)
+    closed["controller_label"] = kind
     return closed, open_loop

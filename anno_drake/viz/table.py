@@ -9,3 +9,11 @@ def FormatTable(header: list[str], rows: list[list[str]]) -> str:
     for row in rows:
         lines.append("  ".join(str(cell).ljust(width) for cell, width in zip(row, widths)))
     return "\n".join(lines)
+
+
+def OpenLoopLabel(results: dict, figure: str) -> str:
+    """The row name of a velocity lab's open-loop figure: the open loop is always the built-in
+    controller's (K = 0), which a report with a controller of one's own must say."""
+    if results["controller_label"].startswith("your "):
+        return f"for comparison, the built-in open loop (K = 0): {figure}"
+    return f"open loop (K = 0) {figure}"
