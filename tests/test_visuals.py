@@ -29,7 +29,12 @@ from anno_drake.labs.lab2_velocity import HOME, MakeLab2Diagram
 from anno_drake.labs.velocity import MeasureClosedAndOpenLoop, SimulateVelocityLab
 from anno_drake.viz import diagram_graph
 from anno_drake.viz.lab_visuals import Lab1Visuals
-from anno_drake.viz.recording import CAMERA_FIELD_OF_VIEW, RealtimePacing, StartMeshcat
+from anno_drake.viz.recording import (
+    CAMERA_FIELD_OF_VIEW,
+    DrawGround,
+    RealtimePacing,
+    StartMeshcat,
+)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
@@ -120,9 +125,14 @@ def test_open_and_closed_loop_runs_are_labelled_apart(monkeypatch):
         drawn = {line.split(": [")[0] for line in terminal.getvalue()[before:].split("\r")
                  if ": [" in line}
         labels.append(drawn)
+        return {}
 
     MeasureClosedAndOpenLoop(MakeLab2Diagram, measure, 1.0, progress=progress)
-    assert labels == [{"lab2, closed loop (K = 1)"}, {"lab2, open loop (K = 0)"}]
+    # One label for each run's whole line, and different ones.
+    assert [len(drawn) for drawn in labels] == [1, 1]
+    closed, open_loop = labels[0].pop(), labels[1].pop()
+    assert closed.startswith("lab2, ") and closed.endswith("closed loop (K = 1)"), closed
+    assert open_loop == "lab2, open loop (K = 0)"
     # After the pair the line names simulations by their diagrams again.
     _, _, simulator = _lab2_simulator()
     before = len(terminal.getvalue())
@@ -315,6 +325,147 @@ def test_report_reads_the_json(tmp_path):
     assert "| lab | metric | this simulation | seed | other report |" in text
 
 
+def test_report_shows_the_plots_and_the_seeds_own_ik_figure(tmp_path):
+    from anno_drake.viz.report import ReportRows, SeedIk1Distance, WriteReport
+
+    entry = {"position_error": 1e-13, "orientation_error": 1e-10}
+    (tmp_path / "lab1_kinematics.json").write_text(json.dumps({"fk": [entry] * 3,
+                                                               "ik": [entry] * 3}))
+    (tmp_path / "lab1.html").write_text("<html></html>")
+    plots_folder = tmp_path / "plots"
+    plots_folder.mkdir()
+    for name in ("lab1_errors", "lab1_joints", "lab5_strikes", "lab5_joints"):
+        (plots_folder / f"{name}.png").write_bytes(PNG_SIGNATURE)
+    # The seed's target 1 is (0.2, 0.2, 0.2007) and it lists (0.199957, 0.199950, 0.200793) as
+    # reached: sqrt(43^2 + 50^2 + 93^2) um.
+    assert SeedIk1Distance() == pytest.approx(1e-6 * np.sqrt(43**2 + 50**2 + 93**2), rel=1e-9)
+    ik_row = [row for row in ReportRows(tmp_path) if row[1].startswith("IK reached")][0]
+    assert ik_row[3] == "1.1e-03 (its coordinates give 1.1e-04) / 1.4e-04 / 1.5e-04"
+    text = WriteReport(tmp_path).read_text()
+    # Images in the page, lab by lab, joints first; no bare links to them.
+    images = [line for line in text.splitlines() if line.startswith("![")]
+    assert images == ["![plots/lab1_joints.png](plots/lab1_joints.png)",
+                      "![plots/lab1_errors.png](plots/lab1_errors.png)",
+                      "![plots/lab5_joints.png](plots/lab5_joints.png)",
+                      "![plots/lab5_strikes.png](plots/lab5_strikes.png)"]
+    assert "### Lab 1" in text and "### Lab 5" in text
+    assert "- [plots/" not in text and "- [lab1.html](lab1.html)" in text
+    assert "SPEC" not in text
+    # Written elsewhere, the paths still lead to the files.
+    elsewhere = WriteReport(tmp_path, tmp_path / "out" / "report.md").read_text()
+    assert "![plots/lab1_joints.png](../plots/lab1_joints.png)" in elsewhere
+    assert "- [lab1.html](../lab1.html)" in elsewhere
+
+
+# --- what the plots show ------------------------------------------------------------------------
+
+def _horizontal_lines(ax) -> list[float]:
+    """The y of every horizontal line drawn across an axes (the limits)."""
+    values = []
+    for line in ax.get_lines():
+        x, y = line.get_xdata(), np.asarray(line.get_ydata(), dtype=float)
+        if len(y) == 2 and y[0] == y[1] and tuple(x) == (0, 1):
+            values.append(float(y[0]))
+    return values
+
+
+def _joint_figure(times, q, v, **names):
+    from anno_drake.arm.limits import (
+        COURSE_ACCELERATION_LIMIT,
+        COURSE_VELOCITY_LIMIT,
+        HARDWARE_VELOCITY_LIMIT,
+    )
+    from anno_drake.viz import plots
+    from anno_drake.viz.lab_visuals import INTERFACE_ACCELERATION_LIMIT
+
+    return plots.JointMotionFigure(
+        times, q, v, HARDWARE_VELOCITY_LIMIT, INTERFACE_ACCELERATION_LIMIT, "test",
+        reference_velocity_limit=COURSE_VELOCITY_LIMIT,
+        reference_acceleration_limit=COURSE_ACCELERATION_LIMIT,
+        velocity_limit_name="arm limit", acceleration_limit_name="interface limit", **names)
+
+
+def test_joint_plot_is_scaled_to_the_motion():
+    import matplotlib.pyplot as plt
+
+    from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+
+    # Lab 2's joint 2 goes 0 -> -0.55 rad (of a range +-2.0), joint 5 up to 3.0 (its upper
+    # limit 3.927 is near), the others stand still.
+    times = np.linspace(0.0, 10.0, 1001)
+    shape = 0.5 - 0.5 * np.cos(np.pi * times / 10.0)
+    q = np.zeros((len(times), 6))
+    q[:, 1], q[:, 4] = -0.55 * shape, 3.0 * shape
+    v = np.gradient(q, times, axis=0)
+    figure = _joint_figure(times, q, v)
+    axes = figure.axes
+    joint2, joint5, joint1 = axes[1], axes[4], axes[0]
+    low, high = joint2.get_ylim()
+    assert -0.65 < low < -0.55 and 0.0 < high < 0.05, (low, high)
+    assert _horizontal_lines(joint2) == []  # +-2.0071 is far: not drawn
+    assert POSITION_UPPER[4] in _horizontal_lines(joint5)
+    assert joint5.get_ylim()[1] > POSITION_UPPER[4]
+    # A joint that does not move is a flat line in a small axis, not noise blown up.
+    assert joint1.get_ylim()[1] - joint1.get_ylim()[0] < 0.02
+    assert f"limits [{POSITION_LOWER[1]:.2f}, {POSITION_UPPER[1]:.2f}]" in joint2.get_title()
+    # The velocity row: 0.086 rad/s peak, far below both limits.
+    speed = float(np.abs(v[:, 1]).max())
+    title = axes[6 + 1].get_title()
+    assert f"{speed / 3.0:.3f} x arm limit" in title
+    assert f"{speed / 0.6981:.3f} x course limit" in title
+    assert _horizontal_lines(axes[6 + 1]) == []
+    plt.close(figure)
+
+
+def test_joint_plot_says_which_limit_a_ratio_is_against():
+    import matplotlib.pyplot as plt
+
+    # Lab 1's slews: joint 1 accelerates at the position interface's 60 rad/s^2 for 0.05 s.
+    times = np.arange(0.0, 0.2, 1e-3)
+    v = np.zeros((len(times), 6))
+    v[:, 0] = 60.0 * np.clip(times - 0.05, 0.0, 0.05)
+    q = np.cumsum(v, axis=0) * 1e-3
+    figure = _joint_figure(times, q, v)
+    title = figure.axes[12].get_title()
+    assert "1.000 x interface limit" in title
+    assert f"{60.0 / 0.3491:.3f} x course limit" in title
+    assert "peak 60" in title
+    # The motion is 0..60: +60 is drawn, and the course's +-0.35 (near zero), but not -60.
+    assert sorted(_horizontal_lines(figure.axes[12])) == [-0.3491, 0.3491, 60.0]
+    plt.close(figure)
+
+
+def test_lab5_path_legend_names_the_scene():
+    import matplotlib.pyplot as plt
+
+    from anno_drake.viz import plots
+
+    path = np.array([[0.23, 0.0, 0.45], [0.26, 0.15, 0.08], [0.28, -0.24, 0.08]])
+    figure = plots.EePathFigure(
+        path, "test", markers=[plots.Marker("B", path[1], color="tab:blue", marker="s")],
+        start_label="start = A",
+        solids=[plots.Cylinder(np.array([0.27, 0.0, 0.11]), 0.03, 0.22,
+                               label="obstacle (the bottle)"),
+                plots.Ball(path[2], 0.015, label="bell")])
+    legend = [text.get_text() for text in figure.axes[0].get_legend().get_texts()]
+    assert legend == ["simulated ee", "start = A", "B", "obstacle (the bottle)", "bell"]
+    plt.close(figure)
+
+
+def test_ground_replaces_meshcat_grid():
+    from anno_drake.viz.recording import GROUND_PATH, SetGroundHeight
+
+    meshcat = StartMeshcat()
+    assert meshcat._GetPackedObject(f"{GROUND_PATH}/floor") == b""
+    DrawGround(meshcat)
+    assert meshcat._GetPackedObject(f"{GROUND_PATH}/floor") != b""
+    assert meshcat._GetPackedObject(f"{GROUND_PATH}/lines") != b""
+    assert b"visible" in meshcat._GetPackedProperty("/Grid", "visible")
+    before = meshcat._GetPackedTransform(GROUND_PATH)
+    SetGroundHeight(meshcat, -0.05)
+    assert meshcat._GetPackedTransform(GROUND_PATH) != before
+
+
 # --- the replay in a real browser -----------------------------------------------------------------
 
 def _chromium() -> str | None:
@@ -350,7 +501,25 @@ def _project(points, camera, target) -> np.ndarray:
     return np.stack([(x + 1) / 2 * WINDOW[0], (1 - y) / 2 * WINDOW[1]], axis=1)
 
 
-def test_replay_draws_the_arm_in_a_browser(lab1_outputs, tmp_path):
+def _page(chromium, tmp_path, name, camera, target, ground: bool) -> np.ndarray:
+    """A screenshot of an empty Meshcat scene through the replay's camera, with or without
+    the ground the lab sessions lay (Meshcat's own grid hidden either way)."""
+    meshcat = StartMeshcat()
+    if ground:
+        DrawGround(meshcat)
+    else:
+        meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetCameraPose(camera, target)
+    (tmp_path / f"{name}.html").write_text(meshcat.StaticHtml())
+    return _screenshot(chromium, tmp_path / f"{name}.html", tmp_path / f"{name}.png",
+                       tmp_path / f"profile-{name}")
+
+
+def _patch(image, column, row, half: int = 6) -> np.ndarray:
+    return image[row - half:row + half + 1, column - half:column + half + 1]
+
+
+def test_replay_draws_the_arm_on_the_ground_in_a_browser(lab1_outputs, tmp_path):
     chromium = _chromium()
     if chromium is None:
         message = "Debian's chromium is not installed (.ci/run installs it)"
@@ -361,19 +530,30 @@ def test_replay_draws_the_arm_in_a_browser(lab1_outputs, tmp_path):
     camera, target = visuals.camera
     replay = _screenshot(chromium, folder / "lab1.html", tmp_path / "replay.png",
                          tmp_path / "profile-replay")
-    # The same camera on an empty Meshcat scene: the background, grid and axes without the arm.
-    empty = StartMeshcat()
-    empty.SetCameraPose(camera, target)
-    (tmp_path / "empty.html").write_text(empty.StaticHtml())
-    background = _screenshot(chromium, tmp_path / "empty.html", tmp_path / "empty.png",
-                             tmp_path / "profile-empty")
-    assert replay.shape == background.shape == (WINDOW[1], WINDOW[0], 3)
-    difference = np.abs(replay - background).mean(axis=2)
-    # Where the arm stands whatever its joints do: the base box and the shoulder column.
+    # The same camera on the ground alone, and on nothing at all.
+    ground = _page(chromium, tmp_path, "ground", camera, target, ground=True)
+    bare = _page(chromium, tmp_path, "bare", camera, target, ground=False)
+    assert replay.shape == ground.shape == bare.shape == (WINDOW[1], WINDOW[0], 3)
+    difference = np.abs(replay - ground).mean(axis=2)
+    # Where the arm stands whatever its joints do: the base, the shoulder column and housing.
     for column, row in _project([[0.0, 0.0, 0.065], [0.0, 0.0, 0.2], [0.0, 0.0, 0.3]],
                                 camera, target).round().astype(int):
         assert 20 <= column < WINDOW[0] - 20 and 20 <= row < WINDOW[1] - 20
-        patch = difference[row - 6:row + 7, column - 6:column + 7]
+        patch = _patch(difference, column, row)
         assert float(patch.mean()) > 0.08, (column, row, float(patch.mean()))
-    # Far from the arm (the bottom left corner) the two pages are the same scene.
+    # The ground lies at the base's height: points of the plane z = 0 in front of and beside
+    # the arm (towards the camera, clear of it and of the targets) are drawn on the floor in
+    # the replay, not on the background.
+    floor_points = _project([[-0.25, -0.2, 0.0], [0.1, -0.22, 0.0], [0.35, -0.15, 0.0],
+                             [0.55, -0.05, 0.0]], camera, target).round().astype(int)
+    inside = [(column, row) for column, row in floor_points
+              if 20 <= column < WINDOW[0] - 20 and 20 <= row < WINDOW[1] - 20]
+    assert len(inside) >= 3, floor_points
+    for column, row in inside:
+        on_floor = float(np.abs(_patch(replay, column, row) - _patch(bare, column, row)).mean())
+        assert on_floor > 0.04, (column, row, on_floor)
+        assert float(_patch(difference, column, row).mean()) < 0.03, (column, row)
+    # Far from the arm (the bottom left and top left corners) the replay is the ground page:
+    # the floor is there, and no band of Meshcat's grid floats near the horizon.
     assert float(difference[-60:, :60].mean()) < 0.03
+    assert float(difference[:200, :200].mean()) < 0.02

@@ -22,7 +22,11 @@ from anno_drake.arm.limits import (
     HARDWARE_VELOCITY_LIMIT,
     NUM_JOINTS,
 )
-from anno_drake.arm.station import ARM_MODEL_NAME, MakeArmControlPlant
+from anno_drake.arm.station import (
+    ARM_MODEL_NAME,
+    DEFAULT_COMMAND_ACCELERATION_LIMIT,
+    MakeArmControlPlant,
+)
 from anno_drake.viz import plots
 from anno_drake.viz.arm_trace import ArmTrace
 from anno_drake.viz.recording import (
@@ -33,6 +37,7 @@ from anno_drake.viz.recording import (
     DrawMarkers,
     DrawPath,
     DrawTrail,
+    SetGroundHeight,
 )
 
 # The tool axis in the ee frame (the ee frame is DH frame 6 turned by Rx(-pi/2), so DH z6, the
@@ -44,6 +49,37 @@ TOOL_POINT_DISTANCE = 0.1
 # that much around them.
 BODY_PADDING = 0.1
 LAB5_VIEW_DIRECTION = (0.9, -1.0, 0.8)
+# Lab 5's table (models/table.sdf) is a 0.05 m slab with its top at z = 0: the floor of the
+# replay goes under it.
+LAB5_GROUND_HEIGHT = -0.05
+
+# The limits the arm station's interfaces impose, which bind Labs 1, 2 and 4 (the course's
+# motion limits bind only the labs that plan to them, 3 and 5).
+INTERFACE_ACCELERATION_LIMIT = np.full(NUM_JOINTS, DEFAULT_COMMAND_ACCELERATION_LIMIT)
+_COURSE_NOTE = ("grey dots: the course's motion limits, for comparison only (they bind the "
+                "labs that plan to them, 3 and 5)")
+POSITION_INTERFACE_LEGEND = (
+    "red dashes: the limits this lab runs under: the joint range, the arm's "
+    f"{HARDWARE_VELOCITY_LIMIT[0]:g} rad/s (arm limit) and the position interface's "
+    f"{DEFAULT_COMMAND_ACCELERATION_LIMIT:g} rad/s$^2$ slew (interface limit); " + _COURSE_NOTE)
+VELOCITY_INTERFACE_LEGEND = (
+    "red dashes: the limits this lab runs under: the joint range, the arm's "
+    f"{HARDWARE_VELOCITY_LIMIT[0]:g} rad/s (arm limit) and the velocity interface's "
+    f"{DEFAULT_COMMAND_ACCELERATION_LIMIT:g} rad/s$^2$ on the command's change (interface "
+    "limit); " + _COURSE_NOTE)
+COURSE_LEGEND = ("red dashes: the joint range and the course's motion limits, to which the "
+                 "motion is planned")
+
+
+def _interface_joint_plot(path: Path, times, q, v, title: str, legend: str,
+                          events=()) -> Path:
+    """Joints of a lab that moves through one of the station's interfaces (Labs 1, 2, 4)."""
+    return plots.PlotJointMotion(
+        path, times, q, v, HARDWARE_VELOCITY_LIMIT, INTERFACE_ACCELERATION_LIMIT, title,
+        reference_velocity_limit=COURSE_VELOCITY_LIMIT,
+        reference_acceleration_limit=COURSE_ACCELERATION_LIMIT, events=events,
+        velocity_limit_name="arm limit", acceleration_limit_name="interface limit",
+        reference_name="course limit", legend=legend)
 
 
 def _rotation_angles(R_a: np.ndarray, R_b: np.ndarray) -> np.ndarray:
@@ -129,12 +165,10 @@ class Lab1Visuals:
         folder = Path(folder)
         trace = self.trace
         starts = list(trace.starts)
-        written = [plots.PlotJointMotion(
+        written = [_interface_joint_plot(
             folder / "lab1_joints.png", trace.times, trace.q, trace.v,
-            HARDWARE_VELOCITY_LIMIT, None,
             "Lab 1 - joints under position control, six commands from home (sampled every "
-            "5 ms)", reference_velocity_limit=COURSE_VELOCITY_LIMIT,
-            reference_acceleration_limit=COURSE_ACCELERATION_LIMIT, events=starts)]
+            "5 ms)", POSITION_INTERFACE_LEGEND, events=starts)]
         written.append(plots.PlotEePath(
             folder / "lab1_ee_path.png", trace.ee_poses[:, :3],
             "Lab 1 - ee paths from home to each FK group and IK target",
@@ -182,11 +216,8 @@ class _VelocityLabVisuals:
         self.X_reference = _poses_to_transforms(run.reference_pose)
 
     def _joint_plot(self, folder: Path, title: str) -> Path:
-        return plots.PlotJointMotion(
-            folder / f"{self.name}_joints.png", self.times, self.q, self.v,
-            HARDWARE_VELOCITY_LIMIT, None, title,
-            reference_velocity_limit=COURSE_VELOCITY_LIMIT,
-            reference_acceleration_limit=COURSE_ACCELERATION_LIMIT)
+        return _interface_joint_plot(folder / f"{self.name}_joints.png", self.times, self.q,
+                                     self.v, title, VELOCITY_INTERFACE_LEGEND)
 
     def _tracking_errors(self):
         position = np.linalg.norm(self.X[:, :3, 3] - self.X_reference[:, :3, 3], axis=1)
@@ -324,7 +355,8 @@ class Lab3Visuals:
             folder / "lab3_joints.png", self.times, self.q, self.v, COURSE_VELOCITY_LIMIT,
             COURSE_ACCELERATION_LIMIT,
             "Lab 3 - joints along the quintic trajectory (via points marked)",
-            events=via_times)]
+            events=via_times, velocity_limit_name="course limit",
+            acceleration_limit_name="course limit", legend=COURSE_LEGEND)]
         q_plan, _, _ = self.trajectory.value(self.times)
         X_plan = fk_batch(q_plan)
         written.append(plots.PlotEePath(
@@ -399,22 +431,33 @@ class Lab5Visuals:
         scenario = self.scenario
         strike_times = list(self.results["strike_times"])
         strikes = [(t, "strike") for t in strike_times]
+        course = (np.allclose(scenario.limits.velocity, COURSE_VELOCITY_LIMIT)
+                  and np.allclose(scenario.limits.acceleration, COURSE_ACCELERATION_LIMIT))
+        limit_name = "course limit" if course else "scenario limit"
         written = [plots.PlotJointMotion(
             folder / "lab5_joints.png", self.times, self.q, self.v,
             scenario.limits.velocity, scenario.limits.acceleration,
-            "Lab 5 - joints while ringing the bell (strikes marked)", events=strike_times)]
+            "Lab 5 - joints while ringing the bell (strikes marked)", events=strike_times,
+            velocity_limit_name=limit_name, acceleration_limit_name=limit_name,
+            legend=COURSE_LEGEND if course else
+            "red dashes: the joint range and the scenario's motion limits, to which the motion "
+            "is planned")]
         bell, b = np.asarray(scenario.bell.center), np.asarray(scenario.waypoint_b)
         a = fk(self.plan.targets["A"])[:3, 3]
         obstacle = scenario.obstacle
+        markers = [plots.Marker("B", b, color="tab:blue", marker="s")]
+        # The run starts at A: one marker says both, else A gets its own.
+        starts_at_a = np.linalg.norm(self.X[0, :3, 3] - a) < 1e-3
+        if not starts_at_a:
+            markers.insert(0, plots.Marker("A", a, color="tab:purple", marker="D"))
         written.append(plots.PlotEePath(
             folder / "lab5_ee_path.png", self.X[:, :3, 3],
             f"Lab 5 - the ee around the obstacle (route: {self.results['route']})",
-            planned=self._planned_points(),
-            markers=[plots.Marker("A", a, color="black"),
-                     plots.Marker("B", b, color="tab:blue")],
+            planned=self._planned_points(), markers=markers,
+            start_label="start = A" if starts_at_a else "start",
             solids=[plots.Cylinder(np.asarray(obstacle.center), obstacle.radius,
-                                   obstacle.height),
-                    plots.Ball(bell, scenario.bell.radius)]))
+                                   obstacle.height, label="obstacle (the bottle)"),
+                    plots.Ball(bell, scenario.bell.radius, label="bell")]))
         p = self.X[:, :3, 3]
         tolerance = scenario.strike_tolerance
         written.append(plots.PlotTimePanels(folder / "lab5_errors.png", [
@@ -461,6 +504,7 @@ class Lab5Visuals:
 
     def Draw(self, meshcat) -> None:
         planned = self._planned_points()
+        SetGroundHeight(meshcat, LAB5_GROUND_HEIGHT)
         DrawPath(meshcat, "planned_path", planned)
         DrawMarkers(meshcat, "start_a", [fk(self.plan.targets["A"])[:3, 3]],
                     rgba=START_MARKER_COLOR)

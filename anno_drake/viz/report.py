@@ -1,12 +1,15 @@
-"""The report across the labs: each lab's figures, read from its JSON, beside the seed's and,
-where SPEC.md has them, the course's other report.
+"""The report across the labs: each lab's figures, read from its JSON, beside the original
+report's ("the seed") and, where it has them, the course's other report (both described in
+docs/original-reports.md).
 
 `make run` writes every lab's JSON into results/ and then `diagrams/report.py`, which prints
-`ReportTable` and writes `results/report.md` (the same table in Markdown, with links to the
-plots and replays found beside the JSON).
+`ReportTable` and writes `results/report.md` (the same table in Markdown, the plots found
+beside the JSON shown in the page, lab by lab, and links to the replays).
 """
 
 import json
+import math
+import os
 from pathlib import Path
 
 from anno_drake.labs.lab1_kinematics import (
@@ -33,12 +36,18 @@ LAB_FILES = {
     "Lab 5": "lab5_bell.json",
 }
 HEADER = ["lab", "metric", "this simulation", "seed", "other report"]
-# SPEC.md, Lab 5: the seed reached the bell within 3.2 mm; the course's other report had each
+# Lab 5: the seed reached the bell within 3.2 mm; the course's other report had each
 # point within 2 mm and quintic segments of 2.79 s.
 SEED_STRIKE_DISTANCE = 3.2e-3
 OTHER_REPORT_POINT_ERROR = 2e-3
 OTHER_REPORT_SEGMENT = 2.79
 NONE = "-"
+# Lab 1, IK target 1: the position the seed lists as reached, and the target. Its arithmetic
+# gave 1.1e-3 m; the distance between the two is 1.1e-4 m.
+SEED_IK1_TARGET = (0.2, 0.2, 0.2007)
+SEED_IK1_REACHED = (0.199957, 0.199950, 0.200793)
+# The plots of each lab, in the order report.md shows them (the rest follow, by name).
+PLOT_ORDER = ["joints", "ee_path", "tool_path", "errors", "clearance", "strikes"]
 
 
 def _join(values, fmt: str) -> str:
@@ -49,6 +58,17 @@ def _point(values) -> str:
     return "(" + ", ".join(f"{value:.6f}" for value in values) + ")"
 
 
+def SeedIk1Distance() -> float:
+    """The distance between the seed's IK target 1 and the position it lists as reached (m)."""
+    return math.dist(SEED_IK1_TARGET, SEED_IK1_REACHED)
+
+
+def _seed_ik_errors() -> str:
+    first, *rest = SEED_IK_POSITION_ERRORS
+    return (f"{first:.1e} (its coordinates give {SeedIk1Distance():.1e}) / "
+            + _join(rest, ".1e"))
+
+
 def _lab1_rows(data: dict) -> list[list[str]]:
     orientation = max(entry["orientation_error"] for entry in data["fk"] + data["ik"])
     return [
@@ -57,7 +77,7 @@ def _lab1_rows(data: dict) -> list[list[str]]:
          _join(SEED_FK_POSITION_ERRORS, ".1e"), NONE],
         ["IK reached-position error, targets 1/2/3 (m)",
          _join([entry["position_error"] for entry in data["ik"]], ".1e"),
-         _join(SEED_IK_POSITION_ERRORS, ".1e"), NONE],
+         _seed_ik_errors(), NONE],
         ["largest orientation error (rad)", f"{orientation:.1e}",
          f"{SEED_MAX_ORIENTATION_ERROR:.1e}", NONE],
     ]
@@ -194,15 +214,37 @@ def _markdown_table(header, rows) -> str:
     return "\n".join([line(header), line(["---"] * len(header))] + [line(row) for row in rows])
 
 
+def _PlotLab(image: Path) -> str:
+    """"Lab N" for a plot named labN_..., else "Other plots"."""
+    stem = image.stem
+    if stem.startswith("lab") and stem[3:4].isdigit():
+        return f"Lab {stem[3]}"
+    return "Other plots"
+
+
+def _PlotKey(image: Path):
+    lab = _PlotLab(image)
+    kind = image.stem.split("_", 1)[1] if "_" in image.stem else image.stem
+    order = PLOT_ORDER.index(kind) if kind in PLOT_ORDER else len(PLOT_ORDER)
+    return (lab == "Other plots", lab, order, image.name, str(image))
+
+
+def _MarkdownPath(target: str) -> str:
+    # A path with spaces or parentheses is written in angle brackets, as CommonMark allows.
+    return f"<{target}>" if any(c in target for c in " ()<>") else target
+
+
 def WriteReport(results_dir: Path, path: Path | None = None) -> Path:
     """Writes the report as Markdown (default results_dir/report.md) and returns its path."""
     results_dir = Path(results_dir)
     path = Path(path) if path is not None else results_dir / "report.md"
     parts = [
-        "# anno-drake: the five labs against the seed's report",
+        "# anno-drake: the five labs against the original report",
         "",
-        "Each figure is this simulation's, read from the lab's JSON, beside the seed's report "
-        "and, where SPEC.md has it, the course's other report. Units: m, rad, s.",
+        "Each figure is this simulation's, read from the lab's JSON, beside the original "
+        "report's (\"seed\") and, where it has one, the course's other report's; "
+        "docs/original-reports.md says what the two reports are, and each lab's page in docs/ "
+        "how its figures are measured. Units: m, rad, s.",
         "",
         _markdown_table(HEADER, ReportRows(results_dir)),
     ]
@@ -210,12 +252,22 @@ def WriteReport(results_dir: Path, path: Path | None = None) -> Path:
     if replays:
         parts += ["", "## Replays", "",
                   "Standalone Meshcat replays: open one in a browser (works offline).", ""]
-        parts += [f"- [{replay.name}]({replay.name})" for replay in replays]
-    images = sorted(results_dir.rglob("*.png"))
+        parts += [f"- [{replay.name}]"
+                  f"({_MarkdownPath(os.path.relpath(replay, path.parent).replace(os.sep, '/'))})"
+                  for replay in replays]
+    images = sorted(results_dir.rglob("*.png"), key=_PlotKey)
     if images:
-        parts += ["", "## Plots", ""]
-        parts += [f"- [{image.relative_to(results_dir)}]({image.relative_to(results_dir)})"
-                  for image in images]
+        parts += ["", "## Plots"]
+        lab = None
+        for image in images:
+            name = image.relative_to(results_dir).as_posix()
+            image_lab = _PlotLab(image)
+            if image_lab != lab:
+                lab = image_lab
+                parts += ["", f"### {lab}"]
+            # Markdown images, shown in the page; the path is relative to report.md.
+            target = os.path.relpath(image, path.parent).replace(os.sep, "/")
+            parts += ["", f"![{name}]({_MarkdownPath(target)})"]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(parts) + "\n")
     return path
