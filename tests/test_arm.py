@@ -10,7 +10,6 @@ from pydrake.systems.analysis import Simulator
 from anno_drake.arm.kinematics import fk, pose_to_transform, rotation_angle
 from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT
 from anno_drake.arm.station import (
-    LAB5_SCENE_URL,
     CheckPlantConfig,
     DefaultPlantConfig,
     MakeArmStation,
@@ -106,11 +105,29 @@ def test_velocity_command_beyond_limit_is_clipped_visibly():
     np.testing.assert_array_equal(commanded, [0.5, -0.5, 0.1, 0.0, 0.5, -0.4])
 
 
-def test_scene_loads_and_arm_self_collisions_are_filtered():
-    station = MakeArmStation(StationConfig(scene_directives=LAB5_SCENE_URL))
+# Model directives for a scene of one's own: the table the arm stands on.
+TABLE_DIRECTIVES = """
+directives:
+- add_model:
+    name: table
+    file: package://anno_drake/table.sdf
+- add_weld:
+    parent: world
+    child: table::top
+"""
+
+
+@pytest.fixture
+def table_directives(tmp_path):
+    path = tmp_path / "table.dmd.yaml"
+    path.write_text(TABLE_DIRECTIVES)
+    return f"file://{path}"
+
+
+def test_scene_loads_and_arm_self_collisions_are_filtered(table_directives):
+    station = MakeArmStation(StationConfig(scene_directives=table_directives))
     plant = station.GetSubsystemByName("plant")
-    for name in ("table", "bottle", "bell", "waypoint_b"):
-        assert plant.HasModelInstanceNamed(name)
+    assert plant.HasModelInstanceNamed("table")
     context = station.CreateDefaultContext()
     query = station.GetOutputPort("query_object").Eval(context)
     inspector = query.inspector()
@@ -214,9 +231,9 @@ def test_servo_too_stiff_for_the_plant_step():
 
 
 @pytest.mark.parametrize("interface", ["position", "velocity"])
-def test_default_context_is_at_rest_on_its_reference(interface):
+def test_default_context_is_at_rest_on_its_reference(interface, table_directives):
     station = MakeArmStation(StationConfig(interface=interface, initial_positions=Q_TEST.tolist(),
-                                           scene_directives=LAB5_SCENE_URL))
+                                           scene_directives=table_directives))
     context = station.CreateDefaultContext()
     np.testing.assert_array_equal(
         station.GetOutputPort("arm.state_estimated").Eval(context),

@@ -83,7 +83,6 @@ from anno_drake.arm.sensors import EePoseSensor
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 ARM_URL = "package://anno_drake/anno.sdf"
-LAB5_SCENE_URL = "package://anno_drake/lab5_scene.dmd.yaml"
 ARM_MODEL_NAME = "anno"
 EE_FRAME_NAME = "ee"
 BASE_FRAME_NAME = "base"
@@ -213,8 +212,8 @@ class StationConfig:
 
     Attributes:
         interface: "position" or "velocity" (see the module docstring).
-        scene_directives: a `package://` or file URL of model directives to add (e.g. the lab-5
-            scene), or None for the arm alone.
+        scene_directives: a `package://` or file URL of model directives to add (a table, say;
+            Lab 5 builds its scene from its scenario instead), or None for the arm alone.
         initial_positions: the arm's start pose (rad): the plant's default positions and the
             servo reference's default state, so that a default context is the arm at rest
             there, on its reference.
