@@ -219,6 +219,10 @@ class _VelocityLabVisuals:
         return _interface_joint_plot(folder / f"{self.name}_joints.png", self.times, self.q,
                                      self.v, title, VELOCITY_INTERFACE_LEGEND)
 
+    def _controller(self) -> str:
+        # Which controller ran: the built-in or the user's (the labs' controller_label).
+        return self.results.get("controller_label", "the built-in controller")
+
     def _tracking_errors(self):
         position = np.linalg.norm(self.X[:, :3, 3] - self.X_reference[:, :3, 3], axis=1)
         orientation = _rotation_angles(self.X[:, :3, :3], self.X_reference[:, :3, :3])
@@ -262,7 +266,7 @@ class Lab2Visuals(_VelocityLabVisuals):
             plots.Panel("orientation error (rad)", [
                 plots.Curve("ee from the reference orientation", self.times, orientation)],
                 log=True),
-        ], "Lab 2 - errors over time (closed loop)"))
+        ], f"Lab 2 - errors over time ({self._controller()})"))
         return written
 
     def Draw(self, meshcat) -> None:
@@ -317,7 +321,7 @@ class Lab4Visuals(_VelocityLabVisuals):
             plots.Panel("rotation from the start (deg)", [
                 plots.Curve("angle of R_start^T R", self.times, turned)],
                 thresholds=[(40.0, "the lab asks >= 40 deg")]),
-        ], "Lab 4 - errors over time (closed loop)"))
+        ], f"Lab 4 - errors over time ({self._controller()})"))
         return written
 
     def Draw(self, meshcat) -> None:
@@ -334,30 +338,39 @@ class Lab4Visuals(_VelocityLabVisuals):
 
 
 class Lab3Visuals:
-    """Lab 3: the quintic trajectory through the via points."""
+    """Lab 3: the trajectory that ran (the built-in quintic or a replacement) through the via
+    points; its planned curves are the role's own logged output."""
 
     name = "lab3"
 
     def __init__(self, results: dict):
         self.results = results
-        self.trajectory = results["trajectory"]
+        self.label = results.get("trajectory_label", "the built-in quintic trajectory")
+        self.via_times = list(results["via_times"])
+        self.planned_times = np.asarray(results["planned_times"])
+        self.planned_q = np.asarray(results["planned_q"])
         self.times = np.asarray(results["times"])
         self.q = np.asarray(results["q"])
         self.v = np.asarray(results["v"])
         self.X = fk_batch(self.q)
 
+    def _planned_at(self, times) -> np.ndarray:
+        """The role's logged planned joint positions at `times` (linear between samples)."""
+        return np.column_stack([np.interp(times, self.planned_times, joint)
+                                for joint in self.planned_q.T])
+
     def Plot(self, folder: Path) -> list[Path]:
         from anno_drake.labs.lab3_trajectory import WAYPOINTS
 
         folder = Path(folder)
-        via_times = list(self.trajectory.via_times())
+        via_times = self.via_times
         written = [plots.PlotJointMotion(
             folder / "lab3_joints.png", self.times, self.q, self.v, COURSE_VELOCITY_LIMIT,
             COURSE_ACCELERATION_LIMIT,
-            "Lab 3 - joints along the quintic trajectory (via points marked)",
+            f"Lab 3 - joints along {self.label} (via points marked)",
             events=via_times, velocity_limit_name="course limit",
             acceleration_limit_name="course limit", legend=COURSE_LEGEND)]
-        q_plan, _, _ = self.trajectory.value(self.times)
+        q_plan = self._planned_at(self.times)
         X_plan = fk_batch(q_plan)
         written.append(plots.PlotEePath(
             folder / "lab3_ee_path.png", self.X[:, :3, 3],
@@ -374,14 +387,14 @@ class Lab3Visuals:
                             style="--")], log=True, events=events),
             plots.Panel("ee speed (m/s)", [plots.Curve("simulated", self.times, speed)],
                         events=events),
-        ], "Lab 3 - tracking the planned trajectory"))
+        ], f"Lab 3 - tracking what {self.label} commanded"))
         return written
 
     def Draw(self, meshcat) -> None:
         from anno_drake.labs.lab3_trajectory import WAYPOINTS
 
-        dense = np.linspace(self.trajectory.start_time(), self.trajectory.end_time(), 600)
-        q_plan, _, _ = self.trajectory.value(dense)
+        dense = np.linspace(self.planned_times[0], self.planned_times[-1], 600)
+        q_plan = self._planned_at(dense)
         planned = fk_batch(q_plan)[:, :3, 3]
         DrawPath(meshcat, "planned_path", planned)
         DrawMarkers(meshcat, "waypoints", WAYPOINTS[:, :3])
