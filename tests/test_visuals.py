@@ -452,6 +452,80 @@ def test_lab5_path_legend_names_the_scene():
     plt.close(figure)
 
 
+def _surface_points(shape, count: int = 16) -> np.ndarray:
+    """Points on the surface of a cylinder, capsule or box in its own frame (axis z)."""
+    from pydrake.geometry import Box, Capsule, Cylinder
+
+    angle = np.linspace(0.0, 2.0 * np.pi, count, endpoint=False)
+    if isinstance(shape, Box):
+        half = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+        grid = np.array(np.meshgrid(*[np.linspace(-1.0, 1.0, 5)] * 3)).reshape(3, -1).T
+        return (grid[np.abs(grid).max(axis=1) == 1.0]) * half
+    radius, length = shape.radius(), shape.length()
+    points = [[radius * np.cos(a), radius * np.sin(a), z] for a in angle
+              for z in np.linspace(-0.5 * length, 0.5 * length, 5)]
+    if isinstance(shape, Cylinder):
+        points += [[r * np.cos(a), r * np.sin(a), sign * 0.5 * length] for a in angle
+                   for r in (0.0, 0.5 * radius) for sign in (-1.0, 1.0)]
+    elif isinstance(shape, Capsule):
+        for polar in np.linspace(0.0, 0.5 * np.pi, 5):
+            for sign in (-1.0, 1.0):
+                points += [[radius * np.sin(polar) * np.cos(a), radius * np.sin(polar)
+                            * np.sin(a), sign * (0.5 * length + radius * np.cos(polar))]
+                           for a in angle]
+    else:
+        raise AssertionError(f"a visual of an unexpected shape: {type(shape).__name__}")
+    return np.array(points)
+
+
+def test_arm_visuals_lie_within_its_collision_geometry():
+    """What the replay draws never reaches beyond what SceneGraph checks for contact."""
+    from pydrake.geometry import Role
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    from anno_drake.arm.station import ARM_MODEL_NAME, AddAnnoArm
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    AddAnnoArm(plant)
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    query = scene_graph.get_query_output_port().Eval(
+        scene_graph.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(
+        plant.GetModelInstanceByName(ARM_MODEL_NAME))]
+    rng = np.random.default_rng(3)
+    # Home and two poses within the joint limits: the visuals move with their links.
+    from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
+
+    for q in [np.zeros(6)] + [rng.uniform(0.8 * POSITION_LOWER, 0.8 * POSITION_UPPER)
+                               for _ in range(2)]:
+        plant.SetPositions(plant_context, q)
+        query = scene_graph.get_query_output_port().Eval(
+            scene_graph.GetMyContextFromRoot(context))
+        visuals = 0
+        for body in bodies:
+            X_WB = plant.EvalBodyPoseInWorld(plant_context, body)
+            frame = plant.GetBodyFrameIdOrThrow(body.index())
+            for geometry in inspector.GetGeometries(frame, Role.kIllustration):
+                X_BG = inspector.GetPoseInFrame(geometry)
+                points = _surface_points(inspector.GetShape(geometry))
+                for p_GQ in points:
+                    p_WQ = (X_WB @ X_BG) @ p_GQ
+                    distances = [d.distance for d in query.ComputeSignedDistanceToPoint(
+                        p_WQ, threshold=0.05)]
+                    # Inside or on the surface of some collision shape (0.1 mm for rounding
+                    # where a visual touches its box's face).
+                    assert distances and min(distances) <= 1e-4, (
+                        body.name(), inspector.GetName(geometry), p_WQ, min(distances or [1]))
+                visuals += 1
+        assert visuals == 12  # every visual of anno.sdf was checked
+
+
 def test_ground_replaces_meshcat_grid():
     from anno_drake.viz.recording import GROUND_PATH, SetGroundHeight
 

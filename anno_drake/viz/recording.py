@@ -47,8 +47,8 @@ GROUND_PATH = "/ground"
 GROUND_SIZE = 2.0
 GROUND_THICKNESS = 0.01
 GROUND_LINE_SPACING = 0.1
-GROUND_COLOR = Rgba(0.66, 0.68, 0.71, 1.0)
-GROUND_LINE_COLOR = Rgba(0.52, 0.54, 0.57, 1.0)
+GROUND_COLOR = Rgba(0.56, 0.58, 0.61, 1.0)
+GROUND_LINE_COLOR = Rgba(0.44, 0.46, 0.49, 1.0)
 # The ground's top: a millimetre under the arm's base (z = 0), so that in Lab 5, where the arm
 # stands on a table whose top is z = 0, the ground inside the table is hidden by it instead of
 # flickering through its top.
