@@ -140,18 +140,30 @@ def test_open_and_closed_loop_runs_are_labelled_apart(monkeypatch):
     assert terminal.getvalue()[before:].lstrip("\r").startswith("lab2: [")
 
 
+def _lab2_simulator_drawn(meshcat):
+    lab = MakeLab2Diagram(meshcat=meshcat)
+    context = lab.diagram.CreateDefaultContext()
+    SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context), np.zeros(6))
+    return lab, context, Simulator(lab.diagram, context)
+
+
 def test_realtime_pacing_waits_and_changes_nothing():
-    # 0.4 s of Lab 2 paced to real time takes at least 0.4 s of wall time, with the same logs.
+    # 0.4 s of Lab 2 drawn in Meshcat, paced to real time, takes at least 0.4 s of wall time,
+    # with the same logs as unpaced.
     lab, context, simulator = _lab2_simulator()
     simulator.AdvanceTo(0.4)
     plain = lab.loggers["state"].FindLog(context).data().copy()
-    lab, context, simulator = _lab2_simulator()
+    lab, context, simulator = _lab2_simulator_drawn(StartMeshcat())
     progress = SimulationProgress(stream=io.StringIO(), observers=[RealtimePacing(1.0)])
     start = time.perf_counter()
     progress.AdvanceTo(simulator, 0.4)
     assert time.perf_counter() - start >= 0.4 * 0.98
     assert simulator.get_target_realtime_rate() == 1.0
     np.testing.assert_array_equal(lab.loggers["state"].FindLog(context).data(), plain)
+    # A simulation that draws nothing (Lab 2's open-loop run) is not held back.
+    _, _, undrawn = _lab2_simulator()
+    progress.AdvanceTo(undrawn, 0.1)
+    assert undrawn.get_target_realtime_rate() == 0.0
     with pytest.raises(ValueError, match="finite number >= 0, got -1"):
         RealtimePacing(-1.0)
 

@@ -17,8 +17,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Box, Meshcat, MeshcatParams, Rgba, Sphere
+from pydrake.geometry import Box, Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
 from pydrake.math import RigidTransform
+from pydrake.systems.framework import Diagram
 
 from anno_drake.harness.progress import SimulationObserver
 from anno_drake.viz.arm_trace import ArmTrace
@@ -117,9 +118,19 @@ class RecordingTimeline(SimulationObserver):
         self._meshcat.get_mutable_recording().set_start_time(-time_offset)
 
 
+def DrawsInMeshcat(system) -> bool:
+    """Whether a system is, or a diagram holds at any depth, a MeshcatVisualizer."""
+    if isinstance(system, MeshcatVisualizer):
+        return True
+    return isinstance(system, Diagram) and any(DrawsInMeshcat(child)
+                                               for child in system.GetSystems())
+
+
 class RealtimePacing(SimulationObserver):
-    """Paces every simulation it observes to `rate` simulated seconds per wall second, so that
-    a live view plays at the speed the arm moves (0: as fast as possible).
+    """Paces the simulations it observes that draw in Meshcat to `rate` simulated seconds per
+    wall second, so that a live view plays at the speed the arm moves (0: as fast as
+    possible). Simulations that draw nothing (the open-loop runs of Labs 2 and 4) are left to
+    run as fast as they can: nobody watches them.
 
     Without it a lab runs as fast as the machine allows, several times faster than real time
     for most labs, too fast to follow in a live view. Pacing only makes the simulator wait:
@@ -133,7 +144,8 @@ class RealtimePacing(SimulationObserver):
         self.rate = rate
 
     def Begin(self, simulator, time_offset: float) -> None:
-        simulator.set_target_realtime_rate(self.rate)
+        if DrawsInMeshcat(simulator.get_system()):
+            simulator.set_target_realtime_rate(self.rate)
 
 
 class LiveTrail(ArmTrace):
