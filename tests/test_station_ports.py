@@ -25,8 +25,8 @@ STATION_OUTPUTS = [
     ("query_object", ABSTRACT),
 ]
 STATION_INPUTS = {
-    "position": [("arm.position", 6)],
-    "velocity": [("arm.velocity", 6)],
+    "position": [("arm.position", 6), ("arm.applied_spatial_force", ABSTRACT)],
+    "velocity": [("arm.velocity", 6), ("arm.applied_spatial_force", ABSTRACT)],
 }
 SERVO_INPUTS = [("command", 6), ("state_estimated", 12)]
 SERVO_OUTPUTS = [("generalized_force", 6), ("desired_state", 12), ("velocity_commanded", 6)]

@@ -22,6 +22,7 @@ Drake's hardware drivers name theirs; in order:
 | port | direction | size | what |
 |---|---|---|---|
 | `arm.position` or `arm.velocity` | input | 6 | the command of the chosen interface |
+| `arm.applied_spatial_force` | input | abstract | external wrenches on bodies (optional) |
 | `arm.state_estimated` | output | 12 | [q; v], read from the plant |
 | `arm.position_measured` | output | 6 | q |
 | `arm.velocity_estimated` | output | 6 | v |
@@ -367,6 +368,9 @@ def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
     builder, plant = robot_builder.builder(), robot_builder.plant()
     scene_graph = robot_builder.scene_graph()
     builder.ExportInput(servo.GetInputPort("command"), f"arm.{interface}")
+    # Forces from outside the arm (a push, `anno_drake.arm.faults`); left unconnected, none.
+    builder.ExportInput(plant.get_applied_spatial_force_input_port(),
+                        "arm.applied_spatial_force")
 
     state = plant.get_state_output_port(arm)
     builder.ExportOutput(state, "arm.state_estimated")
