@@ -21,6 +21,7 @@ STATION_OUTPUTS = [
     ("arm.velocity_commanded", 6),
     ("arm.desired_state", 12),
     ("arm.torque_commanded", 6),
+    ("arm.torque_measured", 6),
     ("body_poses", ABSTRACT),
     ("query_object", ABSTRACT),
 ]
@@ -29,7 +30,8 @@ STATION_INPUTS = {
     "velocity": [("arm.velocity", 6), ("arm.applied_spatial_force", ABSTRACT)],
 }
 SERVO_INPUTS = [("command", 6), ("state_estimated", 12)]
-SERVO_OUTPUTS = [("generalized_force", 6), ("desired_state", 12), ("velocity_commanded", 6)]
+SERVO_OUTPUTS = [("generalized_force", 6), ("desired_state", 12), ("velocity_commanded", 6),
+                 ("torque_commanded", 6)]
 
 
 def _table(ports) -> list[tuple[str, object]]:

@@ -17,6 +17,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.primitives import ConstantVectorSource
 
+from anno_drake.arm.realism import RealismConfig
 from anno_drake.arm.station import CheckPlantConfig, DefaultPlantConfig, StationConfig
 from anno_drake.common.yaml_config import LoadTypedYaml, ScenarioError
 
@@ -41,10 +42,14 @@ class LabScenario:
         simulator_config: Drake's SimulatorConfig (the plant is discrete, so the integrator
             settings matter only to continuous systems a replacement adds;
             `target_realtime_rate` paces the run, 0 is as fast as possible).
+        realism: how the simulated arm departs from the ideal one (`RealismConfig`: the servo
+            kind, the command stream, the sensors, model error, friction, the seed); default
+            the ideal profile. `--realism NAME|FILE` lays a profile of models/realism/ on it.
     """
 
     plant_config: MultibodyPlantConfig = field(default_factory=DefaultPlantConfig)
     simulator_config: SimulatorConfig = field(default_factory=SimulatorConfig)
+    realism: RealismConfig = field(default_factory=RealismConfig)
 
     def __eq__(self, other) -> bool:
         # Drake's config structs compare by identity; their YAML compares by value.
@@ -55,7 +60,7 @@ def ScenarioYaml(scenario) -> str:
     """A scenario as the YAML a scenario file would hold: every field, defaults included, the
     lab's own first and the plant's and simulator's configs last."""
     fields = yaml.safe_load(yaml_dump_typed(scenario))
-    shared = ("plant_config", "simulator_config")
+    shared = ("realism", "plant_config", "simulator_config")
     ordered = {key: value for key, value in fields.items() if key not in shared}
     ordered.update({key: fields[key] for key in shared if key in fields})
     return yaml.dump(ordered, Dumper=_ScenarioDumper, sort_keys=False)
@@ -89,6 +94,7 @@ def CheckLabScenario(scenario: LabScenario) -> None:
             f"plant_config.time_step {time_step:g} s is too long for the arm's servos: {error}"
         ) from error
     CheckSimulatorConfig(scenario.simulator_config)
+    scenario.realism.check(time_step)
 
 
 def CheckSimulatorConfig(config: SimulatorConfig, name: str = "simulator_config") -> None:

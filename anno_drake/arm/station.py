@@ -30,7 +30,8 @@ Drake's hardware drivers name theirs; in order:
 | `arm.position_commanded` | output | 6 | the servo's reference position |
 | `arm.velocity_commanded` | output | 6 | the command the reference moves at (after clipping) |
 | `arm.desired_state` | output | 12 | the reference position and the last step's command |
-| `arm.torque_commanded` | output | 6 | the servo's generalized force, the plant's actuation |
+| `arm.torque_commanded` | output | 6 | the torques the servo asks for, before the effort limits |
+| `arm.torque_measured` | output | 6 | the actuators' torques, within their effort limits |
 | `body_poses` | output | abstract | the plant's body poses |
 | `query_object` | output | abstract | SceneGraph's query object |
 
@@ -44,6 +45,7 @@ state at the start of the step, so its gains are kept well inside the discrete s
 (omega h = 0.15 at 1 ms).
 """
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,7 +62,12 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.multibody.tree import (
+    JointActuatorIndex,
+    ModelInstanceIndex,
+    PdControllerGains,
+    SpatialInertia,
+)
 from pydrake.planning import RobotDiagram, RobotDiagramBuilder
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
@@ -80,6 +87,7 @@ from anno_drake.arm.limits import (
     POSITION_LOWER,
     POSITION_UPPER,
 )
+from anno_drake.arm.realism import CommandStream, Encoder, RealismConfig
 from anno_drake.arm.sensors import EePoseSensor
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
@@ -89,6 +97,8 @@ EE_FRAME_NAME = "ee"
 BASE_FRAME_NAME = "base"
 SERVO_NAME = "servo"
 SERVO_REFERENCE_NAME = "reference"
+SERVO_INTEGRAL_NAME = "integral"
+COMMAND_STREAM_NAME = "command_stream"
 
 INTERFACES = ("position", "velocity")
 DEFAULT_TIME_STEP = 1e-3
@@ -122,17 +132,36 @@ def AddAnnoPackage(parser: Parser) -> None:
         parser.package_map().AddPackageXml(str(package_xml))
 
 
-def AddAnnoArm(plant: MultibodyPlant, parser: Parser | None = None):
+def AddAnnoArm(plant: MultibodyPlant, parser: Parser | None = None, *,
+               mass_scale: float = 1.0):
     """Adds the arm to a plant, its base welded to the world origin.
+
+    Args:
+        plant: the plant, not finalized.
+        parser: its parser (default a new one).
+        mass_scale: every link's mass and inertia times this (model error; 1 for the SDF's).
 
     Returns:
         The arm's model instance.
     """
     parser = parser or Parser(plant)
     AddAnnoPackage(parser)
-    (model,) = parser.AddModels(url=ARM_URL)
+    if mass_scale == 1.0:
+        (model,) = parser.AddModels(url=ARM_URL)
+    else:
+        (model,) = parser.AddModelsFromString(_ScaledArmSdf(mass_scale), "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_FRAME_NAME, model))
     return model
+
+
+def _ScaledArmSdf(mass_scale: float) -> str:
+    """The arm's SDF text with every mass and inertia element times `mass_scale`."""
+    text = (MODELS_DIR / "anno.sdf").read_text()
+
+    def scaled(match: re.Match) -> str:
+        return f"<{match[1]}>{float(match[2]) * mass_scale!r}</{match[1]}>"
+
+    return re.sub(r"<(mass|ixx|iyy|izz|ixy|ixz|iyz)>\s*([-+0-9.eE]+)\s*</\1>", scaled, text)
 
 
 def MakeArmControlPlant() -> MultibodyPlant:
@@ -288,6 +317,7 @@ def MakeArmStation(
     plant_config: MultibodyPlantConfig | None = None,
     add_scene: Callable[[MultibodyPlant, Parser], None] | None = None,
     meshcat=None,
+    realism: RealismConfig | None = None,
 ) -> RobotDiagram:
     """Builds the simulated arm as a diagram with ports named `arm.<signal>`.
 
@@ -298,6 +328,8 @@ def MakeArmStation(
         add_scene: optional callback adding more models or geometry to the plant before it is
             finalized (the lab-5 scenario uses it).
         meshcat: if given, a MeshcatVisualizer of the illustration geometry is added inside.
+        realism: how the arm departs from the ideal one (`anno_drake.arm.realism`: the servo
+            kind, the command stream, the sensors, model error, friction); default ideal.
 
     Returns:
         The RobotDiagram, named "station": `station.plant()` and `station.scene_graph()` (also
@@ -311,17 +343,25 @@ def MakeArmStation(
     plant_config = DefaultPlantConfig() if plant_config is None else plant_config
     CheckPlantConfig(plant_config)
     config.check(plant_config.time_step)
+    realism = RealismConfig() if realism is None else realism
+    realism.check(plant_config.time_step)
+    if realism.servo == "pid" and plant_config.discrete_contact_approximation not in (
+            "sap", "lagged", "similar"):
+        raise ValueError("realism.servo 'pid' needs one of Drake's SAP solvers")
     robot_builder = RobotDiagramBuilder(time_step=plant_config.time_step)
     # The plant's own settings (solver, sampled ports), before any model is added.
     ApplyMultibodyPlantConfig(plant_config, robot_builder.plant())
     # The arm and the scene; the plant finalized, its default the arm at rest at the start pose.
-    arm = _AddArmAndScene(robot_builder, config, add_scene)
+    arm = _AddArmAndScene(robot_builder, config, add_scene, realism)
     # The pairs that never touch, or do not matter, left out of collision queries.
     ApplyArmCollisionFilters(robot_builder.plant(), robot_builder.scene_graph())
     # The joint servos between the command and the plant's actuation.
-    servo = _AddServo(robot_builder, arm, config, plant_config.time_step)
+    servo = _AddServo(robot_builder, arm, config, plant_config.time_step, realism)
+    # Friction the servos do not know of, on the plant.
+    _AddCoulombFriction(robot_builder, arm, realism)
     # The station's ports.
-    _ExportPorts(robot_builder, arm, servo, config.interface)
+    _ExportPorts(robot_builder, arm, servo, config.interface, realism,
+                 plant_config.time_step)
     # A view of the arm and the scene, if asked for.
     if meshcat is not None:
         _AddVisualizer(robot_builder, meshcat)
@@ -331,10 +371,15 @@ def MakeArmStation(
 
 
 def _AddArmAndScene(robot_builder: RobotDiagramBuilder, config: StationConfig,
-                    add_scene) -> ModelInstanceIndex:
-    """Adds the arm and the scene, finalizes the plant, sets the start pose; returns the arm."""
+                    add_scene, realism: RealismConfig) -> ModelInstanceIndex:
+    """Adds the arm and the scene, finalizes the plant, sets the start pose; returns the arm.
+
+    The arm is the real one of the realism profile: its masses scaled, a payload at the tool,
+    joint damping, and the `pid` servo's PD terms in the plant's own actuators.
+    """
     plant, parser = robot_builder.plant(), robot_builder.parser()
-    arm = AddAnnoArm(plant, parser)
+    arm = AddAnnoArm(plant, parser, mass_scale=realism.mass_scale)
+    _AddRealArmParts(plant, arm, realism)
     if config.scene_directives is not None:
         directives = LoadModelDirectives(_resolve(parser, config.scene_directives))
         ProcessModelDirectives(directives, plant, parser)
@@ -351,20 +396,110 @@ def _AddArmAndScene(robot_builder: RobotDiagramBuilder, config: StationConfig,
     return arm
 
 
+# The payload's shape, for its inertia: a small solid sphere centred on the ee frame.
+PAYLOAD_RADIUS = 0.02
+
+
+def _AddRealArmParts(plant: MultibodyPlant, arm: ModelInstanceIndex,
+                     realism: RealismConfig) -> None:
+    """The profile's changes to the arm before the plant is finalized: the payload (welded
+    at the ee frame), viscous friction as joint damping, and for the `pid` servo its P and D
+    terms as the actuators' own PD gains.
+
+    The plant treats joint damping and its actuators' PD terms implicitly (at the end of the
+    step), which the light wrist joints need: an explicit D gain of 1 N m s/rad on joint 6's
+    1e-5 kg m^2 would diverge within a step.
+    """
+    if realism.payload_mass > 0.0:
+        payload = plant.AddRigidBody(
+            "payload", arm,
+            SpatialInertia.SolidSphereWithMass(float(realism.payload_mass), PAYLOAD_RADIUS))
+        plant.WeldFrames(plant.GetFrameByName(EE_FRAME_NAME, arm), payload.body_frame())
+    # (The plant lists a model's actuators only once finalized: they are taken in order here.)
+    actuators = [plant.get_mutable_joint_actuator(JointActuatorIndex(index))
+                 for index in range(plant.num_actuators())]
+    actuators = [actuator for actuator in actuators if actuator.model_instance() == arm]
+    if realism.viscous_friction > 0.0:
+        for actuator in actuators:
+            actuator.joint().set_default_damping(float(realism.viscous_friction))
+    if realism.servo == "pid":
+        for joint, actuator in enumerate(actuators):
+            actuator.set_controller_gains(PdControllerGains(
+                p=float(realism.pid.kp[joint]), d=float(realism.pid.kd[joint])))
+
+
+def EffortLimits(plant: MultibodyPlant, arm: ModelInstanceIndex) -> np.ndarray:
+    """The arm's actuators' effort limits (N m), in joint order, as the SDF gives them."""
+    return np.array([plant.get_joint_actuator(index).effort_limit()
+                     for index in plant.GetJointActuatorIndices(arm)])
+
+
 def _AddServo(robot_builder: RobotDiagramBuilder, arm, config: StationConfig,
-              time_step: float) -> Diagram:
+              time_step: float, realism: RealismConfig) -> Diagram:
     """Adds the servo sub-diagram and closes its loop on the plant; returns it."""
     builder, plant = robot_builder.builder(), robot_builder.plant()
-    servo = builder.AddNamedSystem(SERVO_NAME, _MakeServo(plant, config, time_step))
+    # With model error the servos keep the nominal arm (a plant of their own); otherwise the
+    # station's plant is the nominal one (the scene is welded: the same state).
+    model = MakeArmControlPlant() if realism.has_model_error() else plant
+    servo = builder.AddNamedSystem(SERVO_NAME, _MakeServo(
+        model, config, time_step, realism, EffortLimits(plant, arm)))
     builder.Connect(plant.get_state_output_port(arm), servo.GetInputPort("state_estimated"))
     builder.Connect(servo.GetOutputPort("generalized_force"),
                     plant.get_actuation_input_port(arm))
+    if realism.servo == "pid":
+        builder.Connect(servo.GetOutputPort("actuator_desired_state"),
+                        plant.get_desired_state_input_port(arm))
     return servo
 
 
+def _AddCoulombFriction(robot_builder: RobotDiagramBuilder, arm,
+                        realism: RealismConfig) -> None:
+    """Dry friction on the joints, -c clip(v / v_c, -1, 1), through the plant's applied
+    generalized force (explicit: it acts on the state at the start of the step).
+
+    Raises:
+        ValueError: friction too steep for the step on some joint (the explicit ramp would
+            make the joint chatter): `coulomb_velocity` must grow.
+    """
+    if realism.coulomb_friction == 0.0:
+        return
+    builder, plant = robot_builder.builder(), robot_builder.plant()
+    c, ramp = float(realism.coulomb_friction), float(realism.coulomb_velocity)
+    # The ramp's slope c / v_c is an explicit damping: against the joint's own inertia (the
+    # mass matrix's diagonal at the start pose) and the implicit damping, it must stay within
+    # the explicit step's stability, with a margin of 2.
+    context = plant.CreateDefaultContext()
+    inertia = np.diag(plant.CalcMassMatrix(context))
+    damping = np.full(NUM_JOINTS, float(realism.viscous_friction))
+    if realism.servo == "pid":
+        damping = damping + np.asarray(realism.pid.kd, dtype=float)
+    h = plant.time_step()
+    allowed = inertia + h * damping
+    if np.any(h * c / ramp > allowed):
+        joint = int(np.argmax(h * c / ramp / allowed))
+        raise ValueError(
+            f"realism.coulomb_friction {c:g} N m over coulomb_velocity {ramp:g} rad/s is too "
+            f"steep for joint {joint + 1} at time step {h:g} s: coulomb_velocity must be at "
+            f"least {h * c / allowed[joint]:.3g} rad/s")
+    select = np.hstack([np.zeros((NUM_JOINTS, NUM_JOINTS)), np.eye(NUM_JOINTS) / ramp])
+    scaled = builder.AddNamedSystem("friction_velocity", MatrixGain(select))
+    builder.Connect(plant.get_state_output_port(arm), scaled.get_input_port())
+    ramp_clip = builder.AddNamedSystem("friction_ramp", Saturation(
+        np.full(NUM_JOINTS, -1.0), np.full(NUM_JOINTS, 1.0)))
+    builder.Connect(scaled.get_output_port(), ramp_clip.get_input_port())
+    torque = builder.AddNamedSystem("coulomb_friction", MatrixGain(-c * np.eye(NUM_JOINTS)))
+    builder.Connect(ramp_clip.get_output_port(), torque.get_input_port())
+    builder.Connect(torque.get_output_port(), plant.get_applied_generalized_force_input_port())
+
+
 def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
-                 interface: str) -> None:
-    """Exports the station's ports, in the module docstring's order."""
+                 interface: str, realism: RealismConfig, time_step: float) -> None:
+    """Exports the station's ports, in the module docstring's order.
+
+    The measured state is the plant's, or the encoder's (quantised, noisy) when the realism
+    profile has one; the servos read the plant's (the joints' own controllers, on their motor
+    encoders).
+    """
     builder, plant = robot_builder.builder(), robot_builder.plant()
     scene_graph = robot_builder.scene_graph()
     builder.ExportInput(servo.GetInputPort("command"), f"arm.{interface}")
@@ -373,6 +508,10 @@ def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
                         "arm.applied_spatial_force")
 
     state = plant.get_state_output_port(arm)
+    if realism.has_encoder():
+        encoder = builder.AddNamedSystem("encoder", Encoder(realism, time_step))
+        builder.Connect(state, encoder.get_input_port())
+        state = encoder.get_output_port()
     builder.ExportOutput(state, "arm.state_estimated")
     demux = builder.AddNamedSystem("state_demux", Demultiplexer([NUM_JOINTS, NUM_JOINTS]))
     builder.Connect(state, demux.get_input_port())
@@ -393,7 +532,8 @@ def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
     builder.ExportOutput(position_reference.get_output_port(), "arm.position_commanded")
     builder.ExportOutput(servo.GetOutputPort("velocity_commanded"), "arm.velocity_commanded")
     builder.ExportOutput(desired_state, "arm.desired_state")
-    builder.ExportOutput(servo.GetOutputPort("generalized_force"), "arm.torque_commanded")
+    builder.ExportOutput(servo.GetOutputPort("torque_commanded"), "arm.torque_commanded")
+    builder.ExportOutput(plant.get_net_actuation_output_port(arm), "arm.torque_measured")
 
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
@@ -409,63 +549,133 @@ def _AddVisualizer(robot_builder: RobotDiagramBuilder, meshcat) -> None:
     )
 
 
-def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float) -> Diagram:
+def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
+               realism: RealismConfig, effort_limits: np.ndarray) -> Diagram:
     """The joint servo as a diagram named "servo".
 
     Inputs `command` (6: joint positions or velocities, as the interface) and `state_estimated`
-    (12: the plant's [q; v]); outputs `generalized_force` (6, for the plant's actuation),
-    `desired_state` (12: the reference [q_ref; u_prev]) and `velocity_commanded` (6: the
-    command the reference moves at this step, after the interface's limits).
+    (12: the plant's [q; v]); outputs `generalized_force` (6, the plant's actuation),
+    `desired_state` (12: the reference [q_ref; u_prev]), `velocity_commanded` (6: the command
+    the reference moves at this step, after the interface's limits) and `torque_commanded`
+    (6: the torques asked for, before the effort limits); the `pid` servo adds
+    `actuator_desired_state` (12: the reference at the end of the step, for the actuators' PD).
 
-    Inside: the command interface (the velocity interface's clip and rate limit, or the
-    position interface's slew), the reference integrator, the acceleration gain and Drake's
-    InverseDynamics on the station's plant (which the station owns, so it outlives the servo's
-    use of it; the scene is welded, so the arm has all the plant's dofs).
+    Inside: the command stream of the realism profile (when it has one), the command interface
+    (the velocity interface's clip and rate limit, or the position interface's slew), the
+    reference integrator, then either the computed torque (the acceleration gain and Drake's
+    InverseDynamics on `plant`, which the station or the caller owns; the scene is welded, so
+    the arm has all the plant's dofs) clipped to the effort limits, or the PID's integral term.
     """
     builder = DiagramBuilder()
     limit = np.asarray(config.velocity_limit, dtype=float)
     clip = builder.AddNamedSystem("velocity_clip", Saturation(-limit, limit))
     reference, acceleration = _ServoReference(config, time_step)
     reference = builder.AddNamedSystem(SERVO_REFERENCE_NAME, reference)
-    reference.configure_default_state(
-        np.concatenate([np.asarray(config.initial_positions, dtype=float),
-                        np.zeros(NUM_JOINTS)]))
+    initial = np.asarray(config.initial_positions, dtype=float)
+    reference.configure_default_state(np.concatenate([initial, np.zeros(NUM_JOINTS)]))
     desired_state = reference.get_output_port()
+    lab_command = None
+    if realism.has_command_stream():
+        stream = builder.AddNamedSystem(COMMAND_STREAM_NAME, CommandStream(
+            realism, time_step,
+            initial if config.interface == "position" else np.zeros(NUM_JOINTS)))
+        builder.ExportInput(stream.get_input_port(), "command")
+        lab_command = stream.get_output_port()
     if config.interface == "velocity":
-        builder.ExportInput(clip.get_input_port(), "command")
+        if lab_command is None:
+            builder.ExportInput(clip.get_input_port(), "command")
+        else:
+            builder.Connect(lab_command, clip.get_input_port())
         command = _AddCommandRateLimit(builder, config, time_step, clip.get_output_port(),
                                        desired_state)
     else:
-        command = _AddPositionSlew(builder, config, time_step, clip, desired_state)
+        command = _AddPositionSlew(builder, config, time_step, clip, desired_state,
+                                   lab_command)
     builder.Connect(command, reference.get_input_port())
 
-    inverse_dynamics = builder.AddNamedSystem(
-        "inverse_dynamics",
-        InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics),
-    )
-    builder.ExportInput(inverse_dynamics.get_input_port_estimated_state(), "state_estimated")
-    acceleration = builder.AddNamedSystem("acceleration", acceleration)
     acceleration_input = builder.AddNamedSystem(
         "acceleration_input", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS, 2 * NUM_JOINTS])
     )
     builder.Connect(command, acceleration_input.get_input_port(0))
     builder.Connect(desired_state, acceleration_input.get_input_port(1))
-    builder.ConnectInput("state_estimated", acceleration_input.get_input_port(2))
-    builder.Connect(acceleration_input.get_output_port(), acceleration.get_input_port())
-    builder.Connect(acceleration.get_output_port(),
-                    inverse_dynamics.get_input_port_desired_acceleration())
+    builder.ExportInput(acceleration_input.get_input_port(2), "state_estimated")
+    if realism.servo == "pid":
+        force, demanded = _AddPid(builder, realism, time_step, acceleration_input)
+    else:
+        inverse_dynamics = builder.AddNamedSystem(
+            "inverse_dynamics",
+            InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics),
+        )
+        builder.ConnectInput("state_estimated",
+                             inverse_dynamics.get_input_port_estimated_state())
+        acceleration = builder.AddNamedSystem("acceleration", acceleration)
+        builder.Connect(acceleration_input.get_output_port(), acceleration.get_input_port())
+        builder.Connect(acceleration.get_output_port(),
+                        inverse_dynamics.get_input_port_desired_acceleration())
+        demanded = inverse_dynamics.get_output_port_generalized_force()
+        # The actuators saturate: a torque within the limits passes unchanged, to the bit.
+        effort = builder.AddNamedSystem("effort_limit",
+                                        Saturation(-effort_limits, effort_limits))
+        builder.Connect(demanded, effort.get_input_port())
+        force = effort.get_output_port()
 
-    builder.ExportOutput(inverse_dynamics.get_output_port_generalized_force(),
-                         "generalized_force")
+    builder.ExportOutput(force, "generalized_force")
     builder.ExportOutput(desired_state, "desired_state")
     builder.ExportOutput(command, "velocity_commanded")
+    builder.ExportOutput(demanded, "torque_commanded")
+    if realism.servo == "pid":
+        h = time_step
+        identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
+        # The reference at the end of the step, [q_ref + h u; u]: the actuators' PD acts
+        # implicitly, on the state at the end of the step.
+        target = builder.AddNamedSystem("actuator_target", MatrixGain(np.block([
+            [h * identity, identity, zeros, zeros, zeros],
+            [identity, zeros, zeros, zeros, zeros],
+        ])))
+        builder.Connect(acceleration_input.get_output_port(), target.get_input_port())
+        builder.ExportOutput(target.get_output_port(), "actuator_desired_state")
     servo = builder.Build()
     servo.set_name(SERVO_NAME)
     return servo
+
+
+def _AddPid(builder: DiagramBuilder, realism: RealismConfig, time_step: float,
+            acceleration_input):
+    """The `pid` servo's parts outside the plant; returns (actuation, demanded torque) ports.
+
+    The P and D terms are the plant's actuator PD gains (`_AddRealArmParts`); the actuation
+    input carries the integral term, z[n+1] = clip(z[n] + ki h (q_ref - q), +-integral_clamp)
+    (the clamp bounds the term's effort, as ROS's i_clamp, and stops it winding up). The plant
+    adds the three and limits the sum to the effort limits. The demanded torque reported is
+    kp (q_ref - q) + kd (u_prev - v) + z, on the state at the start of the step.
+    """
+    h = time_step
+    kp, ki, kd, clamp = (np.asarray(getattr(realism.pid, key), dtype=float)
+                         for key in ("kp", "ki", "kd", "integral_clamp"))
+    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
+    integral = builder.AddNamedSystem(SERVO_INTEGRAL_NAME, LinearSystem(
+        A=zeros, B=identity, C=identity, D=zeros, time_period=h))
+    integral_input = builder.AddNamedSystem(
+        "integral_input", Multiplexer([NUM_JOINTS, 5 * NUM_JOINTS]))
+    builder.Connect(integral.get_output_port(), integral_input.get_input_port(0))
+    builder.Connect(acceleration_input.get_output_port(), integral_input.get_input_port(1))
+    # [z; u; q_ref; u_prev; q; v] -> z + ki h (q_ref - q)
+    step = builder.AddNamedSystem("integral_step", MatrixGain(np.hstack([
+        identity, zeros, h * np.diag(ki), zeros, -h * np.diag(ki), zeros])))
+    builder.Connect(integral_input.get_output_port(), step.get_input_port())
+    bounded = builder.AddNamedSystem("integral_clamp", Saturation(-clamp, clamp))
+    builder.Connect(step.get_output_port(), bounded.get_input_port())
+    builder.Connect(bounded.get_output_port(), integral.get_input_port())
+    demand = builder.AddNamedSystem("pid_torque", MatrixGain(np.hstack([
+        identity, zeros, np.diag(kp), np.diag(kd), -np.diag(kp), -np.diag(kd)])))
+    builder.Connect(integral_input.get_output_port(), demand.get_input_port())
+    return integral.get_output_port(), demand.get_output_port()
+
+
 def _AddPositionSlew(builder: DiagramBuilder, config: StationConfig, time_step: float,
-                     clip: Saturation, desired_state):
-    """The position interface: exports the servo's `command` input and returns the velocity
-    command's port.
+                     clip: Saturation, desired_state, command=None):
+    """The position interface: exports the servo's `command` input (or connects `command`, the
+    command stream's output, to it) and returns the velocity command's port.
 
     The reference's speed is k (q_command - q_reference), clipped to the velocity limit (a step
     fed straight to the servos would swing the arm at tens of rad/s), and its change per step
@@ -479,7 +689,10 @@ def _AddPositionSlew(builder: DiagramBuilder, config: StationConfig, time_step: 
     error_mux = builder.AddNamedSystem(
         "position_error_mux", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS])
     )
-    builder.ExportInput(error_mux.get_input_port(0), "command")
+    if command is None:
+        builder.ExportInput(error_mux.get_input_port(0), "command")
+    else:
+        builder.Connect(command, error_mux.get_input_port(0))
     builder.Connect(desired_state, error_mux.get_input_port(1))
     slew = builder.AddNamedSystem(
         "position_slew", MatrixGain(k * np.hstack([identity, -identity, zeros]))
@@ -654,3 +867,13 @@ def SetArmPositions(station: Diagram, station_context: Context, q) -> None:
     reference = servo.GetSubsystemByName(SERVO_REFERENCE_NAME)
     reference_context = servo.GetMutableSubsystemContext(reference, servo_context)
     reference_context.SetDiscreteState(np.concatenate([q, np.zeros(NUM_JOINTS)]))
+    if servo.HasSubsystemNamed(SERVO_INTEGRAL_NAME):
+        integral = servo.GetSubsystemByName(SERVO_INTEGRAL_NAME)
+        servo.GetMutableSubsystemContext(integral, servo_context).SetDiscreteState(
+            np.zeros(NUM_JOINTS))
+    if servo.HasSubsystemNamed(COMMAND_STREAM_NAME):
+        # The stream holds the command of an arm at rest at q: q itself for the position
+        # interface, no motion for the velocity one.
+        stream = servo.GetSubsystemByName(COMMAND_STREAM_NAME)
+        held = q if station.HasInputPort("arm.position") else np.zeros(NUM_JOINTS)
+        stream.SetCommand(servo.GetMutableSubsystemContext(stream, servo_context), held)

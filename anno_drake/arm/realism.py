@@ -1,0 +1,392 @@
+"""How real the simulated arm is: its servos, its command stream, its sensors, its model error.
+
+A `RealismConfig` is part of every lab's scenario (`realism:`). Its default, the `ideal`
+profile, is the station as it always was: computed-torque servos on the exact model, the
+command read at every plant step, exact sensing. The other profiles shipped in
+`models/realism/` change some of its fields:
+
+- `course`: the course's Gazebo. Its ROS stack gave every joint a position interface with no
+  PID gains, so Gazebo set each joint to its commanded position at every control step
+  (300 Hz), and the labs' velocity commands reached it over a topic, integrated into those
+  position commands. Here the velocity command is sampled at the stream's rate (with seeded
+  timing jitter), held and read by the control loop at 300 Hz, integrated into the position
+  reference, which the ideal servo follows exactly: at each control step the arm is where the
+  position command puts it, as in Gazebo, without the servo dynamics Gazebo did not have.
+- `servo`: joint servos as on hardware, a PID per joint acting on effort with gravity acting
+  and no model feed-forward, with the gains the vendor's controller configuration lists;
+  `servo_stiff` a stiffer set.
+- `noisy`: `servo` with encoder quantisation, Gaussian noise on the measured q and v, a
+  command delay of a few steps and a slower command stream.
+
+Model error (a payload at the tool, the links' masses scaled) and joint friction are fields
+any profile may set: the plant carries them, the servos keep the nominal model. Every profile
+enforces the joints' effort limits from the arm's SDF (30 N m on joints 1 to 3, 10 on 4 to 6).
+
+All randomness (jitter, noise) is drawn from `seed` by the step's index, so that the same seed
+gives the same run, however the run is split into chunks.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.common.yaml_config import LoadTypedYaml, ScenarioError
+
+REALISM_DIR = Path(__file__).resolve().parents[2] / "models" / "realism"
+SERVOS = ("computed_torque", "pid")
+MAX_DELAY_STEPS = 1000
+MAX_SEED = 2**63 - 1
+# Draws are made in blocks of this many steps (or samples), each from its own counter-based
+# generator keyed by the seed, so that any step's draw is found without drawing the ones before.
+_BLOCK = 4096
+
+
+@dataclass
+class PidGains:
+    """A PID per joint on effort, as the vendor's ROS controllers define one.
+
+    Attributes:
+        kp: proportional gains (N m/rad), one per joint.
+        ki: integral gains (N m/(rad s)).
+        kd: derivative gains (N m s/rad), on the velocity error.
+        integral_clamp: the bound on the integral term's effort (N m), as ROS's `i_clamp`.
+    """
+
+    kp: list[float] = field(default_factory=lambda: [100.0] * NUM_JOINTS)
+    ki: list[float] = field(default_factory=lambda: [1.0] * NUM_JOINTS)
+    kd: list[float] = field(default_factory=lambda: [1.0] * NUM_JOINTS)
+    integral_clamp: list[float] = field(default_factory=lambda: [1.0] * NUM_JOINTS)
+
+    def check(self, name: str = "pid") -> None:
+        """Raises ScenarioError naming the first bad gain list."""
+        for key, positive in (("kp", True), ("ki", False), ("kd", True),
+                              ("integral_clamp", False)):
+            values = np.asarray(getattr(self, key), dtype=float)
+            kind = "positive" if positive else "non-negative"
+            if values.shape != (NUM_JOINTS,):
+                raise ScenarioError(
+                    f"{name}.{key} must be {NUM_JOINTS} {kind} numbers (one per joint), got "
+                    f"{len(values.reshape(-1))}")
+            good = np.isfinite(values) & ((values > 0) if positive else (values >= 0))
+            if not np.all(good):
+                joint = int(np.argmin(good))
+                raise ScenarioError(
+                    f"{name}.{key}[{joint}] (joint {joint + 1}) must be a {kind} finite number, "
+                    f"got {float(values[joint])!r}")
+
+
+@dataclass
+class RealismConfig:
+    """How the station departs from the ideal arm (the defaults are the ideal profile).
+
+    Attributes:
+        profile: the profile's name, as the labs' results report it.
+        servo: "computed_torque" (tau = M vd + C v - g on the nominal model, a PD term on the
+            reference) or "pid" (a PID per joint on effort, gravity acting, no model).
+        control_rate: the rate (Hz) at which the servos read the command (Gazebo's control
+            loop); 0 reads it at every plant step.
+        command_rate: the rate (Hz) at which the command stream delivers the lab's command,
+            each sample held until the next; 0 delivers it at every plant step.
+        command_jitter: each stream sample's arrival moves by up to this much (s) either way,
+            uniformly at random; less than half the stream's period.
+        command_delay_steps: the command reaches the servos this many plant steps late.
+        pid: the `pid` servo's gains.
+        encoder_resolution: the measured positions are rounded to multiples of this (rad);
+            0 for exact ones.
+        position_noise: the standard deviation (rad) of Gaussian noise on the measured q.
+        velocity_noise: the standard deviation (rad/s) of Gaussian noise on the measured v.
+        payload_mass: a mass (kg) fixed at the tool (the ee frame) that the servos do not know.
+        mass_scale: the real links' masses and inertias are the nominal ones times this.
+        viscous_friction: joint damping (N m s/rad) on every joint, unknown to the servos.
+        coulomb_friction: dry friction (N m) on every joint, unknown to the servos: a torque
+            of this size against the joint's motion, ramping up over `coulomb_velocity`.
+        coulomb_velocity: the joint speed (rad/s) at which the dry friction reaches its full
+            size (below it the friction grows linearly, so that a joint at rest is not kicked).
+        seed: the seed of every random draw (jitter, noise).
+    """
+
+    profile: str = "ideal"
+    servo: str = "computed_torque"
+    control_rate: float = 0.0
+    command_rate: float = 0.0
+    command_jitter: float = 0.0
+    command_delay_steps: int = 0
+    pid: PidGains = field(default_factory=PidGains)
+    encoder_resolution: float = 0.0
+    position_noise: float = 0.0
+    velocity_noise: float = 0.0
+    payload_mass: float = 0.0
+    mass_scale: float = 1.0
+    viscous_friction: float = 0.0
+    coulomb_friction: float = 0.0
+    coulomb_velocity: float = 0.05
+    seed: int = 0
+
+    def check(self, time_step: float, name: str = "realism") -> None:
+        """Raises ScenarioError (a ValueError) naming the first bad field, in one line.
+
+        Args:
+            time_step: the plant's step (s), against which the rates are checked.
+            name: the config's name in the scenario, for the messages.
+        """
+        if not isinstance(self.profile, str) or not self.profile.strip():
+            raise ScenarioError(f"{name}.profile must be a non-empty name, got {self.profile!r}")
+        if self.servo not in SERVOS:
+            listed = ", ".join(repr(servo) for servo in SERVOS)
+            raise ScenarioError(f"{name}.servo must be one of {listed}, got {self.servo!r}")
+        for key in ("control_rate", "command_rate"):
+            rate = float(getattr(self, key))
+            if not (np.isfinite(rate) and rate >= 0.0):
+                raise ScenarioError(
+                    f"{name}.{key} must be 0 (every plant step) or a positive rate in Hz, got "
+                    f"{getattr(self, key)!r}")
+            if rate > 0.0 and rate * time_step > 1.0 + 1e-9:
+                raise ScenarioError(
+                    f"{name}.{key} {rate:g} Hz is faster than the plant's step "
+                    f"({1.0 / time_step:g} Hz); give 0 for every plant step")
+        jitter = float(self.command_jitter)
+        if not (np.isfinite(jitter) and jitter >= 0.0):
+            raise ScenarioError(
+                f"{name}.command_jitter must be a non-negative time in s, got "
+                f"{self.command_jitter!r}")
+        if jitter > 0.0:
+            if self.command_rate == 0.0:
+                raise ScenarioError(
+                    f"{name}.command_jitter {jitter:g} s needs a command_rate (the stream "
+                    "delivering at every plant step has no timing to jitter)")
+            if jitter >= 0.5 / self.command_rate:
+                raise ScenarioError(
+                    f"{name}.command_jitter {jitter:g} s must be less than half the stream's "
+                    f"period ({0.5 / self.command_rate:g} s), so that samples keep their order")
+        delay = self.command_delay_steps
+        if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or not (
+                0 <= delay <= MAX_DELAY_STEPS):
+            raise ScenarioError(
+                f"{name}.command_delay_steps must be a whole number of plant steps in "
+                f"[0, {MAX_DELAY_STEPS}], got {delay!r}")
+        self.pid.check(f"{name}.pid")
+        for key in ("encoder_resolution", "position_noise", "velocity_noise", "payload_mass",
+                    "viscous_friction", "coulomb_friction"):
+            value = float(getattr(self, key))
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ScenarioError(
+                    f"{name}.{key} must be a non-negative finite number, got "
+                    f"{getattr(self, key)!r}")
+        for key in ("mass_scale", "coulomb_velocity"):
+            value = float(getattr(self, key))
+            if not (np.isfinite(value) and value > 0.0):
+                raise ScenarioError(
+                    f"{name}.{key} must be a positive finite number, got {getattr(self, key)!r}")
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not (
+                0 <= seed <= MAX_SEED):
+            raise ScenarioError(f"{name}.seed must be a whole number in [0, 2^63), got {seed!r}")
+
+    def has_command_stream(self) -> bool:
+        """Whether the command passes through a stream (a rate, jitter or delay) at all."""
+        return bool(self.control_rate or self.command_rate or self.command_delay_steps)
+
+    def has_encoder(self) -> bool:
+        """Whether the measured state differs from the plant's (quantised or noisy)."""
+        return bool(self.encoder_resolution or self.position_noise or self.velocity_noise)
+
+    def has_model_error(self) -> bool:
+        """Whether the plant differs from the model the servos use."""
+        return bool(self.payload_mass or self.mass_scale != 1.0 or self.viscous_friction
+                    or self.coulomb_friction)
+
+
+def ProfileNames() -> list[str]:
+    """The names of the profiles shipped in models/realism/, sorted."""
+    return sorted(path.stem for path in REALISM_DIR.glob("*.yaml"))
+
+
+def ProfilePath(name_or_file: str | Path) -> Path:
+    """The YAML file of a profile given by name (a file of models/realism/) or by path.
+
+    Raises:
+        ScenarioError: a name that is no shipped profile and no file.
+    """
+    text = str(name_or_file)
+    if text in ProfileNames():
+        return REALISM_DIR / f"{text}.yaml"
+    path = Path(text)
+    if path.suffix in (".yaml", ".yml") or path.exists() or "/" in text:
+        return path
+    raise ScenarioError(
+        f"unknown realism profile {text!r}; the profiles are {', '.join(ProfileNames())} "
+        "(or give a YAML file)")
+
+
+def LoadRealism(name_or_file: str | Path | None = None, *,
+                time_step: float = 1e-3) -> RealismConfig:
+    """Loads and checks a realism profile (the ideal one with none).
+
+    Args:
+        name_or_file: a profile's name ("ideal", "course", "servo", ...) or a YAML file of
+            RealismConfig fields.
+        time_step: the plant's step (s) the profile is checked against.
+
+    Raises:
+        ScenarioError: in one line, naming the file's bad field.
+    """
+    if name_or_file is None:
+        config = RealismConfig()
+    else:
+        config = LoadTypedYaml(RealismConfig, path=ProfilePath(name_or_file),
+                               what="realism profile")
+    config.check(time_step)
+    return config
+
+
+def _Uniform(seed: int, stream: int, block: int) -> np.ndarray:
+    """Block `block` of uniform draws in [-1, 1) of one stream of the seed."""
+    generator = np.random.Generator(np.random.Philox(key=[seed, stream], counter=block))
+    return generator.uniform(-1.0, 1.0, _BLOCK)
+
+
+def _Gaussian(seed: int, stream: int, block: int) -> np.ndarray:
+    """Block `block` of standard normal draws, 2 NUM_JOINTS a step, of one stream of the seed."""
+    generator = np.random.Generator(np.random.Philox(key=[seed, stream], counter=block))
+    return generator.standard_normal((_BLOCK, 2 * NUM_JOINTS))
+
+
+class _Draws:
+    """Random draws of one stream by index, in blocks, the last block kept."""
+
+    def __init__(self, draw, seed: int, stream: int):
+        self._draw, self._seed, self._stream = draw, int(seed), stream
+        self._block_index, self._block = -1, None
+
+    def __getitem__(self, index: int):
+        block, offset = divmod(int(index), _BLOCK)
+        if block != self._block_index:
+            self._block, self._block_index = self._draw(self._seed, self._stream, block), block
+        return self._block[offset]
+
+
+class CommandStream(LeafSystem):
+    """The command as it reaches the servos: sampled by a stream, delayed, read by a loop.
+
+    Input `command` (6), the lab's command at every plant step; output `command_delivered`
+    (6), what the servos read. At every plant step h (step n at time n h):
+
+    1. the stream (rate r, jitter J): sample k arrives at step round((k / r + J w_k) / h),
+       w_k uniform in [-1, 1), and its value, the command at that step, is held until the
+       next arrival (with r = 0 every step's command arrives);
+    2. the delay: what arrived d steps before is passed on;
+    3. the control loop (rate c): at its ticks (every 1 / c s, at the first step on or after
+       the tick) it reads the delayed stream and holds the value until its next tick.
+
+    State (discrete): [held stream value (6); delay line (6 d); control loop's value (6);
+    next sample's index; next tick's index].
+    """
+
+    def __init__(self, config: RealismConfig, time_step: float, initial_command):
+        super().__init__()
+        self._h = float(time_step)
+        self._rate, self._jitter = float(config.command_rate), float(config.command_jitter)
+        self._control_rate = float(config.control_rate)
+        self._delay = int(config.command_delay_steps)
+        self._jitters = _Draws(_Uniform, config.seed, 1)
+        self._command_port = self.DeclareVectorInputPort("command", NUM_JOINTS)
+        initial = np.asarray(initial_command, dtype=float)
+        self._size = NUM_JOINTS * (self._delay + 2) + 2
+        self._state_index = self.DeclareDiscreteState(self.InitialState(initial))
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=self._h, offset_sec=0.0,
+                                                update=self._Update)
+        self.DeclareVectorOutputPort("command_delivered", NUM_JOINTS, self._CalcDelivered,
+                                     prerequisites_of_calc={self.xd_ticket()})
+
+    def InitialState(self, command) -> np.ndarray:
+        """The state of a stream whose every stage holds `command` (6), at time 0."""
+        command = np.asarray(command, dtype=float)
+        return np.concatenate([np.tile(command, self._delay + 2), [0.0, 0.0]])
+
+    def SetCommand(self, context: Context, command) -> None:
+        """Fills every stage of the stream with `command` (the arm at rest holding it)."""
+        context.SetDiscreteState(self._state_index, self.InitialState(command))
+
+    def _Arrival(self, sample: int) -> int:
+        """The step at which stream sample `sample` arrives."""
+        time = sample / self._rate + (self._jitter * self._jitters[sample] if self._jitter
+                                      else 0.0)
+        return max(0, int(round(time / self._h)))
+
+    def _Update(self, context: Context, discrete_state) -> None:
+        x = context.get_discrete_state(self._state_index).get_value()
+        step = int(round(context.get_time() / self._h))
+        new = x.copy()
+        n = NUM_JOINTS
+        # 1. The stream.
+        if self._rate == 0.0:
+            new[:n] = self._command_port.Eval(context)
+        else:
+            sample = int(x[-2])
+            arrived = False
+            while self._Arrival(sample) <= step:
+                sample, arrived = sample + 1, True
+            if arrived:
+                new[:n] = self._command_port.Eval(context)
+            new[-2] = sample
+        # 2. The delay line: the oldest value leaves, the stream's newest enters.
+        if self._delay:
+            new[n:n * (self._delay + 1)] = np.concatenate(
+                [x[2 * n:n * (self._delay + 1)], new[:n]])
+        delayed = new[n * self._delay:n * (self._delay + 1)]
+        # 3. The control loop.
+        control = slice(n * (self._delay + 1), n * (self._delay + 2))
+        if self._control_rate == 0.0:
+            new[control] = delayed
+        else:
+            tick = int(x[-1])
+            if tick / self._control_rate <= step * self._h + 1e-9 * self._h:
+                new[control] = delayed
+                while tick / self._control_rate <= step * self._h + 1e-9 * self._h:
+                    tick += 1
+                new[-1] = tick
+        discrete_state.set_value(self._state_index, new)
+
+    def _CalcDelivered(self, context: Context, output: BasicVector) -> None:
+        x = context.get_discrete_state(self._state_index).get_value()
+        n = NUM_JOINTS
+        output.SetFromVector(x[n * (self._delay + 1):n * (self._delay + 2)])
+
+
+class Encoder(LeafSystem):
+    """The measured state: the plant's [q; v] with q rounded to the encoder's resolution and
+    Gaussian noise on both, drawn for each plant step from the seed.
+
+    Input `state` (12), output `state_measured` (12).
+    """
+
+    def __init__(self, config: RealismConfig, time_step: float):
+        super().__init__()
+        self._h = float(time_step)
+        self._resolution = float(config.encoder_resolution)
+        self._sigma = np.concatenate([np.full(NUM_JOINTS, float(config.position_noise)),
+                                      np.full(NUM_JOINTS, float(config.velocity_noise))])
+        self._noise = _Draws(_Gaussian, config.seed, 2)
+        self._state_port = self.DeclareVectorInputPort("state", 2 * NUM_JOINTS)
+        self.DeclareVectorOutputPort("state_measured", 2 * NUM_JOINTS, self._CalcMeasured)
+
+    def _CalcMeasured(self, context: Context, output: BasicVector) -> None:
+        x = self._state_port.Eval(context).copy()
+        if self._resolution:
+            x[:NUM_JOINTS] = np.round(x[:NUM_JOINTS] / self._resolution) * self._resolution
+        step = int(round(context.get_time() / self._h))
+        output.SetFromVector(x + self._sigma * self._noise[step])
+
+
+def RealismResults(scenario) -> dict:
+    """What a lab's results say of its realism: {"realism": profile name, "seed": seed}.
+
+    Args:
+        scenario: the lab's scenario (a `LabScenario`, or anything with a `realism` field), or
+            None for the default (ideal, seed 0).
+    """
+    realism = getattr(scenario, "realism", None) or RealismConfig()
+    return {"realism": realism.profile, "seed": int(realism.seed)}
