@@ -98,13 +98,25 @@ class _MonitorRecord:
     collided: dict = field(default_factory=dict)
 
 
-def _GeometryLabel(inspector, geometry_id: GeometryId) -> str:
+def GeometryLabel(inspector, geometry_id: GeometryId) -> str:
     """A readable name for a collision geometry: the arm's link it is on ("link6"), else the
-    scene part ("table", "obstacle")."""
+    scene part ("table", "obstacle").
+
+    Args:
+        inspector: SceneGraph's inspector.
+        geometry_id: the geometry.
+    """
     model, _, local = inspector.GetName(geometry_id).rpartition("::")
     if model == ARM_MODEL_NAME:
         return inspector.GetName(inspector.GetFrameId(geometry_id)).rpartition("::")[2]
     return model or local
+
+
+def ArmFirst(label_a: str, label_b: str) -> tuple[str, str]:
+    """Two geometries' labels with the arm's link first, e.g. ("link6", "table")."""
+    if label_a not in _ARM_LINK_LABELS and label_b in _ARM_LINK_LABELS:
+        return label_b, label_a
+    return label_a, label_b
 
 
 class CollisionMonitor(LeafSystem):
@@ -185,9 +197,7 @@ class CollisionMonitor(LeafSystem):
         depth = -pair.distance
         names = (inspector.GetName(pair.id_A), inspector.GetName(pair.id_B))
         record.penetrations.append((now, names, depth))
-        labels = (_GeometryLabel(inspector, pair.id_A), _GeometryLabel(inspector, pair.id_B))
-        if labels[0] not in _ARM_LINK_LABELS and labels[1] in _ARM_LINK_LABELS:
-            labels = labels[::-1]  # the arm's link first
+        labels = ArmFirst(GeometryLabel(inspector, pair.id_A), GeometryLabel(inspector, pair.id_B))
         entry = record.collided.get(labels)
         if entry is None:
             record.collided[labels] = [now, depth, 1]
