@@ -30,6 +30,7 @@ from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement, ReplacementLabel, RoleContractError
 from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
+from anno_drake.labs.export import CommandedFromLog, LogCommanded
 from anno_drake.systems.quintic import QuinticTrajectory, time_quintic_trajectory
 from anno_drake.systems.quintic_source import QuinticTrajectorySource
 
@@ -87,6 +88,7 @@ class Lab3Diagram:
     via_times: np.ndarray | None = None
     via_times_declared: bool | None = None
     planned_logger: object = None
+    commanded_logger: object = None
 
 
 def DeclaredViaTimes(system: System, default) -> tuple[np.ndarray, bool]:
@@ -173,6 +175,8 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     # The role's own output, so that plots and figures say what it planned.
     planned_logger = LogPeriodically(source.GetOutputPort("state"), builder, LOG_PERIOD)
     planned_logger.set_name("log_planned")
+    # What the arm was commanded, at every step, for the exports to the real arm.
+    commanded_logger = LogCommanded(builder, station, time_step)
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)
     watches = [WatchRoleOutput(builder, source, "trajectory", "state",
                                np.concatenate([POSITION_LOWER, -limit]),
@@ -181,7 +185,7 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     diagram = builder.Build()
     diagram.set_name("lab3")
     return Lab3Diagram(diagram, station, trajectory, state_logger, watches, scenario, label,
-                       via_times, declared, planned_logger)
+                       via_times, declared, planned_logger, commanded_logger)
 
 
 def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
@@ -197,8 +201,9 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
         scenario: the plant's and simulator's configs (default `LabScenario()`).
 
     Returns:
-        The figures of `diagrams/lab3_trajectory.py --json` plus "trajectory" and the logged
-        "times" (T,), "q" and "v" (T, 6).
+        The figures of `diagrams/lab3_trajectory.py --json` plus "trajectory", the logged
+        "times" (T,), "q" and "v" (T, 6), and "commanded" (the station's reference at every
+        step, a `CommandedMotion` for `anno_drake.labs.export`).
     """
     velocity_limit, acceleration_limit = (limits or MotionLimits()).validated("limits")
     lab = MakeLab3Diagram(MakeLab3Trajectory(limits), source=source, meshcat=meshcat,
@@ -286,4 +291,5 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
         "times": log.sample_times(),
         "q": log.data()[:NUM_JOINTS].T,
         "v": v,
+        "commanded": CommandedFromLog(lab.commanded_logger.FindLog(context)),
     }

@@ -18,6 +18,7 @@ from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement, ReplacementLabel
 from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
+from anno_drake.labs.export import CommandedFromLog, CommandedMotion, LogCommanded
 from anno_drake.systems.cartesian_reference import CartesianReference
 from anno_drake.systems.cartesian_reference_source import CartesianReferenceSource
 from anno_drake.systems.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
@@ -34,7 +35,8 @@ class VelocityLabDiagram:
         diagram: the whole diagram.
         station: the arm station inside it.
         reference: the Cartesian reference it follows.
-        loggers: "ee_pose", "state", "velocity_commanded" -> VectorLogSink.
+        loggers: "state", "velocity_commanded", "reference_pose", "commanded" ->
+            VectorLogSink.
     """
 
     diagram: Diagram
@@ -99,6 +101,9 @@ def MakeVelocityControlDiagram(
             station.GetOutputPort("arm.velocity_commanded"), builder, LOG_PERIOD
         ),
         "reference_pose": LogPeriodically(source.GetOutputPort("X_WE"), builder, LOG_PERIOD),
+        # What the arm was commanded, at every step, for the exports to the real arm.
+        "commanded": LogCommanded(builder, station,
+                                  station.GetSubsystemByName("plant").time_step()),
     }
     limit = np.asarray(config.velocity_limit, dtype=float)
     watches = [WatchRoleOutput(builder, controller, "controller", "velocity_command", -limit,
@@ -112,7 +117,8 @@ def MakeVelocityControlDiagram(
 
 @dataclass
 class VelocityLabRun:
-    """Logged results of a run: times (T,), ee transforms (T, 4, 4), q and v (T, 6)."""
+    """Logged results of a run: times (T,), ee transforms (T, 4, 4), q and v (T, 6), and what
+    the arm was commanded at every plant step (`commanded`, for `anno_drake.labs.export`)."""
 
     times: np.ndarray
     X_WE: np.ndarray
@@ -120,6 +126,7 @@ class VelocityLabRun:
     v: np.ndarray
     velocity_commanded: np.ndarray
     reference_pose: np.ndarray
+    commanded: CommandedMotion | None = None
 
 
 def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
@@ -143,6 +150,7 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
         v=logs["state"].data()[NUM_JOINTS:].T,
         velocity_commanded=logs["velocity_commanded"].data().T,
         reference_pose=logs["reference_pose"].data().T,
+        commanded=CommandedFromLog(logs["commanded"]),
     )
 
 
