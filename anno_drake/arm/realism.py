@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
+from anno_drake.arm.faults import CheckFaults, FaultConfig
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.common.yaml_config import LoadTypedYaml, ScenarioError
 
@@ -106,6 +107,8 @@ class RealismConfig:
         coulomb_velocity: the joint speed (rad/s) at which the dry friction reaches its full
             size (below it the friction grows linearly, so that a joint at rest is not kicked).
         seed: the seed of every random draw (jitter, noise).
+        faults: faults injected into the run, each with its time (`anno_drake.arm.faults`:
+            a push, a joint lock, an encoder freeze, a command dropout); none by default.
     """
 
     profile: str = "ideal"
@@ -124,6 +127,7 @@ class RealismConfig:
     coulomb_friction: float = 0.0
     coulomb_velocity: float = 0.05
     seed: int = 0
+    faults: list[FaultConfig] = field(default_factory=list)
 
     def check(self, time_step: float, name: str = "realism") -> None:
         """Raises ScenarioError (a ValueError) naming the first bad field, in one line.
@@ -184,6 +188,7 @@ class RealismConfig:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not (
                 0 <= seed <= MAX_SEED):
             raise ScenarioError(f"{name}.seed must be a whole number in [0, 2^63), got {seed!r}")
+        CheckFaults(self.faults, f"{name}.faults")
 
     def has_command_stream(self) -> bool:
         """Whether the command passes through a stream (a rate, jitter or delay) at all."""

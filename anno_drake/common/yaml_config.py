@@ -11,6 +11,7 @@ import copy
 import dataclasses
 import re
 import reprlib
+import typing
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -189,6 +190,18 @@ def _FieldDefaults(schema) -> dict:
     return {name: getattr(default, name) for name in names}
 
 
+def _ListItemSchema(schema, key: str):
+    """The dataclass a list field of a dataclass holds (`faults: list[FaultConfig]`), or None
+    for a list of numbers."""
+    if not dataclasses.is_dataclass(schema):
+        return None
+    hint = typing.get_type_hints(schema).get(key)
+    arguments = typing.get_args(hint) if typing.get_origin(hint) is list else ()
+    if len(arguments) == 1 and dataclasses.is_dataclass(arguments[0]):
+        return arguments[0]
+    return None
+
+
 def _IsStruct(value) -> bool:
     return dataclasses.is_dataclass(value) or hasattr(type(value), "__fields__")
 
@@ -226,6 +239,11 @@ def CheckFields(data, schema, path: str = "", what: str = "the scenario") -> Non
         elif isinstance(default, str):
             if not isinstance(value, str):
                 raise ScenarioError(f"{name} must be a string, got {Shown(value)}")
+        elif isinstance(default, list) and _ListItemSchema(schema, key) is not None:
+            if not isinstance(value, list):
+                raise ScenarioError(f"{name} must be a list, got {Shown(value)}")
+            for index, item in enumerate(value):
+                CheckFields(item, _ListItemSchema(schema, key), f"{name}[{index}]", what)
         elif isinstance(default, list):
             if not isinstance(value, list) or not all(
                 isinstance(item, (int, float)) and not isinstance(item, bool) for item in value
