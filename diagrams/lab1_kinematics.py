@@ -8,8 +8,10 @@ simulated plant. The table compares it with the computed pose and the seed's fig
 
 JSON (--json FILE):
   {"fk": [{"q", "computed", "simulated", "position_error", "orientation_error"}, ...],
-   "ik": [{"target", "q", "solutions", "simulated", "position_error", "orientation_error"}, ...]}
-poses as [x, y, z, roll, pitch, yaw], errors in m and rad (orientation: angle of R_a^T R_b).
+   "ik": [{"target", "q", "solutions", "simulated", "position_error", "orientation_error"}, ...],
+   "realism", "seed"}
+poses as [x, y, z, roll, pitch, yaw], errors in m and rad (orientation: angle of R_a^T R_b);
+"realism" names the realism profile (--realism) and "seed" its seed (--seed).
 
 Viewing: --meshcat and --record FILE.html show the six motions one after another, with the
 targets marked and the ee's trail; --plots DIR writes lab1_joints.png (q, qdot, qddot against

@@ -9,7 +9,8 @@ qdot = J^-1 v) shows what the feedback buys. The stop is read from the simulated
 
 JSON (--json FILE): {"controller_label" (which controller ran), "theoretical_stop",
 "simulated_stop", "stop_error", "max_path_deviation", "max_joint_speed", "open_loop_stop_error"
-(always the built-in controller at K = 0, for comparison)} (m, m/s, rad/s).
+(always the built-in controller at K = 0, for comparison), "realism" (the realism profile's
+name), "seed" (its seed)} (m, m/s, rad/s).
 
 Viewing: --meshcat and --record FILE.html show the closed-loop run with the reference line
 and the ee's trail; --plots DIR writes lab2_joints.png (q, qdot, qddot against the limits),
@@ -29,7 +30,7 @@ from anno_drake.labs.lab2_velocity import (
 from anno_drake.viz.table import FormatTable, OpenLoopLabel
 
 JSON_KEYS = ("controller_label", "theoretical_stop", "simulated_stop", "stop_error",
-             "max_path_deviation", "max_joint_speed", "open_loop_stop_error")
+             "max_path_deviation", "max_joint_speed", "open_loop_stop_error", "realism", "seed")
 
 
 def _point(p) -> str:

@@ -19,7 +19,8 @@ JSON (--json FILE): {"trajectory_label", "waypoints": [{"target", "time", "reach
 "speed"}, ...], "via_times" (where the ee was measured), "via_times_declared" (null for the
 built-in), "duration", "motion_end" (when the role's commanded speeds last moved),
 "still_moving_at_end", "max_joint_tracking_error" (rad, arm against the role's own output),
-"max_velocity_ratio", "max_acceleration_ratio"} (m, m/s, s; ratios are the simulated peak
+"max_velocity_ratio", "max_acceleration_ratio", "realism" (the realism profile's name),
+"seed" (its seed)} (m, m/s, s; ratios are the simulated peak
 |qdot| / v_max and |qddot| / a_max over all joints).
 
 Viewing: --meshcat and --record FILE.html show the run with the planned ee path, the
@@ -36,7 +37,7 @@ from anno_drake.viz.table import FormatTable
 
 JSON_KEYS = ("trajectory_label", "waypoints", "via_times", "via_times_declared", "duration",
              "motion_end", "still_moving_at_end", "max_joint_tracking_error",
-             "max_velocity_ratio", "max_acceleration_ratio")
+             "max_velocity_ratio", "max_acceleration_ratio", "realism", "seed")
 
 
 def Report(results: dict) -> str:
@@ -89,7 +90,7 @@ def _Visuals(results):
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__, roles=("trajectory",))
+    parser = MakeLabArgumentParser(__doc__, roles=("trajectory",), exports=True)
     args = parser.parse_args(argv)
     from anno_drake.arm.scenario import LoadLabScenario
 

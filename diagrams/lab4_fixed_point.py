@@ -10,7 +10,7 @@ shows the drift without feedback. Positions are read from the simulated plant.
 
 JSON (--json FILE): {"controller_label" (which controller ran), "max_drift", "rotation_deg",
 "final_orientation_error", "open_loop_max_drift" (always the built-in controller at K = 0, for
-comparison)} (m, degrees, rad).
+comparison), "realism" (the realism profile's name), "seed" (its seed)} (m, degrees, rad).
 
 Viewing: --meshcat and --record FILE.html show the closed-loop run with the fixed point, the
 planned path of a point 0.1 m along the tool axis and its trail; --plots DIR writes
@@ -26,7 +26,7 @@ from anno_drake.labs.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
 from anno_drake.viz.table import FormatTable, OpenLoopLabel
 
 JSON_KEYS = ("controller_label", "max_drift", "rotation_deg", "final_orientation_error",
-             "open_loop_max_drift")
+             "open_loop_max_drift", "realism", "seed")
 
 
 def Report(results: dict) -> str:

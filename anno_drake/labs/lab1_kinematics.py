@@ -18,6 +18,7 @@ from anno_drake.arm.kinematics import (
     transform_to_pose,
 )
 from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER
+from anno_drake.arm.realism import RealismResults
 from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.harness.progress import SimulationProgress
@@ -89,7 +90,8 @@ def MakeLab1Diagram(command: str = "pose", ik: System | None = None, meshcat=Non
     station = builder.AddNamedSystem(
         "station",
         MakeArmStation(StationConfig(interface="position", initial_positions=HOME.tolist()),
-                       plant_config=scenario.plant_config, meshcat=meshcat),
+                       plant_config=scenario.plant_config, meshcat=meshcat,
+                       realism=scenario.realism),
     )
     if command == "joints":
         builder.ExportInput(station.GetInputPort("arm.position"), "q_command")
@@ -146,7 +148,7 @@ def RunLab1(settle_time: float = DEFAULT_SETTLE_TIME, ik: System | None = None, 
     Returns:
         {"fk": [...], "ik": [...]} as documented for `--json` in diagrams/lab1_kinematics.py.
     """
-    results = {"fk": [], "ik": []}
+    results = {"fk": [], "ik": [], **RealismResults(scenario)}
     joints_lab = MakeLab1Diagram("joints", meshcat=meshcat, scenario=scenario)
     for q in FK_GROUPS:
         X_computed = fk(q)

@@ -9,6 +9,7 @@ from pydrake.systems.framework import System
 
 from anno_drake.arm.kinematics import fk
 from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.realism import RealismResults
 from anno_drake.arm.scenario import LabScenario
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.labs.velocity import (
@@ -95,5 +96,6 @@ def RunLab2(gain: float = DEFAULT_GAIN, controller: System | None = None, *, mes
         "max_joint_speed": closed["max_joint_speed"],
         "open_loop_stop_error": open_loop["stop_error"],
         "open_loop_max_path_deviation": open_loop["max_path_deviation"],
+        **RealismResults(scenario),
         "run": closed["run"],
     }

@@ -24,6 +24,7 @@ from pydrake.systems.primitives import MatrixGain, Multiplexer
 
 from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
 from anno_drake.arm.limits import NUM_JOINTS, POSITION_LOWER, POSITION_UPPER, MotionLimits
+from anno_drake.arm.realism import RealismResults
 from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import EE_FRAME_NAME, MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.harness.logs import LogPeriodically
@@ -138,7 +139,8 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
     builder = DiagramBuilder()
     station = builder.AddNamedSystem(
         "station", MakeArmStation(StationConfig(interface="velocity"),
-                                  plant_config=scenario.plant_config, meshcat=meshcat)
+                                  plant_config=scenario.plant_config, meshcat=meshcat,
+                                  realism=scenario.realism)
     )
     label, via_times, declared = BUILT_IN_LABEL, np.asarray(trajectory.via_times()), None
     if source is None:
@@ -267,6 +269,7 @@ def RunLab3(limits: MotionLimits | None = None, source=None, *, meshcat=None,
     count = min(len(planned_times), len(log.sample_times()))
     joint_tracking = np.max(np.abs(log.data()[:NUM_JOINTS].T[:count] - planned_q[:count]))
     return {
+        **RealismResults(lab.scenario),
         "waypoints": waypoints,
         "trajectory_label": lab.label,
         "via_times": via_times.tolist(),

@@ -11,6 +11,7 @@ from pydrake.systems.framework import System
 
 from anno_drake.arm.kinematics import fk, rotation_angle
 from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.realism import RealismResults
 from anno_drake.arm.scenario import LabScenario
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.labs.velocity import (
@@ -98,5 +99,6 @@ def RunLab4(gain: float = DEFAULT_GAIN, controller: System | None = None, *, mes
         "max_joint_speed": closed["max_joint_speed"],
         "open_loop_max_drift": open_loop["max_drift"],
         "open_loop_final_orientation_error": open_loop["final_orientation_error"],
+        **RealismResults(scenario),
         "run": closed["run"],
     }

@@ -15,6 +15,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
+from anno_drake.arm.realism import RealismResults
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.bell.config import Lab5Scenario
 from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
@@ -83,7 +84,7 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
         MakeArmStation(StationConfig(interface="velocity",
                                      initial_positions=list(plan.targets["A"])),
                        plant_config=scenario.plant_config, add_scene=add_scene,
-                       meshcat=meshcat),
+                       meshcat=meshcat, realism=scenario.realism),
     )
     if ringer is None:
         role = MakeBellRinger(
@@ -256,6 +257,7 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
     monitor = lab.monitor.Status(lab.monitor.GetMyContextFromRoot(context))
     velocity_ratio, acceleration_ratio = peak_ratios(log.sample_times(), log.data(), scenario)
     return {
+        **RealismResults(scenario),
         "strikes": len(strikes),
         "ringer_strikes": ringer_strikes,
         # Every segment started at its planned time (the built-in ringer's nominal command).

@@ -75,7 +75,8 @@ def MakeVelocityControlDiagram(
     builder = DiagramBuilder()
     config = StationConfig(interface="velocity")
     station = builder.AddNamedSystem(
-        "station", MakeArmStation(config, plant_config=scenario.plant_config, meshcat=meshcat))
+        "station", MakeArmStation(config, plant_config=scenario.plant_config, meshcat=meshcat,
+                                  realism=scenario.realism))
     source = builder.AddNamedSystem("reference", CartesianReferenceSource(reference))
     if controller is None:
         controller = JacobianVelocityController(gain=gain, velocity_limit=config.velocity_limit)
