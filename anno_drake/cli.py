@@ -41,6 +41,11 @@ was:
 
 import argparse
 import json
+- 5 (`EXIT_COLLIDED`): the run finished and its outputs were written, but the arm collided
+  (the collision monitor found it in penetration: `events` and `collided_pairs` say where);
+- 6 (`EXIT_SAFETY_STOP`): the run finished and its outputs were written, but the safety stop
+  stopped the arm (a collision predicted ahead, or a locked joint or frozen encoder: the
+  `events` say which, when and why), so the task was not done;
 import math
 import os
 import sys
@@ -146,7 +151,10 @@ EXIT_STATUS_EPILOG = (
     "exit status: 0 done; 2 bad input (an option, an output that cannot be written, a "
     "scenario or a replacement; found before the simulation where possible; or no plan); "
     "3 a replacement's output stopped the run; 4 a replacement raised an exception (your "
-    "own frames listed under the error); "
+EXIT_COLLIDED = 5
+EXIT_SAFETY_STOP = 6
+    "own frames listed under the error); 5 the run collided; 6 the safety stop stopped the arm "
+    "(5 and 6 write the outputs, the JSON's events say what happened); "
     "130 interrupted"
 )
 
@@ -156,6 +164,17 @@ class ScriptArgumentParser(argparse.ArgumentParser):
 
     argparse's own errors repeat the usage first, several lines for a lab script; the one line
     names the option and the bad value, and points at --help.
+def RunStatus(results: dict) -> int:
+    """The exit status of a run that finished, from its results: EXIT_COLLIDED when it collided
+    (its `collisions`), EXIT_SAFETY_STOP when the safety stop stopped the arm (its
+    `safety_stopped`), else 0."""
+    if results.get("collisions"):
+        return EXIT_COLLIDED
+    if results.get("safety_stopped"):
+        return EXIT_SAFETY_STOP
+    return 0
+
+
     """
 
     def error(self, message: str):

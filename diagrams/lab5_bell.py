@@ -13,6 +13,12 @@ fit in 100 s in the default scene (SPEC.md); the seed reached 10. Every scene is
 its own bound: the joints' bang-bang rest-to-rest times under the velocity and acceleration
 limits, for the approach A -> B and the swing B -> bell.
 
+The arm is watched for what the plan did not foresee: a safety stop brings it to a controlled
+stop when the clearance predicted a short horizon ahead at its current velocity would fall
+below the margin, or when a joint stops following its commanded speed (a locked joint, a
+frozen encoder); the run's "events" say when and why, and the script then exits with status 6
+(5 when the arm collided), the outputs written as usual.
+
 A scenario is checked before anything is planned: each bad field is named in a one-line error
 (exit status 2), including a B or bell where the arm, standing there, would be closer than the
 margin to the obstacle, the table or its own base.
@@ -31,9 +37,10 @@ true least distance is at least min_clearance), "collisions" (monitor samples in
 "collided_pairs" ([{"pair": [link, scene part], "first_time", "max_depth", "samples"}]),
 "cycle_time", "swing_bound", "approach_bound", "planning_time", "max_velocity_ratio",
 "max_acceleration_ratio", "duration", "time_step", "realism" (the realism profile's name),
-"seed" (its seed)} (s, m; ratios are the simulated peak |qdot|
-and |qddot| over the limits, all joints; duration is the simulated time, time_step the
-plant's).
+"seed" (its seed), "events" ([{"time", "kind", "detail"}]: the faults injected, "safety_stop",
+"joint_fault", "resync" and "collision"; none in a nominal run), "safety_stopped"} (s, m;
+ratios are the simulated peak |qdot| and |qddot| over the limits, all joints; duration is the
+simulated time, time_step the plant's).
 
 Viewing: --meshcat and --record FILE.html show the run with the obstacle, the bell, B, the
 planned ee path and the ee's trail; --plots DIR writes lab5_joints.png (q, qdot, qddot against
@@ -47,7 +54,13 @@ terminal.
 import sys
 
 from anno_drake.bell.scenario import LoadLab5Scenario
-from anno_drake.cli import LabSession, LoadScenario, MakeLabArgumentParser, RunScript
+from anno_drake.cli import (
+    LabSession,
+    LoadScenario,
+    MakeLabArgumentParser,
+    RunScript,
+    RunStatus,
+)
 from anno_drake.labs.lab5_bell import OTHER_REPORT_STRIKES, SEED_STRIKES, RunLab5
 from anno_drake.viz.table import FormatTable
 
@@ -56,7 +69,7 @@ JSON_KEYS = ("strikes", "strike_bound", "on_schedule", "route", "strike_times",
              "min_clearance_is_lower_bound", "monitor_range", "collisions", "collided_pairs",
              "cycle_time", "swing_bound", "approach_bound", "planning_time",
              "max_velocity_ratio", "max_acceleration_ratio", "duration", "time_step",
-             "realism", "seed")
+             "realism", "seed", "events", "safety_stopped")
 
 
 def _at_least(distance: float, monitor_range: float) -> str:
@@ -113,6 +126,9 @@ def Report(results: dict) -> str:
     if results["collided_pairs"]:
         lines += ["collided pairs (arm part - scene part):",
                   *_collided_pairs(results["collided_pairs"])]
+    if results["events"]:
+        lines += ["events:", *(f"  {event['time']:.3f} s  {event['kind']}: {event['detail']}"
+                              for event in results["events"])]
     return "\n".join(lines)
 
 
@@ -133,8 +149,10 @@ def main(argv=None) -> int:
     results = session.Run(RunLab5, scenario, role_arguments={"bell_ringer": "ringer"})
     if results is None:
         return session.status
-    return session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
-                          lambda: _Visuals(results, scenario))
+    status = session.Finish(results, Report(results), {key: results[key] for key in JSON_KEYS},
+                            lambda: _Visuals(results, scenario))
+    # A run that collided or was stopped is written whole, and then said so by its status.
+    return status or RunStatus(results)
 
 
 if __name__ == "__main__":

@@ -103,6 +103,8 @@ def test_default_scene_reaches_the_bound(default_results):
     # Every goal reached in time: the whole run on the C++ nominal command.
     assert results["on_schedule"] is True
     assert results["ringer_strikes"] == results["strikes"]
+    # Nothing the safety stop would act on, nothing to report.
+    assert results["events"] == [] and results["safety_stopped"] is False
 
 
 def test_default_scene_timing_against_spec_bound(default_results):

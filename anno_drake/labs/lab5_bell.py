@@ -3,6 +3,10 @@
     planner (before the simulation) -> BellRinger --velocity_command--> station (arm.velocity)
                                     ^-- arm.ee_pose_measured, arm.state_estimated --'
     station.query_object -> CollisionMonitor
+
+With faults (`anno_drake.arm.faults`) their systems sit around the station; the safety stop
+(`anno_drake.bell.safety`) sits between the ringer and the arm in every run, silent unless the
+clearance predicted ahead falls below the margin or a joint fault shows.
 """
 
 import math
@@ -12,7 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
 
+from anno_drake.arm.faults import AddFaults, AdvanceWithJointLocks, FaultEvents, FaultPorts
 from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.realism import RealismResults
@@ -21,12 +27,13 @@ from anno_drake.bell.config import Lab5Scenario
 from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
 from anno_drake.bell.planner import AlignPlanToSteps, BellPlan, PlanBellRinging
 from anno_drake.bell.ringer import BellRinger, MakeBellRinger
+from anno_drake.bell.safety import STOP_KINDS, AddSafetyStop, SafetyConfig, SafetySupervisor
 from anno_drake.bell.scenario import MAX_DURATION, ScenarioStrikeBound
 from anno_drake.bell.scene import AddLab5Scene, MakeLab5Geometry
 from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement
-from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
+from anno_drake.harness.watch import AdvanceWatched, CommandWatch
 
 # SPEC.md: the seed's and the other report's strike counts, and the default scene's bound (each
 # run compares itself with its own scene's, `ScenarioStrikeBound`; this one is for the
@@ -48,10 +55,19 @@ class Lab5Diagram:
     scenario: Lab5Scenario
     state_logger: object
     watches: list
+    safety: SafetySupervisor | None = None
+    fault_ports: FaultPorts | None = None
+
+
+def ScenarioFaults(scenario) -> list:
+    """The faults of a scenario's realism profile (none where it lists none)."""
+    realism = getattr(scenario, "realism", None)
+    return list(getattr(realism, "faults", None) or [])
 
 
 def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshcat=None,
-                    duration: float | None = None, ringer=None) -> Lab5Diagram:
+                    duration: float | None = None, ringer=None, *, faults=None,
+                    safety: SafetyConfig | None = None, geometry=None) -> Lab5Diagram:
     """Plans (unless given a plan) and wires the Lab 5 diagram for a checked scenario.
 
     Args:
@@ -63,9 +79,14 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
         ringer: a system (or a factory of one) for the bell_ringer role, see
             `anno_drake.harness.roles`: inputs `ee_pose` (6), `arm_state` (12); output
             `velocity_command` (6). Default `MakeBellRinger`'s. The lab counts strikes itself.
+        faults: the run's faults (`FaultConfig`s); default the scenario's realism profile's.
+        safety: the safety stop's settings; default `SafetyConfig()`.
+        geometry: the scene's `Lab5Geometry` for the safety stop's clearance check; default a
+            new one (`MakeLab5Geometry`).
 
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
+        ScenarioError: naming a bad fault.
     """
     # The plant's step and the monitor's period are the scenario's; the state is logged at
     # every step. On the plant's step grid, so that the arm is at B and at the bell exactly
@@ -99,14 +120,22 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
             command_hold=station.GetSubsystemByName("plant").time_step(),
         )
     role = builder.AddNamedSystem("bell_ringer", role)
+    fault_ports = AddFaults(builder, station,
+                            ScenarioFaults(scenario) if faults is None else faults)
     # The state machine, for its status: MakeBellRinger's is inside its diagram.
     ringer = role
     if isinstance(role, Diagram) and role.HasSubsystemNamed("state_machine"):
         ringer = role.GetSubsystemByName("state_machine")
-    builder.Connect(station.GetOutputPort("arm.ee_pose_measured"), role.GetInputPort("ee_pose"))
-    builder.Connect(station.GetOutputPort("arm.state_estimated"),
-                    role.GetInputPort("arm_state"))
-    builder.Connect(role.GetOutputPort("velocity_command"), station.GetInputPort("arm.velocity"))
+    builder.Connect(fault_ports.ee_pose, role.GetInputPort("ee_pose"))
+    builder.Connect(fault_ports.state, role.GetInputPort("arm_state"))
+    # The safety stop sees the arm as the ringer does.
+    safety_stop = AddSafetyStop(
+        builder, SafetyConfig() if safety is None else safety, fault_ports.state,
+        station.GetOutputPort("arm.desired_state"),
+        geometry if geometry is not None else MakeLab5Geometry(scenario),
+        scenario.clearance_margin)
+    builder.Connect(role.GetOutputPort("velocity_command"), safety_stop.command)
+    builder.Connect(safety_stop.output, fault_ports.command)
     monitor = builder.AddNamedSystem(
         "collision_monitor",
         CollisionMonitor(obstacle_ids[0], CollisionMonitorConfig(
@@ -118,11 +147,16 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
                                    time_step)
     state_logger.set_name("log_state")
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)
-    watches = [WatchRoleOutput(builder, role, "bell_ringer", "velocity_command", -limit, limit,
-                               "the arm's velocity limit", period=time_step)]
+    # The watch reads the command that reaches the arm: the ringer's, until a safety stop
+    # makes it irrelevant.
+    command_logger = LogVectorOutput(safety_stop.output, builder, time_step)
+    command_logger.set_name("log_bell_ringer_velocity_command")
+    watches = [CommandWatch("bell_ringer", "velocity_command", command_logger, -limit, limit,
+                            "the arm's velocity limit")]
     diagram = builder.Build()
     diagram.set_name("lab5")
-    return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger, watches)
+    return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger, watches,
+                       safety_stop.supervisor, fault_ports)
 
 
 def MonitorRange(scenario: Lab5Scenario) -> float:
@@ -210,13 +244,33 @@ def _collided_pairs(monitor) -> list[dict]:
             for pair in monitor.collided_pairs]
 
 
+def _Events(lab: Lab5Diagram, context, monitor, duration: float) -> list[dict]:
+    """The run's events in order of time: the faults, the safety stop's, the ringer's
+    re-synchronisations and each pair's first penetration."""
+    events = FaultEvents(lab.fault_ports.faults, duration)
+    if lab.safety is not None:
+        status = lab.safety.Status(lab.safety.GetMyContextFromRoot(context))
+        events += [event.AsDict() for event in status.events]
+    if isinstance(lab.ringer, BellRinger):
+        ringer_status = lab.ringer.Status(lab.ringer.GetMyContextFromRoot(context))
+        events += [{"time": t, "kind": "resync", "detail": detail}
+                   for t, detail in getattr(ringer_status, "resyncs", ())]
+    events += [{"time": pair.first_time, "kind": "collision",
+                "detail": f"{' - '.join(pair.names)}: in penetration, deepest "
+                          f"{pair.max_depth:.4f} m over {pair.samples} samples"}
+               for pair in monitor.collided_pairs]
+    return sorted(events, key=lambda event: event["time"])
+
+
 def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, *,
-            meshcat=None, progress: SimulationProgress | None = None) -> dict:
+            meshcat=None, progress: SimulationProgress | None = None, faults=None,
+            safety: SafetyConfig | None = None) -> dict:
     """Plans, simulates and measures Lab 5.
 
     `meshcat` (optional) draws the arm and the scene; `progress` (optional) advances the
     simulation. The plant's step, the monitor's period and the simulator's settings are the
-    scenario's (`duration`, when given, replaces the scenario's).
+    scenario's (`duration`, when given, replaces the scenario's); `faults` and `safety` as for
+    `MakeLab5Diagram`.
 
     Returns:
         The figures of `diagrams/lab5_bell.py --json` (see there) plus "plan" and the logged
@@ -231,9 +285,11 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
                                  time_step)
     bound = ScenarioStrikeBound(scenario, duration)
     start = time.perf_counter()
-    plan = PlanBellRinging(scenario, MakeLab5Geometry(scenario))
+    geometry = MakeLab5Geometry(scenario)
+    plan = PlanBellRinging(scenario, geometry)
     planning_time = time.perf_counter() - start
-    lab = MakeLab5Diagram(scenario, plan, meshcat=meshcat, duration=duration, ringer=ringer)
+    lab = MakeLab5Diagram(scenario, plan, meshcat=meshcat, duration=duration, ringer=ringer,
+                          faults=faults, safety=safety, geometry=geometry)
     context = lab.diagram.CreateDefaultContext()
     plan = lab.plan  # as run: aligned to the plant's steps
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context),
@@ -241,7 +297,9 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
     simulator = Simulator(lab.diagram, context)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     wall = time.perf_counter()
-    AdvanceWatched(simulator, duration, lab.watches, progress)
+    AdvanceWithJointLocks(
+        lambda end: AdvanceWatched(simulator, end, lab.watches, progress, total_time=duration),
+        lab.station, context, lab.fault_ports.joint_locks, duration)
     simulation_time = time.perf_counter() - wall
     log = lab.state_logger.FindLog(context)
     # The ee path is fk of the logged joint positions (the plant's ee pose equals fk to 1e-15 m,
@@ -256,6 +314,7 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
         ringer_strikes, on_schedule = len(status.strikes), status.on_schedule
     monitor = lab.monitor.Status(lab.monitor.GetMyContextFromRoot(context))
     velocity_ratio, acceleration_ratio = peak_ratios(log.sample_times(), log.data(), scenario)
+    events = _Events(lab, context, monitor, duration)
     return {
         **RealismResults(scenario),
         "strikes": len(strikes),
@@ -292,6 +351,10 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
         "swing_bound": bound.swing,
         "approach_bound": bound.approach,
         "route": plan.route,
+        # What happened besides the plan: faults, safety stops, re-synchronisations,
+        # collisions ({time, kind, detail}, in order of time; none in a nominal run).
+        "events": events,
+        "safety_stopped": any(event["kind"] in STOP_KINDS for event in events),
         "simulation_wall_time": simulation_time,
         "duration": duration,
         "time_step": time_step,
