@@ -35,6 +35,13 @@ def test_built_in_through_use_gives_identical_figures(tmp_path, script, role, sp
     replaced = _run_json(script, tmp_path, "--use", f"{role}={spec}", *extra)
     default.pop("planning_time", None)
     replaced.pop("planning_time", None)
+    # The report names what ran: the built-in by name, the same system through --use as the
+    # user's (whose via times it declares).
+    for key, built_in in (("trajectory_label", "the built-in quintic trajectory"),
+                          ("via_times_declared", None)):
+        if key in default:
+            assert default.pop(key) == built_in
+            assert replaced.pop(key) != built_in
     assert replaced == default
 
 

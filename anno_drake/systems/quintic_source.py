@@ -32,6 +32,11 @@ class QuinticTrajectorySource(LeafSystem):
     def trajectory(self) -> QuinticTrajectory:
         return self._trajectory
 
+    def via_times(self):
+        """The trajectory's via times (s): declared, so that Lab 3 measures the ee at them when
+        this source plays the trajectory role."""
+        return self._trajectory.via_times()
+
     def _Evaluate(self, time: float):
         if time != self._last_time:
             self._last_value = self._trajectory.value(time)
