@@ -13,7 +13,12 @@ Every lab script takes the same options, from `MakeLabArgumentParser`:
 - `--diagram FILE.svg`: the lab's block diagram (Drake's Graphviz text, drawn by Graphviz's
   `dot`; see `anno_drake.viz.diagram_graph`);
 - `--use ROLE=module:Name` or `--use ROLE=path/to/file.py:Name`: run the lab with your own
-  system for one of its roles (see `anno_drake.harness.roles`), measured and reported as usual.
+  system for one of its roles (see `anno_drake.harness.roles`), measured and reported as usual;
+- in the labs whose motion is one command stream (2, 3 and 4), `--export-velocity FILE.csv`
+  and `--export-trajectory FILE.json`: what the arm was commanded, for the real arm's
+  velocity topic and trajectory controller, at `--export-rate HZ` (default 300); and
+  `--replay FILE` plays such a file back in place of the lab's role (see
+  `anno_drake.labs.export` and docs/real-arm.md).
 
 A script parses them, makes a `LabSession` from the arguments, passes the session's `meshcat`
 and `progress` to the lab's `Run*` function and hands the results to `LabSession.Finish`,
@@ -414,7 +419,12 @@ def CheckOutputs(args: argparse.Namespace) -> str | None:
     or None."""
     files = [(option, getattr(args, name, None))
              for option, name in (("--json", "json"), ("--record", "record"),
-                                  ("--diagram", "diagram"))]
+                                  ("--diagram", "diagram"),
+                                  ("--export-velocity", "export_velocity"),
+                                  ("--export-trajectory", "export_trajectory"))]
+    problem = _ExportProblem(args)
+    if problem:
+        return problem
     files = [(option, Path(path)) for option, path in files if path is not None]
     for option, path in files:
         problem = CheckWritable(path, option)
@@ -436,6 +446,29 @@ def CheckOutputs(args: argparse.Namespace) -> str | None:
     plots = getattr(args, "plots", None)
     if plots is not None:
         return CheckWritable(Path(plots), "--plots", folder=True)
+    return None
+
+
+def _ExportProblem(args: argparse.Namespace) -> str | None:
+    """Why the export and replay options do not fit together, or None."""
+    for option, name, suffix in (("--export-velocity", "export_velocity", ".csv"),
+                                 ("--export-trajectory", "export_trajectory", ".json")):
+        path = getattr(args, name, None)
+        if path is not None and Path(path).suffix.lower() != suffix:
+            return (f"{option} {path}: the file must end in {suffix} (a replay tells the two "
+                    "kinds apart by it)")
+    rate = getattr(args, "export_rate", None)
+    if (rate is not None and getattr(args, "export_velocity", None) is None
+            and getattr(args, "export_trajectory", None) is None):
+        return (f"--export-rate {rate:g} sets the exports' rate: give --export-velocity or "
+                "--export-trajectory too")
+    replay = getattr(args, "replay", None)
+    if replay is not None:
+        if Path(replay).suffix.lower() not in (".csv", ".json"):
+            return (f"--replay {replay}: plays an exported velocity stream (.csv) or joint "
+                    "trajectory (.json)")
+        if not Path(replay).is_file():
+            return f"--replay {replay}: no such file"
     return None
 
 
@@ -472,14 +505,55 @@ def _AddReplacementOptions(parser: argparse.ArgumentParser, roles: tuple[str, ..
                             "path/to/file.py:Name")
 
 
+def ExportRate(text: str) -> float:
+    """The argparse `type` of --export-rate: a rate in Hz within the exports' range."""
+    from anno_drake.labs.export import CheckExportRate
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate in Hz, got {text!r}") from None
+    problem = CheckExportRate(value)
+    if problem:
+        raise argparse.ArgumentTypeError(problem.replace(repr(value), repr(text), 1))
+    return value
+
+
+ExportRate.__name__ = "rate"  # what argparse calls the type in its messages
+
+
+def _AddExportOptions(parser: argparse.ArgumentParser) -> None:
+    from anno_drake.labs.export import COURSE_COMMAND_RATE
+
+    group = parser.add_argument_group(
+        "to the real arm",
+        "What the arm was commanded (the servo's reference, logged at every plant step), in "
+        "the forms the real Anno takes; docs/real-arm.md says how to send them.")
+    group.add_argument("--export-velocity", metavar="FILE.csv", type=Path,
+                       help="write the joint velocity stream for the /anno_vel_control topic: "
+                            "CSV time,joint_1,...,joint_6 (s, rad/s), a row every 1/rate s")
+    group.add_argument("--export-trajectory", metavar="FILE.json", type=Path,
+                       help="write the joint trajectory for a FollowJointTrajectory "
+                            "controller, shaped like trajectory_msgs/JointTrajectory (JSON)")
+    group.add_argument("--export-rate", metavar="HZ", type=ExportRate,
+                       help="the exports' rate (default "
+                            f"{COURSE_COMMAND_RATE:g}, the arm's hardware loop)")
+    group.add_argument("--replay", metavar="FILE", type=Path,
+                       help="play an exported .csv or .json back in place of the lab's role "
+                            "and measure it as usual")
+
+
 def MakeLabArgumentParser(description: str, roles: tuple[str, ...] = (), *,
-                          duration: bool = False) -> argparse.ArgumentParser:
+                          duration: bool = False,
+                          exports: bool = False) -> argparse.ArgumentParser:
     """An argument parser with the options every lab script takes.
 
     Args:
         description: what the lab does, shown by --help.
         roles: the lab's replaceable roles (anno_drake.harness.roles), offered through --use.
         duration: whether the lab's scenario has a duration (--duration).
+        exports: whether the lab offers --export-velocity, --export-trajectory, --export-rate
+            and --replay (its results hold what it commanded, `commanded`).
     """
     parser = LabArgumentParser(
         description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -490,6 +564,8 @@ def MakeLabArgumentParser(description: str, roles: tuple[str, ...] = (), *,
         add_group(parser)
     if roles:
         _AddReplacementOptions(parser, tuple(roles))
+    if exports:
+        _AddExportOptions(parser)
     parser.set_defaults(lab_roles=tuple(roles))
     return parser
 
@@ -582,6 +658,26 @@ class LabSession:
                 raise ValueError(f"--use {item}: {error}") from error
         return replacements
 
+    def Replay(self, time_step: float | None = None):
+        """The --replay file as (role, factory), or None without one.
+
+        Args:
+            time_step: the plant's step (s), over which the replay holds each command.
+
+        Raises:
+            ValueError: for a file that cannot be replayed, or a role --use replaces too.
+        """
+        path = getattr(self.args, "replay", None)
+        if path is None:
+            return None
+        from anno_drake.arm.station import DEFAULT_TIME_STEP
+        from anno_drake.labs.export import ReplayFactory
+
+        role = self.args.lab_roles[0]
+        if any(item.partition("=")[0] == role for item in self.args.use):
+            raise ValueError(f"--replay {path}: plays the {role}, which --use replaces too")
+        return role, ReplayFactory(path, role, time_step or DEFAULT_TIME_STEP)
+
     def Run(self, run, *args, **kwargs):
         """Calls a lab's Run* function with this session's meshcat and progress, and the
         --use replacements as keyword arguments named by their role (`role_arguments` maps a
@@ -611,10 +707,16 @@ class LabSession:
         replacements = {}
         try:
             replacements = self.Replacements()
+            specs = dict(item.split('=', 1) for item in self.args.use)
+            scenario = kwargs.get("scenario")
+            replay = self.Replay(scenario.plant_config.time_step if scenario is not None
+                                 else None)
+            if replay is not None:
+                replacements[replay[0]] = replay[1]
+                specs[replay[0]] = f"the {replay[1].__qualname__}"
             for role, replacement in replacements.items():
                 kwargs[role_arguments.get(role, role)] = replacement
-                self._Print(f"{role}: {dict(item.split('=', 1) for item in self.args.use)[role]}"
-                            " replaces the built-in")
+                self._Print(f"{role}: {specs[role]} replaces the built-in")
             with ReportAdaptations(lambda note: self._Print(f"note: {note}")):
                 return run(*args, meshcat=self.meshcat, progress=self.progress, **kwargs)
         except KeyboardInterrupt as error:
@@ -682,6 +784,7 @@ class LabSession:
         try:
             if self.args.json is not None:
                 WriteJson(self.args.json, json_results)
+            self._WriteExports(results)
             diagram_written = self._WriteDiagramGraph()
             self._WriteVisuals(make_visuals)
         except KeyboardInterrupt:
@@ -692,6 +795,29 @@ class LabSession:
                   file=sys.stderr, flush=True)
             return EXIT_BAD_INPUT
         return 0 if diagram_written else EXIT_BAD_INPUT
+
+    def _WriteExports(self, results: dict) -> None:
+        """Writes --export-velocity and --export-trajectory from the results' `commanded`
+        (the velocity labs keep it in their run's logs)."""
+        outputs = [(path, kind) for path, kind in (
+            (getattr(self.args, "export_velocity", None), "velocity_csv"),
+            (getattr(self.args, "export_trajectory", None), "trajectory_json")) if path]
+        if not outputs:
+            return
+        from anno_drake.labs.export import COURSE_COMMAND_RATE, ExportCommanded
+
+        commanded = results.get("commanded")
+        if commanded is None:
+            commanded = getattr(results.get("run"), "commanded", None)
+        rate = getattr(self.args, "export_rate", None) or COURSE_COMMAND_RATE
+        for path, kind in outputs:
+            with _Replacing(path) as partial:
+                ExportCommanded(commanded, rate=rate, **{kind: partial})
+            what = ("velocity stream for /anno_vel_control" if kind == "velocity_csv"
+                    else "JointTrajectory for FollowJointTrajectory")
+            self._Print(f"export: {path} ({what}, {rate:g} Hz, "
+                        f"{int(commanded.duration * rate + 1e-9) + 1} samples over "
+                        f"{commanded.duration:g} s)")
 
     def _WriteDiagramGraph(self) -> bool:
         """Draws --diagram; False (the reason printed in one line) when dot failed."""
@@ -756,7 +882,7 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
     """
     from anno_drake.systems.jacobian_controller import DEFAULT_GAIN
 
-    parser = MakeLabArgumentParser(description, roles=("controller",))
+    parser = MakeLabArgumentParser(description, roles=("controller",), exports=True)
     parser.add_argument("--gain", type=float, default=DEFAULT_GAIN, metavar="K",
                         help="feedback gain on the pose error, 1/s (default %(default)s; at "
                              f"least 0, below {MaxGain():g}: K times the controller's "

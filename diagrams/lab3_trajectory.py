@@ -90,7 +90,7 @@ def _Visuals(results):
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__, roles=("trajectory",))
+    parser = MakeLabArgumentParser(__doc__, roles=("trajectory",), exports=True)
     args = parser.parse_args(argv)
     from anno_drake.arm.scenario import LoadLabScenario
 

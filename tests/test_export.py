@@ -174,14 +174,14 @@ def _Lever(q) -> float:
     return max(np.linalg.norm(jacobian(pose)[3:], 2) for pose in q[::50])
 
 
-def _StreamBound(commanded: CommandedMotion) -> float:
-    """How far (rad, per joint) a velocity stream at RATE can put the reference off the
+def _StreamBound(commanded: CommandedMotion, rate: float = RATE) -> float:
+    """How far (rad, per joint) a velocity stream at `rate` can put the reference off the
     original: the straight line between rows is off a smooth motion by at most a T^2 / 8, a
     the largest joint acceleration (second differences of the reference), and the original
     reference, straight between plant steps, is off it by a h^2 / 8 at the rows' times and at
     the steps' on either side."""
     second = np.diff(commanded.positions, 2, axis=0) / H**2
-    return float(np.abs(second).max()) * (T**2 + 2 * H**2) / 8
+    return float(np.abs(second).max()) * (1 / rate**2 + 2 * H**2) / 8
 
 
 @pytest.fixture(scope="module")
@@ -244,3 +244,55 @@ def test_lab3_replayed_gives_its_figures_back(tmp_path, lab3_original, suffix):
         assert replayed["max_acceleration_ratio"] == pytest.approx(
             lab3_original["max_acceleration_ratio"], abs=1e-3)
         assert difference <= bound / 10
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--export-rate", "0", "--export-velocity", "a.csv"],
+     "argument --export-rate: '0' is not an export rate: it must be a number in (0, 10000] Hz"),
+    (["--export-rate", "inf", "--export-velocity", "a.csv"],
+     "argument --export-rate: 'inf' is not an export rate"),
+    (["--export-velocity", "a.json"], "--export-velocity a.json: the file must end in .csv"),
+    (["--export-trajectory", "a.csv"], "--export-trajectory a.csv: the file must end in .json"),
+    (["--export-rate", "100"], "--export-rate 100 sets the exports' rate: give "
+     "--export-velocity or --export-trajectory too"),
+    (["--replay", "missing.csv"], "--replay missing.csv: no such file"),
+    (["--replay", "lab.txt"], "--replay lab.txt: plays an exported velocity stream (.csv) or "
+     "joint trajectory (.json)"),
+    (["--export-velocity", "same.csv", "--json", "same.csv"],
+     "--json and --export-velocity both name same.csv"),
+])
+def test_export_options_refused_in_one_line(tmp_path, monkeypatch, capsys, arguments, message):
+    from lab_scripts import LoadScript
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_status:
+        LoadScript("lab4_fixed_point").main(arguments)
+    assert exit_status.value.code == 2
+    error = capsys.readouterr().err
+    assert message in error and error.count("\n") == 1, error
+
+
+def test_lab3_script_exports_and_replays(tmp_path, capsys, lab3_original):
+    from lab_scripts import LoadScript
+
+    script = LoadScript("lab3_trajectory")
+    csv_path, json_path = tmp_path / "lab3.csv", tmp_path / "lab3.json"
+    assert script.main(["--quiet", "--export-velocity", str(csv_path), "--export-trajectory",
+                        str(json_path), "--export-rate", "100"]) == 0
+    # The files are the run's own commanded motion at 100 Hz (the run is deterministic).
+    duration = lab3_original["commanded"].duration
+    times, _ = ReadVelocityCsv(csv_path)
+    assert len(times) == int(duration * 100 + 1e-9) + 1
+    np.testing.assert_allclose(times, np.arange(len(times)) / 100, atol=5e-10)
+    assert len(ReadJointTrajectoryJson(json_path)[0]) == len(times)
+    capsys.readouterr()
+    figures = tmp_path / "replayed.json"
+    assert script.main(["--replay", str(json_path), "--json", str(figures)]) == 0
+    out = capsys.readouterr().out
+    assert "trajectory: the replay of lab3.json replaces the built-in" in out
+    replayed = json.loads(figures.read_text())
+    assert replayed["trajectory_label"] == "your replay of lab3.json"
+    bound = _StreamBound(lab3_original["commanded"], rate=100)
+    tolerance = _Lever(lab3_original["q"]) * np.sqrt(6) * bound
+    for original, again in zip(lab3_original["waypoints"], replayed["waypoints"]):
+        assert again["error"] == pytest.approx(original["error"], abs=tolerance)

@@ -527,3 +527,32 @@ def MakeReplay(path, role: str, *, start=None, time_step: float = DEFAULT_TIME_S
         return JointTrajectoryReplay.FromJson(path, role=role, time_step=time_step)
     raise ExportError(f"{path}: a replay plays a velocity stream (.csv) or a joint trajectory "
                       f"(.json), not a {suffix or 'file without a suffix'}")
+
+
+def ReplayFactory(path, role: str, time_step: float = DEFAULT_TIME_STEP):
+    """A factory for a lab's role (see `anno_drake.harness.roles`) that replays a file.
+
+    The file is read here, so that a bad one is refused before anything is built; the
+    factory takes the trajectory role's `q_points` for where a velocity stream starts.
+
+    Raises:
+        ExportError: for a file that cannot be replayed (the message names it).
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        times, velocities = ReadVelocityCsv(path)
+    elif suffix == ".json":
+        points = ReadJointTrajectoryJson(path)
+    else:
+        MakeReplay(path, role)  # (raises the one-line error for any other kind)
+    label = f"replay of {Path(path).name}"
+
+    def factory(q_points=None):
+        if suffix == ".csv":
+            start = None if q_points is None else np.asarray(q_points)[0]
+            return VelocityStreamReplay(times, velocities, start, role=role,
+                                        time_step=time_step, label=label)
+        return JointTrajectoryReplay(*points, role=role, time_step=time_step, label=label)
+
+    factory.__qualname__ = factory.__name__ = label
+    return factory
