@@ -41,16 +41,16 @@ was:
   line of your file, and the lines under it are your own frames (`file:line in function` and
   the source line), Drake's and the lab's left out. A replacement whose ports do not fit its
   role is bad input (2), found before anything is built;
-- 130 (`EXIT_INTERRUPTED`): interrupted (Ctrl-C).
-"""
-
-import argparse
-import json
 - 5 (`EXIT_COLLIDED`): the run finished and its outputs were written, but the arm collided
   (the collision monitor found it in penetration: `events` and `collided_pairs` say where);
 - 6 (`EXIT_SAFETY_STOP`): the run finished and its outputs were written, but the safety stop
   stopped the arm (a collision predicted ahead, or a locked joint or frozen encoder: the
   `events` say which, when and why), so the task was not done;
+- 130 (`EXIT_INTERRUPTED`): interrupted (Ctrl-C).
+"""
+
+import argparse
+import json
 import math
 import os
 import sys
@@ -151,24 +151,19 @@ SHARED_OPTION_GROUPS = [_AddOutputOptions, _AddViewingOptions]
 EXIT_BAD_INPUT = 2
 EXIT_ROLE_FAILURE = 3
 EXIT_ROLE_ERROR = 4
+EXIT_COLLIDED = 5
+EXIT_SAFETY_STOP = 6
 EXIT_INTERRUPTED = 130
 EXIT_STATUS_EPILOG = (
     "exit status: 0 done; 2 bad input (an option, an output that cannot be written, a "
     "scenario or a replacement; found before the simulation where possible; or no plan); "
     "3 a replacement's output stopped the run; 4 a replacement raised an exception (your "
-EXIT_COLLIDED = 5
-EXIT_SAFETY_STOP = 6
     "own frames listed under the error); 5 the run collided; 6 the safety stop stopped the arm "
     "(5 and 6 write the outputs, the JSON's events say what happened); "
     "130 interrupted"
 )
 
 
-class ScriptArgumentParser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr (exit status 2).
-
-    argparse's own errors repeat the usage first, several lines for a lab script; the one line
-    names the option and the bad value, and points at --help.
 def RunStatus(results: dict) -> int:
     """The exit status of a run that finished, from its results: EXIT_COLLIDED when it collided
     (its `collisions`), EXIT_SAFETY_STOP when the safety stop stopped the arm (its
@@ -180,6 +175,11 @@ def RunStatus(results: dict) -> int:
     return 0
 
 
+class ScriptArgumentParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr (exit status 2).
+
+    argparse's own errors repeat the usage first, several lines for a lab script; the one line
+    names the option and the bad value, and points at --help.
     """
 
     def error(self, message: str):
