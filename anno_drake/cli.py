@@ -900,8 +900,23 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
     results = session.Run(run, gain=args.gain, scenario=scenario)
     if results is None:
         return session.status
-    return session.Finish(results, report(results), {key: results[key] for key in json_keys},
-                          lambda: make_visuals(results))
+    # What the safety stop saw in the run reported (faults, a joint that stopped following).
+    events = list(getattr(results.get("run"), "events", []))
+    results = {**results, "events": events,
+               "safety_stopped": bool(getattr(results.get("run"), "safety_stopped", False))}
+    written = {key: results[key] for key in json_keys}
+    written.update(events=events, safety_stopped=results["safety_stopped"])
+    status = session.Finish(results, report(results) + EventLines(events), written,
+                            lambda: make_visuals(results))
+    return status or RunStatus(results)
+
+
+def EventLines(events) -> str:
+    """A run's events as lines to add to its report ("" for none)."""
+    if not events:
+        return ""
+    return "\nevents:\n" + "\n".join(
+        f"  {event['time']:.3f} s  {event['kind']}: {event['detail']}" for event in events)
 
 
 def MaxGain() -> float:

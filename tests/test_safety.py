@@ -1,6 +1,7 @@
 """Lab 5's safety stop (anno_drake.bell.safety), simulated: a ringer that drives into the table
 is stopped before contact, a joint locked during a swing is detected and the arm stopped, a push
-during a swing is ridden out, and a nominal run is not touched at all.
+during a swing is ridden out, and a nominal run is not touched at all; Lab 2 with a locked joint
+stops and says so too.
 
 Runs are shortened to what each case needs (the first strike comes at 8.06 s, the third swing
 starts at 19.3 s); the planner runs for each, as in the lab.
@@ -14,9 +15,11 @@ import pytest
 from lab_scripts import LoadScript
 
 from anno_drake.arm.faults import FaultConfig
+from anno_drake.arm.scenario import LoadLabScenario
 from anno_drake.bell.safety import EVENT_KINDS, SafetyConfig
 from anno_drake.bell.scenario import LoadLab5Scenario
 from anno_drake.cli import EXIT_COLLIDED, EXIT_SAFETY_STOP, RunStatus
+from anno_drake.labs.lab2_velocity import RunLab2
 from anno_drake.labs.lab5_bell import RunLab5
 
 RECKLESS = '''
@@ -173,3 +176,25 @@ def test_every_event_kind_is_documented():
 def test_a_bad_safety_setting_is_refused_naming_it(field, value):
     with pytest.raises(ValueError, match=f"safety.{field} must be a positive number"):
         SafetyConfig(**{field: value})
+
+
+def test_lab2_with_a_locked_joint_stops_and_says_so(tmp_path, capsys):
+    # Lab 2 is 5 s long; the lock at 1 s is in the middle of its line.
+    text = "{realism: {faults: [{kind: joint_lock, joint: 2, time: 1.0}]}}"
+    results = RunLab2(scenario=LoadLabScenario(data=text))
+    run = results["run"]
+    assert [event["kind"] for event in run.events] == ["fault", "joint_fault"]
+    assert run.events[1]["detail"].startswith("joint 2: measured at 0.000 rad/s")
+    assert 1.0 < run.events[1]["time"] <= 1.5
+    assert run.safety_stopped
+    assert np.max(np.abs(run.v[-1])) < 1e-9  # stopped, at rest
+    # The script: the stop error is reported with the events, and the status is 6, not 0.
+    json_path = tmp_path / "lab2.json"
+    status = LoadScript("lab2_velocity").main(["--scenario-text", text, "--json",
+                                               str(json_path)])
+    assert status == EXIT_SAFETY_STOP
+    out = capsys.readouterr().out
+    assert "joint_fault: joint 2" in out
+    written = json.loads(json_path.read_text())
+    assert written["safety_stopped"] is True
+    assert written["stop_error"] > 0.1  # the line was not finished, and that is not hidden

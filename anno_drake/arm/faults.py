@@ -179,6 +179,12 @@ def CheckFaults(faults: Sequence[FaultConfig], name: str = "faults") -> None:
         fault.check(f"{name}[{index}]")
 
 
+def ScenarioFaults(scenario) -> list:
+    """The faults of a scenario's realism profile (none where it lists none)."""
+    realism = getattr(scenario, "realism", None)
+    return list(getattr(realism, "faults", None) or [])
+
+
 def FaultEvents(faults: Sequence[FaultConfig], end_time: float) -> list[dict]:
     """The faults that start before `end_time`, as a run's events: {time, kind: "fault",
     detail}, in order of time."""

@@ -10,12 +10,13 @@ fault brings the arm to a controlled stop, and the event is recorded.
   short a horizon, so the straight-line prediction is where the arm will be, and a stop at the
   arm's deceleration takes less than the horizon: the arm comes to rest before it reaches the
   pose that was predicted too close.
-- a joint fault: a joint's measured velocity and the velocity its servo is commanded
-  (`desired_state`'s) differ by more than `fault_velocity_threshold` at every check for
-  `fault_time`. A servo that tracks its reference moves at its commanded speed, a constant lag
-  or a sag under gravity included; a push throws the arm off its speed only while the push
-  starts and ends (during it the servo holds the arm deflected but moving on); a locked joint,
-  or an encoder that no longer counts, reads zero however fast the joint is commanded.
+- a joint fault: a joint's measured velocity falls short of the velocity its servo is
+  commanded (`desired_state`'s) by more than `fault_velocity_threshold`, realising less than
+  half of it, at every check for `fault_time`. A servo that tracks its reference moves at its
+  commanded speed, a constant lag included; soft servos sagging under gravity move faster, not
+  slower; a push throws the arm off its speed only while the push starts and ends (during it
+  the servo holds the arm deflected but moving on); a locked joint, or an encoder that no
+  longer counts, reads zero however fast the joint is commanded.
 
 The stop ramps the velocity command from what the arm was commanded when it fired down to zero,
 every joint together, at `stop_deceleration` (within the station's own limit on the command's
@@ -227,8 +228,12 @@ class SafetySupervisor(LeafSystem):
 
     def _Disagreeing(self, since: tuple, now: float, v: list, commanded: list) -> tuple:
         threshold = self._config.fault_velocity_threshold
+        # Off its commanded speed and realising less than half of it (or going the other way):
+        # a joint that does not follow. One that goes faster (an arm sagging under gravity on
+        # soft servos) is not stuck.
         return tuple((start if start is not None else now)
-                     if abs(speed - command) > threshold else None
+                     if abs(speed - command) > threshold and speed * command < 0.5 * command**2
+                     else None
                      for start, speed, command in zip(since, v, commanded))
 
     def _JointFault(self, disagreeing: tuple, now: float, v: list, commanded: list):

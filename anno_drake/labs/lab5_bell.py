@@ -18,7 +18,13 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from anno_drake.arm.faults import AddFaults, AdvanceWithJointLocks, FaultEvents, FaultPorts
+from anno_drake.arm.faults import (
+    AddFaults,
+    AdvanceWithJointLocks,
+    FaultEvents,
+    FaultPorts,
+    ScenarioFaults,
+)
 from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.realism import RealismResults
@@ -57,12 +63,6 @@ class Lab5Diagram:
     watches: list
     safety: SafetySupervisor | None = None
     fault_ports: FaultPorts | None = None
-
-
-def ScenarioFaults(scenario) -> list:
-    """The faults of a scenario's realism profile (none where it lists none)."""
-    realism = getattr(scenario, "realism", None)
-    return list(getattr(realism, "faults", None) or [])
 
 
 def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshcat=None,

@@ -2,22 +2,35 @@
 
     reference (V_WE, X_WE) --> controller --velocity_command--> station (arm.velocity)
                                    ^------ arm.state_estimated -------'
+
+The run's faults (its realism profile's) sit around the station, and a safety stop between the
+controller and the arm stops it when a joint no longer follows its commanded speed (a locked
+joint, a frozen encoder); the run's `events` say when and which.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import LogVectorOutput
 
+from anno_drake.arm.faults import (
+    AddFaults,
+    AdvanceWithJointLocks,
+    FaultEvents,
+    FaultPorts,
+    ScenarioFaults,
+)
 from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.bell.safety import STOP_KINDS, AddSafetyStop, SafetyConfig, SafetySupervisor
 from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement, ReplacementLabel
-from anno_drake.harness.watch import AdvanceWatched, WatchRoleOutput
+from anno_drake.harness.watch import AdvanceWatched, CommandWatch
 from anno_drake.labs.export import CommandedFromLog, CommandedMotion, LogCommanded
 from anno_drake.systems.cartesian_reference import CartesianReference
 from anno_drake.systems.cartesian_reference_source import CartesianReferenceSource
@@ -45,6 +58,8 @@ class VelocityLabDiagram:
     loggers: dict
     watches: list
     scenario: LabScenario
+    safety: SafetySupervisor | None = None
+    fault_ports: FaultPorts | None = None
 
 
 def MakeVelocityControlDiagram(
@@ -55,6 +70,7 @@ def MakeVelocityControlDiagram(
     meshcat=None,
     name: str = "velocity_lab",
     scenario: LabScenario | None = None,
+    safety: SafetyConfig | None = None,
 ) -> VelocityLabDiagram:
     """Wires a Cartesian reference, a controller and the velocity-controlled arm.
 
@@ -66,10 +82,14 @@ def MakeVelocityControlDiagram(
             `arm_state` (12); output `velocity_command` (6).
         meshcat: optional Meshcat instance.
         name: the diagram's name.
-        scenario: the plant's and simulator's configs (default `LabScenario()`).
+        scenario: the plant's and simulator's configs (default `LabScenario()`); its
+            realism profile's faults are injected.
+        safety: the safety stop's settings (default `SafetyConfig()`; it only watches for joint
+            faults here, there being no scene).
 
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
+        ScenarioError: naming a bad fault.
     """
     scenario = scenario or LabScenario()
     builder = DiagramBuilder()
@@ -88,10 +108,12 @@ def MakeVelocityControlDiagram(
     builder.Connect(source.GetOutputPort("V_WE"), controller.GetInputPort("V_WE_desired"))
     if controller.HasInputPort("X_WE_desired"):
         builder.Connect(source.GetOutputPort("X_WE"), controller.GetInputPort("X_WE_desired"))
-    builder.Connect(station.GetOutputPort("arm.state_estimated"),
-                    controller.GetInputPort("arm_state"))
-    builder.Connect(controller.GetOutputPort("velocity_command"),
-                    station.GetInputPort("arm.velocity"))
+    fault_ports = AddFaults(builder, station, ScenarioFaults(scenario))
+    builder.Connect(fault_ports.state, controller.GetInputPort("arm_state"))
+    safety_stop = AddSafetyStop(builder, SafetyConfig() if safety is None else safety,
+                                fault_ports.state, station.GetOutputPort("arm.desired_state"))
+    builder.Connect(controller.GetOutputPort("velocity_command"), safety_stop.command)
+    builder.Connect(safety_stop.output, fault_ports.command)
     # The ee path is not logged: it is fk of the logged joint positions (the plant's ee pose
     # equals fk to 1e-15 m, tests/test_arm.py), computed after the run instead of a sensor read
     # at every step.
@@ -107,13 +129,19 @@ def MakeVelocityControlDiagram(
                                   station.GetSubsystemByName("plant").time_step()),
     }
     limit = np.asarray(config.velocity_limit, dtype=float)
-    watches = [WatchRoleOutput(builder, controller, "controller", "velocity_command", -limit,
-                               limit, "the arm's velocity limit")]
+    # The watch reads the command that reaches the arm: the controller's, until a safety stop
+    # makes it irrelevant.
+    command_logger = LogVectorOutput(safety_stop.output, builder,
+                                     station.GetSubsystemByName("plant").time_step())
+    command_logger.set_name("log_controller_velocity_command")
+    watches = [CommandWatch("controller", "velocity_command", command_logger, -limit, limit,
+                            "the arm's velocity limit")]
     for key, logger in loggers.items():
         logger.set_name(f"log_{key}")
     diagram = builder.Build()
     diagram.set_name(name)
-    return VelocityLabDiagram(diagram, station, reference, loggers, watches, scenario)
+    return VelocityLabDiagram(diagram, station, reference, loggers, watches, scenario,
+                              safety_stop.supervisor, fault_ports)
 
 
 @dataclass
@@ -128,6 +156,12 @@ class VelocityLabRun:
     velocity_commanded: np.ndarray
     reference_pose: np.ndarray
     commanded: CommandedMotion | None = None
+    events: list = field(default_factory=list)
+
+    @property
+    def safety_stopped(self) -> bool:
+        """Whether the safety stop stopped the arm."""
+        return any(event["kind"] in STOP_KINDS for event in self.events)
 
 
 def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
@@ -141,8 +175,14 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
     SetArmPositions(lab.station, lab.station.GetMyMutableContextFromRoot(context), q_start)
     simulator = Simulator(lab.diagram, context)
     ApplySimulatorConfig(lab.scenario.simulator_config, simulator)
-    AdvanceWatched(simulator, duration, lab.watches, progress)
+    AdvanceWithJointLocks(
+        lambda end: AdvanceWatched(simulator, end, lab.watches, progress, total_time=duration),
+        lab.station, context, lab.fault_ports.joint_locks, duration)
     logs = {key: logger.FindLog(context) for key, logger in lab.loggers.items()}
+    events = FaultEvents(lab.fault_ports.faults, duration)
+    status = lab.safety.Status(lab.safety.GetMyContextFromRoot(context))
+    events = sorted(events + [event.AsDict() for event in status.events],
+                    key=lambda event: event["time"])
     q = logs["state"].data()[:NUM_JOINTS].T
     return VelocityLabRun(
         times=logs["state"].sample_times(),
@@ -152,6 +192,7 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
         velocity_commanded=logs["velocity_commanded"].data().T,
         reference_pose=logs["reference_pose"].data().T,
         commanded=CommandedFromLog(logs["commanded"]),
+        events=events,
     )
 
 
