@@ -101,9 +101,11 @@ class RealismConfig:
         velocity_noise: the standard deviation (rad/s) of Gaussian noise on the measured v.
         payload_mass: a mass (kg) fixed at the tool (the ee frame) that the servos do not know.
         mass_scale: the real links' masses and inertias are the nominal ones times this.
-        viscous_friction: joint damping (N m s/rad) on every joint, unknown to the servos.
-        coulomb_friction: dry friction (N m) on every joint, unknown to the servos: a torque
-            of this size against the joint's motion, ramping up over `coulomb_velocity`.
+        viscous_friction: joint damping (N m s/rad), one per joint, unknown to the servos.
+        coulomb_friction: dry friction (N m), one per joint, unknown to the servos: a torque
+            of this size against the joint's motion, ramping up over `coulomb_velocity` (the
+            ramp acts on the state at the start of the step, so the wrist's light joints take
+            only a small dry friction or a wide ramp; a steeper one is refused).
         coulomb_velocity: the joint speed (rad/s) at which the dry friction reaches its full
             size (below it the friction grows linearly, so that a joint at rest is not kicked).
         seed: the seed of every random draw (jitter, noise).
@@ -123,8 +125,8 @@ class RealismConfig:
     velocity_noise: float = 0.0
     payload_mass: float = 0.0
     mass_scale: float = 1.0
-    viscous_friction: float = 0.0
-    coulomb_friction: float = 0.0
+    viscous_friction: list[float] = field(default_factory=lambda: [0.0] * NUM_JOINTS)
+    coulomb_friction: list[float] = field(default_factory=lambda: [0.0] * NUM_JOINTS)
     coulomb_velocity: float = 0.05
     seed: int = 0
     faults: list[FaultConfig] = field(default_factory=list)
@@ -172,8 +174,13 @@ class RealismConfig:
                 f"{name}.command_delay_steps must be a whole number of plant steps in "
                 f"[0, {MAX_DELAY_STEPS}], got {delay!r}")
         self.pid.check(f"{name}.pid")
-        for key in ("encoder_resolution", "position_noise", "velocity_noise", "payload_mass",
-                    "viscous_friction", "coulomb_friction"):
+        for key in ("viscous_friction", "coulomb_friction"):
+            values = np.asarray(getattr(self, key), dtype=float)
+            if values.shape != (NUM_JOINTS,) or not np.all(np.isfinite(values) & (values >= 0)):
+                raise ScenarioError(
+                    f"{name}.{key} must be {NUM_JOINTS} non-negative numbers (one per joint), "
+                    f"got {getattr(self, key)!r}")
+        for key in ("encoder_resolution", "position_noise", "velocity_noise", "payload_mass"):
             value = float(getattr(self, key))
             if not (np.isfinite(value) and value >= 0.0):
                 raise ScenarioError(
@@ -200,8 +207,8 @@ class RealismConfig:
 
     def has_model_error(self) -> bool:
         """Whether the plant differs from the model the servos use."""
-        return bool(self.payload_mass or self.mass_scale != 1.0 or self.viscous_friction
-                    or self.coulomb_friction)
+        return bool(self.payload_mass or self.mass_scale != 1.0 or any(self.viscous_friction)
+                    or any(self.coulomb_friction))
 
 
 def ProfileNames() -> list[str]:
@@ -337,11 +344,14 @@ class CommandStream(LeafSystem):
             if arrived:
                 new[:n] = self._command_port.Eval(context)
             new[-2] = sample
-        # 2. The delay line: the oldest value leaves, the stream's newest enters.
+        # 2. The delay line, the last d stream values, oldest first: the oldest (the stream's
+        # value d steps before this one) is passed on and leaves, the newest enters.
         if self._delay:
+            delayed = x[n:2 * n].copy()
             new[n:n * (self._delay + 1)] = np.concatenate(
                 [x[2 * n:n * (self._delay + 1)], new[:n]])
-        delayed = new[n * self._delay:n * (self._delay + 1)]
+        else:
+            delayed = new[:n]
         # 3. The control loop.
         control = slice(n * (self._delay + 1), n * (self._delay + 2))
         if self._control_rate == 0.0:

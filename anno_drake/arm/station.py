@@ -419,9 +419,9 @@ def _AddRealArmParts(plant: MultibodyPlant, arm: ModelInstanceIndex,
     actuators = [plant.get_mutable_joint_actuator(JointActuatorIndex(index))
                  for index in range(plant.num_actuators())]
     actuators = [actuator for actuator in actuators if actuator.model_instance() == arm]
-    if realism.viscous_friction > 0.0:
-        for actuator in actuators:
-            actuator.joint().set_default_damping(float(realism.viscous_friction))
+    if any(realism.viscous_friction):
+        for joint, actuator in enumerate(actuators):
+            actuator.joint().set_default_damping(float(realism.viscous_friction[joint]))
     if realism.servo == "pid":
         for joint, actuator in enumerate(actuators):
             actuator.set_controller_gains(PdControllerGains(
@@ -438,11 +438,11 @@ def _AddServo(robot_builder: RobotDiagramBuilder, arm, config: StationConfig,
               time_step: float, realism: RealismConfig) -> Diagram:
     """Adds the servo sub-diagram and closes its loop on the plant; returns it."""
     builder, plant = robot_builder.builder(), robot_builder.plant()
-    # With model error the servos keep the nominal arm (a plant of their own); otherwise the
-    # station's plant is the nominal one (the scene is welded: the same state).
-    model = MakeArmControlPlant() if realism.has_model_error() else plant
+    # With model error the servos keep the nominal arm: the station's plant with the nominal
+    # parameters in the context they compute with.
     servo = builder.AddNamedSystem(SERVO_NAME, _MakeServo(
-        model, config, time_step, realism, EffortLimits(plant, arm)))
+        plant, config, time_step, realism, EffortLimits(plant, arm),
+        _NominalContext(plant, arm) if realism.has_model_error() else None))
     builder.Connect(plant.get_state_output_port(arm), servo.GetInputPort("state_estimated"))
     builder.Connect(servo.GetOutputPort("generalized_force"),
                     plant.get_actuation_input_port(arm))
@@ -450,6 +450,26 @@ def _AddServo(robot_builder: RobotDiagramBuilder, arm, config: StationConfig,
         builder.Connect(servo.GetOutputPort("actuator_desired_state"),
                         plant.get_desired_state_input_port(arm))
     return servo
+
+
+def _NominalContext(plant: MultibodyPlant, arm: ModelInstanceIndex) -> Context:
+    """A context of the station's plant holding the nominal arm's parameters: the SDF's
+    masses and inertias, no payload, no joint damping (the model the servos know)."""
+    nominal = MakeArmControlPlant()
+    nominal_arm = nominal.GetModelInstanceByName(ARM_MODEL_NAME)
+    context = plant.CreateDefaultContext()
+    for index in plant.GetBodyIndices(arm):
+        body = plant.get_body(index)
+        if nominal.HasBodyNamed(body.name(), nominal_arm):
+            inertia = nominal.GetBodyByName(body.name(), nominal_arm).default_spatial_inertia()
+        else:  # the payload
+            inertia = SpatialInertia.Zero()
+        body.SetSpatialInertiaInBodyFrame(context, inertia)
+    for index in plant.GetJointIndices(arm):
+        joint = plant.get_joint(index)
+        if joint.num_velocities() > 0:
+            joint.SetDampingVector(context, np.zeros(joint.num_velocities()))
+    return context
 
 
 def _AddCoulombFriction(robot_builder: RobotDiagramBuilder, arm,
@@ -461,16 +481,17 @@ def _AddCoulombFriction(robot_builder: RobotDiagramBuilder, arm,
         ValueError: friction too steep for the step on some joint (the explicit ramp would
             make the joint chatter): `coulomb_velocity` must grow.
     """
-    if realism.coulomb_friction == 0.0:
+    if not any(realism.coulomb_friction):
         return
     builder, plant = robot_builder.builder(), robot_builder.plant()
-    c, ramp = float(realism.coulomb_friction), float(realism.coulomb_velocity)
+    c = np.asarray(realism.coulomb_friction, dtype=float)
+    ramp = float(realism.coulomb_velocity)
     # The ramp's slope c / v_c is an explicit damping: against the joint's own inertia (the
     # mass matrix's diagonal at the start pose) and the implicit damping, it must stay within
     # the explicit step's stability, with a margin of 2.
     context = plant.CreateDefaultContext()
     inertia = np.diag(plant.CalcMassMatrix(context))
-    damping = np.full(NUM_JOINTS, float(realism.viscous_friction))
+    damping = np.asarray(realism.viscous_friction, dtype=float)
     if realism.servo == "pid":
         damping = damping + np.asarray(realism.pid.kd, dtype=float)
     h = plant.time_step()
@@ -478,16 +499,16 @@ def _AddCoulombFriction(robot_builder: RobotDiagramBuilder, arm,
     if np.any(h * c / ramp > allowed):
         joint = int(np.argmax(h * c / ramp / allowed))
         raise ValueError(
-            f"realism.coulomb_friction {c:g} N m over coulomb_velocity {ramp:g} rad/s is too "
-            f"steep for joint {joint + 1} at time step {h:g} s: coulomb_velocity must be at "
-            f"least {h * c / allowed[joint]:.3g} rad/s")
+            f"realism.coulomb_friction[{joint}] {c[joint]:g} N m over coulomb_velocity "
+            f"{ramp:g} rad/s is too steep for joint {joint + 1} at time step {h:g} s: "
+            f"coulomb_velocity must be at least {h * c[joint] / allowed[joint]:.3g} rad/s")
     select = np.hstack([np.zeros((NUM_JOINTS, NUM_JOINTS)), np.eye(NUM_JOINTS) / ramp])
     scaled = builder.AddNamedSystem("friction_velocity", MatrixGain(select))
     builder.Connect(plant.get_state_output_port(arm), scaled.get_input_port())
     ramp_clip = builder.AddNamedSystem("friction_ramp", Saturation(
         np.full(NUM_JOINTS, -1.0), np.full(NUM_JOINTS, 1.0)))
     builder.Connect(scaled.get_output_port(), ramp_clip.get_input_port())
-    torque = builder.AddNamedSystem("coulomb_friction", MatrixGain(-c * np.eye(NUM_JOINTS)))
+    torque = builder.AddNamedSystem("coulomb_friction", MatrixGain(-np.diag(c)))
     builder.Connect(ramp_clip.get_output_port(), torque.get_input_port())
     builder.Connect(torque.get_output_port(), plant.get_applied_generalized_force_input_port())
 
@@ -550,7 +571,8 @@ def _AddVisualizer(robot_builder: RobotDiagramBuilder, meshcat) -> None:
 
 
 def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
-               realism: RealismConfig, effort_limits: np.ndarray) -> Diagram:
+               realism: RealismConfig, effort_limits: np.ndarray,
+               nominal_context: Context | None = None) -> Diagram:
     """The joint servo as a diagram named "servo".
 
     Inputs `command` (6: joint positions or velocities, as the interface) and `state_estimated`
@@ -563,8 +585,9 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     Inside: the command stream of the realism profile (when it has one), the command interface
     (the velocity interface's clip and rate limit, or the position interface's slew), the
     reference integrator, then either the computed torque (the acceleration gain and Drake's
-    InverseDynamics on `plant`, which the station or the caller owns; the scene is welded, so
-    the arm has all the plant's dofs) clipped to the effort limits, or the PID's integral term.
+    InverseDynamics on `plant`, which the station or the caller owns, with the parameters of
+    `nominal_context` when given; the scene is welded, so the arm has all the plant's dofs)
+    clipped to the effort limits, or the PID's integral term.
     """
     builder = DiagramBuilder()
     limit = np.asarray(config.velocity_limit, dtype=float)
@@ -604,7 +627,8 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     else:
         inverse_dynamics = builder.AddNamedSystem(
             "inverse_dynamics",
-            InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics),
+            InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kInverseDynamics,
+                            nominal_context),
         )
         builder.ConnectInput("state_estimated",
                              inverse_dynamics.get_input_port_estimated_state())

@@ -1,10 +1,10 @@
 # A stiffer PID than the vendor's (servo.yaml), chosen here, not the vendor's. With p 100 the
 # shoulder and elbow sag by centiradians under gravity and a 1 N m integral clamp cannot take
-# the load out. These gains make the heavy joints (1 to 3) a loop of about 20 Hz, near
-# critically damped on the links' inertia, with an integral term clamped at 10 N m (the
-# shoulder's gravity load, within its 30 N m limit) that removes the sag in well under a
-# second; the wrist joints (4 to 6, 10 N m) get a tenth of the heavy joints' gains, in
-# proportion to their lighter load.
+# the load out. These gains make each heavy joint (1 to 3) a loop of 20 to 40 Hz on its link
+# inertia (damping ratio 0.6 to 1.2), with an integral term clamped at 10 N m (above the
+# shoulder's gravity load, within its 30 N m limit) that takes the sag out with a time constant
+# kp / ki of 0.5 s; the wrist joints (4 to 6, 10 N m) get a tenth of the heavy joints' gains,
+# in proportion to their lighter load.
 profile: servo_stiff
 servo: pid
 pid:
