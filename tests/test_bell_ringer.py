@@ -38,7 +38,10 @@ class _Driver:
     """Runs a BellRinger alone, its ee position set by hand."""
 
     def __init__(self):
-        self.ringer = BellRinger(_plan(), BELL, B, TOLERANCE, end_time=100.0)
+        # The joints are not simulated here (the measured state stays at zero): re-timing
+        # from them, which the ringer does when the arm falls behind, is turned off.
+        self.ringer = BellRinger(_plan(), BELL, B, TOLERANCE, end_time=100.0,
+                                 config=BellRingerConfig(resync_threshold=float("inf")))
         self.context = self.ringer.CreateDefaultContext()
         self.ringer.GetInputPort("arm_state").FixValue(self.context, np.zeros(12))
         self.simulator = Simulator(self.ringer, self.context)

@@ -25,6 +25,10 @@ from anno_drake.bell.ringer import (
 )
 from anno_drake.bell.ringer_command import SegmentCommand
 
+# The ringer on its own with a measured state fixed by hand (no joints follow its command):
+# re-timing from the measured state, which it does when the arm falls behind, is turned off.
+NO_RESYNC = BellRingerConfig(resync_threshold=math.inf)
+
 BELL = np.array([0.28, -0.24, 0.08])
 B = np.array([0.26, 0.15, 0.08])
 AWAY = np.array([0.2289, 0.0, 0.454])
@@ -125,7 +129,7 @@ def test_segments_start_on_schedule_between_state_machine_updates():
     # at the planned time, and until the update switches to it the command already follows it.
     approach, swing = 1.0013, 2.0027
     plan = _plan(approach, swing)
-    ringer = BellRinger(plan, BELL, B, TOLERANCE, end_time=100.0)
+    ringer = BellRinger(plan, BELL, B, TOLERANCE, end_time=100.0, config=NO_RESYNC)
     context = ringer.CreateDefaultContext()
     q = np.full(6, 0.05)
     ringer.GetInputPort("arm_state").FixValue(context, np.concatenate([q, np.zeros(6)]))
@@ -155,7 +159,8 @@ def _drive_bell_ringer(plan, positions, end_time=100.0, gain=20.0):
     (from time, ee position). Yields (t, the diagram's command, the state machine's own
     command, its status) every 10 ms."""
     diagram = MakeBellRinger(plan, BELL, B, TOLERANCE, end_time=end_time,
-                             config=BellRingerConfig(position_gain=gain))
+                             config=BellRingerConfig(position_gain=gain,
+                                                     resync_threshold=math.inf))
     ringer = diagram.GetSubsystemByName("state_machine")
     context = diagram.CreateDefaultContext()
     ringer_context = ringer.GetMyContextFromRoot(context)
@@ -199,7 +204,7 @@ def test_missed_goal_switches_to_the_state_machine_command():
 
 
 def test_an_update_that_changes_nothing_keeps_the_state():
-    ringer = BellRinger(_plan(1.0, 2.0), BELL, B, TOLERANCE, end_time=100.0)
+    ringer = BellRinger(_plan(1.0, 2.0), BELL, B, TOLERANCE, end_time=100.0, config=NO_RESYNC)
     context = ringer.CreateDefaultContext()
     ringer.GetInputPort("arm_state").FixValue(context, np.zeros(12))
     ringer.GetInputPort("ee_pose").FixValue(context, [*AWAY, 0.0, 0.0, 0.0])
@@ -266,7 +271,7 @@ def test_bell_ringer_without_a_cubic_plan_uses_its_own_command():
     q_b, q_bell = np.full(6, 0.1), np.full(6, -0.1)
     plan = _plan(1.0013, 2.0027)
     plan.swing = _polyline([q_b, np.full(6, 0.3), q_bell], 2.0)
-    diagram = MakeBellRinger(plan, BELL, B, TOLERANCE, end_time=10.0)
+    diagram = MakeBellRinger(plan, BELL, B, TOLERANCE, end_time=10.0, config=NO_RESYNC)
     assert not diagram.HasSubsystemNamed("command_switch")
     ringer = diagram.GetSubsystemByName("state_machine")
     assert ringer.NominalPlannedCommand() is None

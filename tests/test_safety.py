@@ -198,3 +198,21 @@ def test_lab2_with_a_locked_joint_stops_and_says_so(tmp_path, capsys):
     written = json.loads(json_path.read_text())
     assert written["safety_stopped"] is True
     assert written["stop_error"] > 0.1  # the line was not finished, and that is not hidden
+
+
+def test_a_command_dropout_is_ridden_out_by_re_timing_the_swing():
+    # 17 s: the dropout at 9.5 s on the way back from the first strike; the second strike
+    # comes at 15.58 s in the nominal run.
+    dropout = FaultConfig(kind="command_dropout", time=9.5, duration=0.5, hold="zero")
+    results = RunLab5(_Scenario(17.0), faults=[dropout])
+    kinds = _Kinds(results)
+    assert kinds[0] == "fault" and set(kinds[1:]) == {"resync"}
+    # Re-timed while the arm stood still, not after the dropout.
+    assert all(9.5 < event["time"] <= 10.0 for event in results["events"][1:])
+    assert "behind its plan" in results["events"][1]["detail"]
+    assert results["collisions"] == 0 and not results["safety_stopped"]
+    assert results["on_schedule"] is False
+    # The swing finished later by about the time the arm stood, and the bell was rung on.
+    assert results["strikes"] == 2
+    assert 15.584 + 0.2 < results["strike_times"][1] < 15.584 + 0.6
+    assert results["strike_errors"][1] < 5e-3

@@ -33,6 +33,11 @@ DEFAULT_RINGER_PERIOD = 0.05
 DEFAULT_POSITION_GAIN = 20.0
 # The plant step (s) a command is held over when none is given: the arm station's default.
 DEFAULT_COMMAND_HOLD = 1e-3
+# A joint this far (rad) behind its planned position makes the ringer re-time the segment: the
+# position feedback alone would ask for a catch-up speed beyond the limits (K times the lag).
+DEFAULT_RESYNC_THRESHOLD = 0.05
+# Where on the segment the arm is: the planned positions sampled this many times, then refined.
+_RESYNC_SAMPLES = 64
 
 
 @dataclass(frozen=True)
@@ -43,14 +48,23 @@ class BellRingerConfig:
     Attributes:
         period: the state machine's update period (s), positive.
         position_gain: K (1/s), the feedback on the planned joint positions, >= 0.
+        resync_threshold: when a joint is further than this behind its planned position
+            (rad), the ringer re-times the rest of the segment from the measured state;
+            positive (`math.inf` never re-times).
     """
 
     period: float = DEFAULT_RINGER_PERIOD
     position_gain: float = DEFAULT_POSITION_GAIN
+    resync_threshold: float = DEFAULT_RESYNC_THRESHOLD
 
     def __post_init__(self):
         _CheckNumber("period", self.period, positive=True)
         _CheckNumber("position_gain", self.position_gain, positive=False)
+        threshold = self.resync_threshold
+        if not (isinstance(threshold, (int, float)) and not isinstance(threshold, bool)
+                and threshold > 0 and not math.isnan(threshold)):
+            raise ValueError(f"resync_threshold must be a positive number (rad), got "
+                             f"{threshold!r}")
 
 
 @dataclass(frozen=True)
@@ -112,6 +126,7 @@ class RingerStatus:
             closest the ee came while within tolerance of that strike.
         on_schedule: every segment so far started at its planned time, so the command is the
             nominal one (`BellRinger.NominalPlannedCommand`).
+        resyncs: (time, what) of each re-timing of a segment after the arm fell behind.
     """
 
     mode: Mode = Mode.TO_B
@@ -120,6 +135,7 @@ class RingerStatus:
     armed: bool = False
     strikes: tuple = ()
     on_schedule: bool = True
+    resyncs: tuple = ()
 
     def __deepcopy__(self, memo):
         # Drake copies abstract state around every update; an immutable value can be shared.
@@ -136,7 +152,10 @@ class BellRinger(LeafSystem):
     The motion is the plan's approach (A -> B), then swings B -> bell and back, each started when
     the previous one has ended and its goal has been reached. A strike counts when the ee origin
     comes within `tolerance` of the bell centre; the next one only after the ee has been back
-    within `tolerance` of B.
+    within `tolerance` of B. When a joint falls further behind its planned position than the
+    config's `resync_threshold` (a push, a command that dropped out), the segment is re-timed
+    from the measured state: its clock set back to where on the segment the arm is, so that
+    the rest of it is the plan, later, within the plan's limits (`RingerStatus.resyncs`).
 
     Ports:
         input `ee_pose`: measured ee pose `[x, y, z, roll, pitch, yaw]` (m, rad).
@@ -242,13 +261,20 @@ class BellRinger(LeafSystem):
         distance_to_bell = _distance(p, self._bell)
         mode, segment, segment_start = status.mode, status.segment, status.segment_start
         armed = status.armed or _distance(p, self._b) <= self._tolerance
-        strikes, on_schedule = status.strikes, status.on_schedule
+        strikes, on_schedule, resyncs = status.strikes, status.on_schedule, status.resyncs
         if mode == Mode.TO_BELL and armed and distance_to_bell <= self._tolerance:
             mode, armed = Mode.STRIKE, False
             strikes = (*strikes, (now, distance_to_bell))
         elif mode == Mode.STRIKE and distance_to_bell < strikes[-1][1]:
             # Within tolerance (the strike's distance is): a closer approach to this strike.
             strikes = (*strikes[:-1], (strikes[-1][0], distance_to_bell))
+        if mode != Mode.DONE and now - segment_start < self._segment(segment).duration:
+            retimed = self._Resync(segment, segment_start, now,
+                                   self._state_port.Eval(context)[:NUM_JOINTS])
+            if retimed is not None:
+                segment_start, what = retimed
+                on_schedule = False
+                resyncs = (*resyncs, (now, what))
         if mode != Mode.DONE:
             planned_end = segment_start + self._segment(segment).duration
             if now >= planned_end and _distance(p, self._goal(segment)) <= self._tolerance:
@@ -263,13 +289,43 @@ class BellRinger(LeafSystem):
                 on_schedule = False  # the goal was not reached in time: waiting for it
         if now >= self._end_time:
             mode = Mode.DONE  # no segment starts any more
-        new = RingerStatus(mode, segment, segment_start, armed, strikes, on_schedule)
+        new = RingerStatus(mode, segment, segment_start, armed, strikes, on_schedule, resyncs)
         if new == status:
             # Most updates change nothing: say so, and Drake keeps the context (and the cached
             # velocity command) as it is.
             return EventStatus.DidNothing()
         state.get_mutable_abstract_state(self._status_index).set_value(new)
         return EventStatus.Succeeded()
+
+    def _Resync(self, index: int, segment_start: float, now: float, q: np.ndarray):
+        """(the segment's new start, what was done) when the arm is behind its plan by more than
+        the threshold, else None.
+
+        The new start puts the plan where the arm is: the time on the segment whose planned
+        position is nearest the measured one (sampled, then refined between the neighbouring
+        samples). The rest of the segment is then the plan itself, later, so within the
+        limits the plan keeps; the feedback takes up what is left off the path.
+        """
+        if math.isinf(self._config.resync_threshold):
+            return None
+        plan = self._segment(index).segment
+        elapsed = now - segment_start
+        lag = np.abs(plan.value(elapsed) - q)
+        if lag.max() <= self._config.resync_threshold:
+            return None
+        times = np.linspace(0.0, elapsed, _RESYNC_SAMPLES)
+        distances = [float(np.abs(plan.value(t) - q).max()) for t in times]
+        best = int(np.argmin(distances))
+        low, high = times[max(best - 1, 0)], times[min(best + 1, len(times) - 1)]
+        fine = np.linspace(low, high, 17)
+        where = float(min(fine, key=lambda t: float(np.abs(plan.value(t) - q).max())))
+        if elapsed - where <= self._period:
+            return None  # not behind along the path: off it, which the feedback corrects
+        joint = int(np.argmax(lag))
+        return now - where, (
+            f"segment {index}: joint {joint + 1} {lag[joint]:.3f} rad behind its plan at "
+            f"{elapsed:.3f} s into the segment; re-timed to {where:.3f} s, "
+            f"{elapsed - where:.3f} s later")
 
     def _CalcVelocityCommand(self, context: Context, output: BasicVector) -> None:
         status = self.Status(context)
