@@ -867,7 +867,8 @@ class LabSession:
             pass  # (Ctrl-C at the prompt ends the script as Enter does)
 
 
-def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv=None) -> int:
+def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv=None, *,
+                    add_options=None, run_options=None) -> int:
     """The whole `main` of a velocity lab script (Labs 2 and 4): its options plus --gain, the
     run with an optional --use controller, and the report.
 
@@ -879,6 +880,8 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
         json_keys: the results written by --json.
         make_visuals: results -> the lab's visuals (see `lab_visuals`).
         argv: the arguments (default sys.argv).
+        add_options: parser -> None, adds the lab's own options (Lab 4's --fixed-point).
+        run_options: parsed arguments -> the keyword arguments they give `run`.
     """
     from anno_drake.systems.jacobian_controller import DEFAULT_GAIN
 
@@ -887,6 +890,8 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
                         help="feedback gain on the pose error, 1/s (default %(default)s; at "
                              f"least 0, below {MaxGain():g}: K times the controller's "
                              "period must stay below 1)")
+    if add_options is not None:
+        add_options(parser)
     args = parser.parse_args(argv)
     problem = GainProblem(args.gain)
     if problem:
@@ -897,7 +902,8 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
     if isinstance(scenario, int):
         return scenario
     session = LabSession(args)
-    results = session.Run(run, gain=args.gain, scenario=scenario)
+    results = session.Run(run, gain=args.gain, scenario=scenario,
+                          **(run_options(args) if run_options is not None else {}))
     if results is None:
         return session.status
     # What the safety stop saw in the run reported (faults, a joint that stopped following).

@@ -8,7 +8,14 @@ rotation, V = [w; 0]; the controller sends qdot = J^+ (V + K * pose error) to th
 interface, K = 10/s by default, and a second run with K = 0 (the course's qdot = J^-1 [0; w])
 shows the drift without feedback. Positions are read from the simulated plant.
 
-JSON (--json FILE): {"controller_label" (which controller ran), "max_drift", "rotation_deg",
+--fixed-point X Y Z (m) turns the tool about another point, as the course lets a real-robot run
+choose: the arm starts there with the tool down (the IK solution nearest home), and the whole
+motion is checked reachable before the run (an IK solution within the joint limits every 5 ms
+along it, joint speeds within the arm's 3 rad/s); if it is not, one line names the point and the
+first time out of reach (exit status 2).
+
+JSON (--json FILE): {"controller_label" (which controller ran), "fixed_point", "max_drift",
+"rotation_deg",
 "final_orientation_error", "open_loop_max_drift" (always the built-in controller at K = 0, for
 comparison), "realism" (the realism profile's name), "seed" (its seed)} (m, degrees, rad).
 
@@ -22,11 +29,11 @@ lab4_errors.png (drift, orientation error and rotation over time).
 import sys
 
 from anno_drake.cli import RunScript, VelocityLabMain
-from anno_drake.labs.lab4_fixed_point import SEED_MAX_DRIFT, RunLab4
+from anno_drake.labs.lab4_fixed_point import FIXED_POINT, SEED_MAX_DRIFT, RunLab4
 from anno_drake.viz.table import FormatTable, OpenLoopLabel
 
-JSON_KEYS = ("controller_label", "max_drift", "rotation_deg", "final_orientation_error",
-             "open_loop_max_drift", "realism", "seed")
+JSON_KEYS = ("controller_label", "fixed_point", "max_drift", "rotation_deg",
+             "final_orientation_error", "open_loop_max_drift", "realism", "seed")
 
 
 def Report(results: dict) -> str:
@@ -40,9 +47,11 @@ def Report(results: dict) -> str:
         [OpenLoopLabel(results, "largest drift (m)"), f"{results['open_loop_max_drift']:.2e}",
          "-"],
     ]
+    point = ", ".join(f"{value:g}" for value in results["fixed_point"])
     return "\n".join([
         "Lab 4 - rotation about a fixed point (velocity control)",
         f"controller: {results['controller_label']}",
+        *([f"fixed point: ({point}) m"] if results.get("fixed_point_given") else []),
         FormatTable(["figure", "this simulation", "seed"], rows),
     ])
 
@@ -54,8 +63,20 @@ def _Visuals(results):
     return Lab4Visuals(results)
 
 
+def _AddOptions(parser) -> None:
+    parser.add_argument("--fixed-point", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                        help="the point the ee origin is held at (m; default home's, "
+                             f"{' '.join(f'{value:g}' for value in FIXED_POINT)}); the whole "
+                             "motion is checked reachable before the run")
+
+
+def _RunOptions(args) -> dict:
+    return {} if args.fixed_point is None else {"fixed_point": args.fixed_point}
+
+
 def main(argv=None) -> int:
-    return VelocityLabMain(__doc__, RunLab4, Report, JSON_KEYS, _Visuals, argv)
+    return VelocityLabMain(__doc__, RunLab4, Report, JSON_KEYS, _Visuals, argv,
+                           add_options=_AddOptions, run_options=_RunOptions)
 
 
 if __name__ == "__main__":
