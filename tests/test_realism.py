@@ -363,3 +363,79 @@ def test_lab2_under_the_vendor_servo_closed_loop_beats_open_loop():
     assert results["open_loop_stop_error"] > 5e-3  # the servo's sag, uncorrected
     assert results["stop_error"] < 2e-4
     assert results["stop_error"] < results["open_loop_stop_error"] / 50
+
+
+class _PeakTorques:
+    """Every Simulator a lab module makes reports the station's demanded torques at every step
+    (a monitor), so that a lab's own run is measured as it is."""
+
+    def __init__(self, monkeypatch, module):
+        self.peak = np.zeros(6)
+        original = module.Simulator
+
+        def make(diagram, context=None):
+            simulator = original(diagram, context) if context is not None else original(diagram)
+            station = diagram.GetSubsystemByName("station")
+            port = station.GetOutputPort("arm.torque_commanded")
+
+            def monitor(root_context):
+                tau = port.Eval(station.GetMyContextFromRoot(root_context))
+                np.maximum(self.peak, np.abs(tau), out=self.peak)
+                return EventStatus.DidNothing()
+
+            simulator.set_monitor(monitor)
+            return simulator
+
+        monkeypatch.setattr(module, "Simulator", make)
+
+
+def test_the_ideal_labs_nominal_runs_stay_within_the_effort_limits(monkeypatch):
+    # The servo's demand, before the actuators saturate it, at every step of each lab's own
+    # nominal run: the ideal profile never needs the saturation (so its figures are unchanged
+    # by it).
+    from anno_drake.labs import lab1_kinematics, lab3_trajectory, velocity
+    from anno_drake.labs.lab2_velocity import HOME, MakeLab2Diagram
+    from anno_drake.labs.lab4_fixed_point import MakeLab4Diagram
+
+    peaks = {}
+    tracker = _PeakTorques(monkeypatch, lab1_kinematics)
+    lab1_kinematics.RunLab1()
+    peaks["lab1"] = tracker.peak
+    tracker = _PeakTorques(monkeypatch, lab3_trajectory)
+    lab3_trajectory.RunLab3()
+    peaks["lab3"] = tracker.peak
+    # Labs 2 and 4: their closed-loop runs (the open-loop ones command less).
+    for name, make in (("lab2", MakeLab2Diagram), ("lab4", MakeLab4Diagram)):
+        tracker = _PeakTorques(monkeypatch, velocity)
+        lab = make()
+        velocity.SimulateVelocityLab(lab, HOME, lab.reference.end_time + 0.5)
+        peaks[name] = tracker.peak
+    for name, peak in peaks.items():
+        assert np.all(peak < SDF_EFFORT_LIMITS), (name, peak)
+        assert np.max(peak) > 0.5, name  # the monitor did read the servo
+
+
+def test_the_ideal_lab5_stays_within_the_effort_limits(monkeypatch):
+    from anno_drake.bell.scenario import LoadLab5Scenario
+    from anno_drake.labs import lab5_bell
+
+    tracker = _PeakTorques(monkeypatch, lab5_bell)
+    # 20 s instead of 100: the approach, two swings and a return, each segment of the periodic
+    # motion once (the later cycles repeat them).
+    results = lab5_bell.RunLab5(LoadLab5Scenario(), duration=20.0)
+    assert results["strikes"] == 2
+    assert np.all(tracker.peak < SDF_EFFORT_LIMITS), tracker.peak
+    assert np.max(tracker.peak) > 0.5
+
+
+def test_a_lab_under_noisy_gives_the_same_figures_from_the_same_seed():
+    from anno_drake.labs.lab3_trajectory import RunLab3
+
+    keys = ("waypoints", "max_joint_tracking_error", "max_velocity_ratio",
+            "max_acceleration_ratio", "realism", "seed")
+    first, again = (RunLab3(scenario=_Scenario("noisy", seed=4)) for _ in range(2))
+    assert (first["realism"], first["seed"]) == ("noisy", 4)
+    for key in keys:
+        assert repr(first[key]) == repr(again[key]), key
+    # The noise is there: the arm tracks its plan far worse than the ideal's 1e-8 rad.
+    assert first["max_joint_tracking_error"] > 1e-4
