@@ -7,7 +7,9 @@ and computing the figures are not counted), and the real-time factor, their rati
 also the planning time, measured on its own: `PlanBellRinging` of the default scene with the
 geometry it plans in, wall and process CPU seconds (the CPU figure is the one that carries over
 on a shared machine). The median of several runs.
-Lab 5 is measured at its own plant step (2 ms) and, as "lab5_1ms", at the other labs' 1 ms.
+Lab 5 is measured at its own plant step (2 ms) and, as "lab5_1ms", at the other labs' 1 ms;
+and, as "lab5_course", "lab5_servo" and "lab5_noisy", under those realism profiles
+(models/realism/), each real-time factor also given as a fraction of the ideal Lab 5's.
 
 For scale on a machine whose speed varies, two references without any lab: the arm's plant
 alone with the plant's own PD servos (SAP, 1 ms, no Python in the loop: what the issue's
@@ -19,12 +21,14 @@ import statistics
 import time
 
 import numpy as np
+import yaml
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from anno_drake.arm.realism import ProfilePath
 from anno_drake.arm.station import (
     AddAnnoArm,
     ApplyArmCollisionFilters,
@@ -88,6 +92,20 @@ LABS = {
     "lab5_1ms": (lambda progress: RunLab5(LoadLab5Scenario(SCENARIOS_DIR / "lab5_one_ms.yaml"),
                                           progress=progress), 1e-3),
 }
+REALISM_PROFILES = ("course", "servo", "noisy")
+
+
+def _Lab5Under(profile: str):
+    def run(progress):
+        text = ProfilePath(profile).read_text()
+        overrides = [yaml.safe_dump({"realism": yaml.safe_load(text)})]
+        return RunLab5(LoadLab5Scenario(overrides=overrides), progress=progress)
+
+    return run
+
+
+LABS.update({f"lab5_{profile}": (_Lab5Under(profile), LAB5_TIME_STEP)
+             for profile in REALISM_PROFILES})
 
 
 def MeasureLab(name: str) -> dict:
@@ -204,6 +222,18 @@ def Rows(figures: dict) -> list[list[str]]:
             for name, lab in figures.items()]
 
 
+def RealismCostLines(figures: dict) -> list[str]:
+    """One line per realism profile measured beside the ideal Lab 5: its real-time factor as a
+    fraction of the ideal's."""
+    if "lab5" not in figures:
+        return []
+    ideal = figures["lab5"]["rtf"]
+    return [f"Lab 5 under {profile}: real-time factor {figures[name]['rtf']:.1f}, "
+            f"{figures[name]['rtf'] / ideal:.2f} of the ideal's {ideal:.1f}"
+            for profile in REALISM_PROFILES
+            if (name := f"lab5_{profile}") in figures]
+
+
 HEADER = ["lab", "step (ms)", "simulated (s)", "wall (s)", "real-time factor",
           "planning (s)"]
 
@@ -218,7 +248,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.runs < 1:
         parser.error("--runs must be at least 1")
-    print(FormatTable(HEADER, Rows(Measure(args.runs, args.labs))))
+    figures = Measure(args.runs, args.labs)
+    print(FormatTable(HEADER, Rows(figures)))
+    for line in RealismCostLines(figures):
+        print(line)
     print(FormatTable(REFERENCE_HEADER, ReferenceRows(MeasureReferences(args.runs))))
 
 
