@@ -22,6 +22,7 @@ STATION_OUTPUTS = [
     ("arm.desired_state", 12),
     ("arm.torque_commanded", 6),
     ("arm.torque_measured", 6),
+    ("arm.state_true", 12),
     ("body_poses", ABSTRACT),
     ("query_object", ABSTRACT),
 ]

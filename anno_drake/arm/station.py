@@ -23,7 +23,7 @@ Drake's hardware drivers name theirs; in order:
 |---|---|---|---|
 | `arm.position` or `arm.velocity` | input | 6 | the command of the chosen interface |
 | `arm.applied_spatial_force` | input | abstract | external wrenches on bodies (optional) |
-| `arm.state_estimated` | output | 12 | [q; v], read from the plant |
+| `arm.state_estimated` | output | 12 | [q; v] as measured (the plant's, or the encoder's) |
 | `arm.position_measured` | output | 6 | q |
 | `arm.velocity_estimated` | output | 6 | v |
 | `arm.ee_pose_measured` | output | 6 | the ee pose from the plant, `[x, y, z, roll, pitch, yaw]` |
@@ -32,6 +32,7 @@ Drake's hardware drivers name theirs; in order:
 | `arm.desired_state` | output | 12 | the reference position and the last step's command |
 | `arm.torque_commanded` | output | 6 | the torques the servo asks for, before the effort limits |
 | `arm.torque_measured` | output | 6 | the actuators' torques, within their effort limits |
+| `arm.state_true` | output | 12 | the plant's own [q; v], what the labs' figures measure |
 | `body_poses` | output | abstract | the plant's body poses |
 | `query_object` | output | abstract | SceneGraph's query object |
 
@@ -528,7 +529,7 @@ def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
     builder.ExportInput(plant.get_applied_spatial_force_input_port(),
                         "arm.applied_spatial_force")
 
-    state = plant.get_state_output_port(arm)
+    true_state = state = plant.get_state_output_port(arm)
     if realism.has_encoder():
         encoder = builder.AddNamedSystem("encoder", Encoder(realism, time_step))
         builder.Connect(state, encoder.get_input_port())
@@ -555,6 +556,7 @@ def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
     builder.ExportOutput(desired_state, "arm.desired_state")
     builder.ExportOutput(servo.GetOutputPort("torque_commanded"), "arm.torque_commanded")
     builder.ExportOutput(plant.get_net_actuation_output_port(arm), "arm.torque_measured")
+    builder.ExportOutput(true_state, "arm.state_true")
 
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")

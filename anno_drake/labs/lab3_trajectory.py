@@ -171,7 +171,7 @@ def MakeLab3Diagram(trajectory: QuinticTrajectory | None = None, source: System 
         builder.Connect(source.GetOutputPort("acceleration"), mux.get_input_port(2))
     builder.Connect(mux.get_output_port(), follower.get_input_port())
     builder.Connect(follower.get_output_port(), station.GetInputPort("arm.velocity"))
-    state_logger = LogPeriodically(station.GetOutputPort("arm.state_estimated"), builder,
+    state_logger = LogPeriodically(station.GetOutputPort("arm.state_true"), builder,
                                    LOG_PERIOD)
     state_logger.set_name("log_state")
     # The role's own output, so that plots and figures say what it planned.

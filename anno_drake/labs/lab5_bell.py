@@ -143,7 +143,7 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     )
     builder.Connect(station.GetOutputPort("query_object"), monitor.GetInputPort("query_object"))
     # The state is logged at every plant step.
-    state_logger = LogPeriodically(station.GetOutputPort("arm.state_estimated"), builder,
+    state_logger = LogPeriodically(station.GetOutputPort("arm.state_true"), builder,
                                    time_step)
     state_logger.set_name("log_state")
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)

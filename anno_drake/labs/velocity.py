@@ -118,7 +118,7 @@ def MakeVelocityControlDiagram(
     # equals fk to 1e-15 m, tests/test_arm.py), computed after the run instead of a sensor read
     # at every step.
     loggers = {
-        "state": LogPeriodically(station.GetOutputPort("arm.state_estimated"), builder,
+        "state": LogPeriodically(station.GetOutputPort("arm.state_true"), builder,
                                  LOG_PERIOD),
         "velocity_commanded": LogPeriodically(
             station.GetOutputPort("arm.velocity_commanded"), builder, LOG_PERIOD
