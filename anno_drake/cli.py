@@ -14,7 +14,7 @@ Every lab script takes the same options, from `MakeLabArgumentParser`:
   `dot`; see `anno_drake.viz.diagram_graph`);
 - `--use ROLE=module:Name` or `--use ROLE=path/to/file.py:Name`: run the lab with your own
   system for one of its roles (see `anno_drake.harness.roles`), measured and reported as usual;
-- in the labs whose motion is one command stream (2, 3 and 4), `--export-velocity FILE.csv`
+- in the labs whose motion is one command stream (2 to 5), `--export-velocity FILE.csv`
   and `--export-trajectory FILE.json`: what the arm was commanded, for the real arm's
   velocity topic and trajectory controller, at `--export-rate HZ` (default 300); and
   `--replay FILE` plays such a file back in place of the lab's role (see
@@ -118,6 +118,9 @@ def _AddViewingOptions(parser: argparse.ArgumentParser) -> None:
                             "FILE (.svg, .png or .pdf); needs Graphviz's dot (Debian package "
                             "graphviz)")
 
+
+# A joint slower than this (rad/s) at the end of a run counts as at rest, for the exports.
+AT_REST_SPEED = 1e-6
 
 # A live view plays at real time unless --realtime says otherwise.
 DEFAULT_REALTIME_RATE = 1.0
@@ -818,6 +821,12 @@ class LabSession:
             self._Print(f"export: {path} ({what}, {rate:g} Hz, "
                         f"{int(commanded.duration * rate + 1e-9) + 1} samples over "
                         f"{commanded.duration:g} s)")
+        moving = commanded.EndSpeeds()
+        if moving.max() > AT_REST_SPEED:
+            joint = int(moving.argmax())
+            self._Print(f"note: the arm was still moving when the run ended (joint {joint + 1} "
+                        f"at {moving[joint]:.3g} rad/s): the velocity stream's last row stops "
+                        "it at once, the trajectory's last point keeps that speed", always=True)
 
     def _WriteDiagramGraph(self) -> bool:
         """Draws --diagram; False (the reason printed in one line) when dot failed."""

@@ -140,7 +140,8 @@ def _Visuals(results, scenario):
 
 
 def main(argv=None) -> int:
-    parser = MakeLabArgumentParser(__doc__, roles=("bell_ringer",), duration=True)
+    parser = MakeLabArgumentParser(__doc__, roles=("bell_ringer",), duration=True,
+                                   exports=True)
     args = parser.parse_args(argv)
     scenario = LoadScenario(parser, args, LoadLab5Scenario)
     if isinstance(scenario, int):

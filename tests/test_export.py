@@ -94,7 +94,11 @@ def test_joint_trajectory_json_is_shaped_like_the_ros_message(tmp_path, smooth_m
                                atol=q_max * w**3 * H**2 * (1 / 6 + 1 / 8) + 1e-12)
     np.testing.assert_allclose(a[1:-1], (amplitude * w**2 * np.cos(w * t))[1:-1],
                                atol=q_max * w**4 * H**2 * (1 / 3 + 1 / 8) + 1e-9)
-    assert np.all(v[[0, -1]] == 0.0) and np.all(a[[0, -1]] == 0.0)
+    # At the two ends the differences are one-sided, second order: v is zero there (this
+    # motion is at rest) to h^2 times the third derivative, a off by a few h times the fourth.
+    np.testing.assert_allclose(v[[0, -1]], 0.0, atol=q_max * w**3 * H**2 + 1e-12)
+    np.testing.assert_allclose(a[[0, -1]], (amplitude * w**2 * np.cos(w * t))[[0, -1]],
+                               atol=4 * q_max * w**4 * H)
 
 
 def test_replays_reproduce_closed_forms():
@@ -296,3 +300,38 @@ def test_lab3_script_exports_and_replays(tmp_path, capsys, lab3_original):
     tolerance = _Lever(lab3_original["q"]) * np.sqrt(6) * bound
     for original, again in zip(lab3_original["waypoints"], replayed["waypoints"]):
         assert again["error"] == pytest.approx(original["error"], abs=tolerance)
+
+
+@pytest.fixture(scope="module")
+def lab5_original():
+    from anno_drake.bell.scenario import LoadLab5Scenario
+    from anno_drake.labs.lab5_bell import RunLab5
+
+    # 10 s instead of 100: the approach and the first strike (at about 8 s), the part of
+    # the run every later swing repeats.
+    scenario = LoadLab5Scenario()
+    return scenario, RunLab5(scenario, duration=10.0)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".json"])
+def test_lab5_replayed_rings_the_same(tmp_path, lab5_original, suffix):
+    from anno_drake.labs.lab5_bell import RunLab5
+
+    scenario, original = lab5_original
+    path = tmp_path / f"lab5{suffix}"
+    commanded = original["commanded"]
+    ExportCommanded(commanded, **{"velocity_csv" if suffix == ".csv" else "trajectory_json":
+                                  path})
+    replayed = RunLab5(scenario, duration=10.0, ringer=MakeReplay(path, "bell_ringer",
+                                                                  time_step=2e-3))
+    assert original["strikes"] == replayed["strikes"] == 1
+    # Lab 5's plant steps at 2 ms: the stream's bound with h = 2 ms.
+    second = np.diff(commanded.positions, 2, axis=0) / np.diff(commanded.times)[0]**2
+    bound = float(np.abs(second).max()) * (T**2 + 2 * 2e-3**2) / 8
+    difference = np.abs(replayed["commanded"].positions - commanded.positions).max()
+    assert difference <= bound
+    tolerance = _Lever(np.asarray(commanded.positions)) * np.sqrt(6) * bound
+    assert replayed["strike_errors"][0] == pytest.approx(original["strike_errors"][0],
+                                                         abs=tolerance)
+    assert replayed["min_clearance"] == pytest.approx(original["min_clearance"], abs=tolerance)
+    assert replayed["collisions"] == 0

@@ -21,10 +21,11 @@ velocity longer than the simulation did (the position between rows then differs 
 a T^2 / 8 for a joint accelerating at a, T = 1 / rate).
 
 Replays play a file back into a lab in place of its role: `VelocityStreamReplay` (a CSV, as
-the controller of Labs 2 and 4 or the trajectory of Lab 3) and `JointTrajectoryReplay` (a JSON,
-as the same roles). Both turn the file into a position function of time, the CSV's integral
-or the JSON's quintic through each pair of points, and send each plant step the mean velocity
-that takes the reference from one step's position to the next's.
+the controller of Labs 2 and 4, the trajectory of Lab 3 or the bell ringer of Lab 5) and
+`JointTrajectoryReplay` (a JSON, as the same roles). Both turn the file into a position
+function of time, the CSV's integral or the JSON's quintic through each pair of points, and
+send each plant step the mean velocity that takes the reference from one step's position to
+the next's.
 """
 
 import csv
@@ -73,6 +74,11 @@ class CommandedMotion:
     def duration(self) -> float:
         """The last logged time (s)."""
         return float(self.times[-1])
+
+    def EndSpeeds(self) -> np.ndarray:
+        """The joint speeds over the last step (6,), rad/s: zero when the run ended at rest."""
+        return np.abs(self.positions[-1] - self.positions[-2]) / (self.times[-1]
+                                                                  - self.times[-2])
 
     def PositionAt(self, times) -> np.ndarray:
         """The reference at `times` (M,), (M, 6): linear between steps, exact for a command
@@ -156,11 +162,9 @@ def JointTrajectoryPoints(commanded: CommandedMotion, rate: float = COURSE_COMMA
     if len(commanded.times) < 3:
         raise ExportError("the run logged fewer than 3 plant steps: nothing to differentiate")
     steps, positions = commanded.times, commanded.positions
-    velocity = np.gradient(positions, steps, axis=0)
-    acceleration = np.gradient(velocity, steps, axis=0)
-    # At rest at the start and the end: a one-sided difference there would invent motion.
-    velocity[0] = velocity[-1] = 0.0
-    acceleration[0] = acceleration[-1] = 0.0
+    # (second-order one-sided differences at the two ends: a run cut short ends in motion)
+    velocity = np.gradient(positions, steps, axis=0, edge_order=2)
+    acceleration = np.gradient(velocity, steps, axis=0, edge_order=2)
     # Between steps the positions are read on the cubic through the two steps' positions and
     # velocities: the reference's own straight line between steps is off the smooth motion by
     # up to a h^2 / 8, and a point that far off the velocities beside it would make the
@@ -350,7 +354,8 @@ def ReadJointTrajectoryJson(path):
 
 class _ReplayBase(LeafSystem):
     """A replay's ports: the role's inputs (unused: a replay plays what was commanded) and its
-    velocity output, the mean velocity of the position function over the coming plant step."""
+    velocity output, the mean velocity of the position function over the coming plant step
+    (for the controller and the bell ringer; the trajectory role's state holds it)."""
 
     def __init__(self, role: str, time_step: float, label: str):
         super().__init__()
@@ -364,12 +369,17 @@ class _ReplayBase(LeafSystem):
             self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
             self.DeclareVectorOutputPort("velocity_command", NUM_JOINTS, self._CalcVelocity,
                                          prerequisites_of_calc={self.time_ticket()})
+        elif role == "bell_ringer":
+            self.DeclareVectorInputPort("ee_pose", 6)
+            self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
+            self.DeclareVectorOutputPort("velocity_command", NUM_JOINTS, self._CalcVelocity,
+                                         prerequisites_of_calc={self.time_ticket()})
         elif role == "trajectory":
             self.DeclareVectorOutputPort("state", 2 * NUM_JOINTS, self._CalcState,
                                          prerequisites_of_calc={self.time_ticket()})
         else:
-            raise ExportError(f"a replay plays the controller or the trajectory role, not "
-                              f"{role!r}")
+            raise ExportError(f"a replay plays the controller, the trajectory or the "
+                              f"bell_ringer role, not {role!r}")
         self.set_name(label)
 
     def PositionAt(self, time: float) -> np.ndarray:
@@ -401,7 +411,8 @@ class VelocityStreamReplay(_ReplayBase):
         velocities: (K, 6) the rows' joint velocities (rad/s).
         start: the joint positions at t = 0 (rad), which the stream's integral starts from;
             needed for the trajectory role, whose `state` holds positions.
-        role: "controller" (inputs V_WE_desired, arm_state; output velocity_command) or
+        role: "controller" (inputs V_WE_desired, arm_state; output velocity_command),
+            "bell_ringer" (inputs ee_pose, arm_state; output velocity_command) or
             "trajectory" (output state: the integral and the mean velocity).
         time_step: the plant step over which each command is held (s).
         label: the system's name, which the lab's report shows.
@@ -441,7 +452,8 @@ class JointTrajectoryReplay(_ReplayBase):
 
     Args:
         times, positions, velocities, accelerations: the points, (K,) and (K, 6).
-        role: "controller" (inputs V_WE_desired, arm_state; output velocity_command) or
+        role: "controller" (inputs V_WE_desired, arm_state; output velocity_command),
+            "bell_ringer" (inputs ee_pose, arm_state; output velocity_command) or
             "trajectory" (outputs state and acceleration, the quintic's).
         time_step: the plant step over which each command is held (s).
         label: the system's name, which the lab's report shows.
@@ -509,7 +521,7 @@ def MakeReplay(path, role: str, *, start=None, time_step: float = DEFAULT_TIME_S
 
     Args:
         path: a velocity CSV or a joint trajectory JSON.
-        role: "controller" or "trajectory".
+        role: "controller", "trajectory" or "bell_ringer".
         start: the positions a CSV's integral starts from (the trajectory role needs them).
         time_step: the plant's step (s).
 
@@ -533,7 +545,8 @@ def ReplayFactory(path, role: str, time_step: float = DEFAULT_TIME_STEP):
     """A factory for a lab's role (see `anno_drake.harness.roles`) that replays a file.
 
     The file is read here, so that a bad one is refused before anything is built; the
-    factory takes the trajectory role's `q_points` for where a velocity stream starts.
+    factory takes the trajectory role's `q_points` for where a velocity stream starts, and the
+    bell ringer's `command_hold` for the plant's step.
 
     Raises:
         ExportError: for a file that cannot be replayed (the message names it).
@@ -547,12 +560,13 @@ def ReplayFactory(path, role: str, time_step: float = DEFAULT_TIME_STEP):
         MakeReplay(path, role)  # (raises the one-line error for any other kind)
     label = f"replay of {Path(path).name}"
 
-    def factory(q_points=None):
+    def factory(q_points=None, command_hold=None):
+        step = time_step if command_hold is None else command_hold
         if suffix == ".csv":
             start = None if q_points is None else np.asarray(q_points)[0]
-            return VelocityStreamReplay(times, velocities, start, role=role,
-                                        time_step=time_step, label=label)
-        return JointTrajectoryReplay(*points, role=role, time_step=time_step, label=label)
+            return VelocityStreamReplay(times, velocities, start, role=role, time_step=step,
+                                        label=label)
+        return JointTrajectoryReplay(*points, role=role, time_step=step, label=label)
 
     factory.__qualname__ = factory.__name__ = label
     return factory

@@ -40,6 +40,7 @@ from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement
 from anno_drake.harness.watch import AdvanceWatched, CommandWatch
+from anno_drake.labs.export import CommandedFromLog, LogCommanded
 
 # SPEC.md: the seed's and the other report's strike counts, and the default scene's bound (each
 # run compares itself with its own scene's, `ScenarioStrikeBound`; this one is for the
@@ -63,6 +64,7 @@ class Lab5Diagram:
     watches: list
     safety: SafetySupervisor | None = None
     fault_ports: FaultPorts | None = None
+    commanded_logger: object = None
 
 
 def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshcat=None,
@@ -153,10 +155,12 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     command_logger.set_name("log_bell_ringer_velocity_command")
     watches = [CommandWatch("bell_ringer", "velocity_command", command_logger, -limit, limit,
                             "the arm's velocity limit")]
+    # What the arm was commanded, at every step, for the exports to the real arm.
+    commanded_logger = LogCommanded(builder, station, time_step)
     diagram = builder.Build()
     diagram.set_name("lab5")
     return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger, watches,
-                       safety_stop.supervisor, fault_ports)
+                       safety_stop.supervisor, fault_ports, commanded_logger)
 
 
 def MonitorRange(scenario: Lab5Scenario) -> float:
@@ -355,6 +359,8 @@ def RunLab5(scenario: Lab5Scenario, duration: float | None = None, ringer=None, 
         # collisions ({time, kind, detail}, in order of time; none in a nominal run).
         "events": events,
         "safety_stopped": any(event["kind"] in STOP_KINDS for event in events),
+        # The station's reference at every step, for `anno_drake.labs.export`.
+        "commanded": CommandedFromLog(lab.commanded_logger.FindLog(context)),
         "simulation_wall_time": simulation_time,
         "duration": duration,
         "time_step": time_step,
