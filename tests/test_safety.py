@@ -18,7 +18,7 @@ from anno_drake.arm.faults import FaultConfig
 from anno_drake.arm.scenario import LoadLabScenario
 from anno_drake.bell.safety import EVENT_KINDS, SafetyConfig
 from anno_drake.bell.scenario import LoadLab5Scenario
-from anno_drake.cli import EXIT_COLLIDED, EXIT_SAFETY_STOP, RunStatus
+from anno_drake.cli import EXIT_COLLIDED, EXIT_SAFETY_STOP, RealismOverride, RunStatus
 from anno_drake.labs.lab2_velocity import RunLab2
 from anno_drake.labs.lab5_bell import RunLab5
 
@@ -216,3 +216,21 @@ def test_a_command_dropout_is_ridden_out_by_re_timing_the_swing():
     assert results["strikes"] == 2
     assert 15.584 + 0.2 < results["strike_times"][1] < 15.584 + 0.6
     assert results["strike_errors"][1] < 5e-3
+
+
+def test_under_the_noisy_profile_a_push_during_a_swing_is_ridden_out():
+    # 10 s: the push at 6 s, halfway through the first swing to the bell (the approach ends
+    # at 4.3 s); the strike, at 8.04 s without it, comes after it. Soft PID servos, encoder
+    # noise, a late and slow command: the ringer's feedback and the fault check's patience
+    # follow the servos.
+    push = FaultConfig(kind="push", link="link6", time=6.0, duration=0.1, force=[0.0, 10.0, 0.0])
+    scenario = LoadLab5Scenario(data="{duration: 10}", overrides=[RealismOverride("noisy")])
+    results = RunLab5(scenario, faults=[push])
+    # The push throws the soft servos behind their plan: the ringer re-times the swing.
+    kinds = _Kinds(results)
+    assert kinds[0] == "fault" and set(kinds[1:]) <= {"resync"}
+    assert results["collisions"] == 0 and not results["safety_stopped"]
+    assert results["strikes"] == 1
+    assert 8.04 < results["strike_times"][0] < 9.5
+    assert results["strike_errors"][0] < 5e-3
+    assert results["min_clearance"] > 0.01

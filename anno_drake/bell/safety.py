@@ -43,7 +43,12 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import PortSwitch
 
 from anno_drake.arm.limits import NUM_JOINTS
-from anno_drake.arm.station import DEFAULT_COMMAND_ACCELERATION_LIMIT
+from anno_drake.arm.station import (
+    DEFAULT_COMMAND_ACCELERATION_LIMIT,
+    DEFAULT_DAMPING_RATIO,
+    DEFAULT_SERVO_FREQUENCY,
+    MakeArmControlPlant,
+)
 from anno_drake.bell.monitor import ArmFirst, GeometryLabel
 
 # Checks every 20 ms: a stop from the arm's top speed (3 rad/s) at its deceleration takes 50 ms,
@@ -103,6 +108,38 @@ class SafetyConfig:
                 raise ValueError(f"safety.{name} must be a positive number, got {value!r}")
         if not isinstance(self.enabled, bool):
             raise ValueError(f"safety.enabled must be true or false, got {self.enabled!r}")
+
+
+def ServoDampingRate(realism, q) -> float:
+    """How fast (1/s) the arm's servos damp a joint's motion, the slowest joint's.
+
+    The ideal station's computed torque: zeta omega. A PID servo on effort: kd_j / (2 M_jj),
+    its derivative gain over twice the joint's inertia (the nominal model's, at q).
+
+    Args:
+        realism: the scenario's `RealismConfig` (None: the ideal station).
+        q: the arm's pose (rad).
+    """
+    if realism is None or realism.servo != "pid":
+        return DEFAULT_DAMPING_RATIO * DEFAULT_SERVO_FREQUENCY
+    plant = MakeArmControlPlant()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(q, dtype=float))
+    inertia = np.diag(plant.CalcMassMatrix(context))
+    return float(np.min(np.asarray(realism.pid.kd, dtype=float) / (2.0 * inertia)))
+
+
+def SafetyConfigFor(realism, q) -> SafetyConfig:
+    """The default settings for the arm's servos: a joint must stay off its speed for longer
+    than its servo takes to settle after a push (four damping times) before it counts as
+    stuck, and never less than `DEFAULT_FAULT_TIME`.
+
+    Args:
+        realism: the scenario's `RealismConfig` (None: the ideal station).
+        q: the arm's start pose (rad).
+    """
+    settle = 4.0 / ServoDampingRate(realism, q)
+    return SafetyConfig(fault_time=max(DEFAULT_FAULT_TIME, settle))
 
 
 @dataclass(frozen=True)

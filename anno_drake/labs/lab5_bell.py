@@ -28,12 +28,30 @@ from anno_drake.arm.faults import (
 from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.realism import RealismResults
-from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+from anno_drake.arm.station import (
+    DEFAULT_DAMPING_RATIO,
+    DEFAULT_SERVO_FREQUENCY,
+    MakeArmStation,
+    SetArmPositions,
+    StationConfig,
+)
 from anno_drake.bell.config import Lab5Scenario
 from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
 from anno_drake.bell.planner import AlignPlanToSteps, BellPlan, PlanBellRinging
-from anno_drake.bell.ringer import BellRinger, MakeBellRinger
-from anno_drake.bell.safety import STOP_KINDS, AddSafetyStop, SafetyConfig, SafetySupervisor
+from anno_drake.bell.ringer import (
+    DEFAULT_POSITION_GAIN,
+    BellRinger,
+    BellRingerConfig,
+    MakeBellRinger,
+)
+from anno_drake.bell.safety import (
+    STOP_KINDS,
+    AddSafetyStop,
+    SafetyConfig,
+    SafetyConfigFor,
+    SafetySupervisor,
+    ServoDampingRate,
+)
 from anno_drake.bell.scenario import MAX_DURATION, ScenarioStrikeBound
 from anno_drake.bell.scene import AddLab5Scene, MakeLab5Geometry
 from anno_drake.harness.logs import LogPeriodically
@@ -82,7 +100,7 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
             `anno_drake.harness.roles`: inputs `ee_pose` (6), `arm_state` (12); output
             `velocity_command` (6). Default `MakeBellRinger`'s. The lab counts strikes itself.
         faults: the run's faults (`FaultConfig`s); default the scenario's realism profile's.
-        safety: the safety stop's settings; default `SafetyConfig()`.
+        safety: the safety stop's settings; default `SafetyConfigFor` the scenario's servos.
         geometry: the scene's `Lab5Geometry` for the safety stop's clearance check; default a
             new one (`MakeLab5Geometry`).
 
@@ -113,6 +131,7 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
         role = MakeBellRinger(
             plan, scenario.bell.center, scenario.waypoint_b, scenario.strike_tolerance,
             end_time=duration, command_hold=station.GetSubsystemByName("plant").time_step(),
+            config=BellRingerConfig(position_gain=RingerPositionGain(scenario, plan.targets["A"])),
         )
     else:
         role = BuildReplacement(
@@ -132,7 +151,9 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     builder.Connect(fault_ports.state, role.GetInputPort("arm_state"))
     # The safety stop sees the arm as the ringer does.
     safety_stop = AddSafetyStop(
-        builder, SafetyConfig() if safety is None else safety, fault_ports.state,
+        builder,
+        SafetyConfigFor(scenario.realism, plan.targets["A"]) if safety is None else safety,
+        fault_ports.state,
         station.GetOutputPort("arm.desired_state"),
         geometry if geometry is not None else MakeLab5Geometry(scenario),
         scenario.clearance_margin)
@@ -161,6 +182,23 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     diagram.set_name("lab5")
     return Lab5Diagram(diagram, station, ringer, monitor, plan, scenario, state_logger, watches,
                        safety_stop.supervisor, fault_ports, commanded_logger)
+
+
+def RingerPositionGain(scenario: Lab5Scenario, q) -> float:
+    """The built-in ringer's position feedback K (1/s) for the scenario's servos.
+
+    The ringer's feedback is a loop around the servos' own, and stays stable only well below
+    the rate at which the servos damp a joint's motion (`ServoDampingRate`): for the ideal
+    station's computed torque that is 150 1/s, and K = 20 1/s. For slower servos K keeps the
+    same ratio to their rate, never above 20.
+
+    Args:
+        scenario: the scenario, whose `realism` says which servos the arm has.
+        q: the start pose (rad).
+    """
+    rate = ServoDampingRate(getattr(scenario, "realism", None), q)
+    ideal_rate = DEFAULT_DAMPING_RATIO * DEFAULT_SERVO_FREQUENCY
+    return min(DEFAULT_POSITION_GAIN, DEFAULT_POSITION_GAIN * rate / ideal_rate)
 
 
 def MonitorRange(scenario: Lab5Scenario) -> float:
@@ -255,10 +293,14 @@ def _Events(lab: Lab5Diagram, context, monitor, duration: float) -> list[dict]:
     if lab.safety is not None:
         status = lab.safety.Status(lab.safety.GetMyContextFromRoot(context))
         events += [event.AsDict() for event in status.events]
+    stops = [event["time"] for event in events if event["kind"] in STOP_KINDS]
     if isinstance(lab.ringer, BellRinger):
         ringer_status = lab.ringer.Status(lab.ringer.GetMyContextFromRoot(context))
+        # (after a stop the ringer's command no longer reaches the arm: its re-timings then
+        # are of nothing)
         events += [{"time": t, "kind": "resync", "detail": detail}
-                   for t, detail in getattr(ringer_status, "resyncs", ())]
+                   for t, detail in getattr(ringer_status, "resyncs", ())
+                   if not stops or t < stops[0]]
     events += [{"time": pair.first_time, "kind": "collision",
                 "detail": f"{' - '.join(pair.names)}: in penetration, deepest "
                           f"{pair.max_depth:.4f} m over {pair.samples} samples"}

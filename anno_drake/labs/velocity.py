@@ -26,7 +26,13 @@ from anno_drake.arm.kinematics import fk_batch
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.scenario import LabScenario
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.bell.safety import STOP_KINDS, AddSafetyStop, SafetyConfig, SafetySupervisor
+from anno_drake.bell.safety import (
+    STOP_KINDS,
+    AddSafetyStop,
+    SafetyConfig,
+    SafetyConfigFor,
+    SafetySupervisor,
+)
 from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement, ReplacementLabel
@@ -84,8 +90,8 @@ def MakeVelocityControlDiagram(
         name: the diagram's name.
         scenario: the plant's and simulator's configs (default `LabScenario()`); its
             realism profile's faults are injected.
-        safety: the safety stop's settings (default `SafetyConfig()`; it only watches for joint
-            faults here, there being no scene).
+        safety: the safety stop's settings (default `SafetyConfigFor` the scenario's servos;
+            it only watches for joint faults here, there being no scene).
 
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
@@ -110,8 +116,11 @@ def MakeVelocityControlDiagram(
         builder.Connect(source.GetOutputPort("X_WE"), controller.GetInputPort("X_WE_desired"))
     fault_ports = AddFaults(builder, station, ScenarioFaults(scenario))
     builder.Connect(fault_ports.state, controller.GetInputPort("arm_state"))
-    safety_stop = AddSafetyStop(builder, SafetyConfig() if safety is None else safety,
-                                fault_ports.state, station.GetOutputPort("arm.desired_state"))
+    if safety is None:
+        # (the labs start at home)
+        safety = SafetyConfigFor(scenario.realism, np.zeros(NUM_JOINTS))
+    safety_stop = AddSafetyStop(builder, safety, fault_ports.state,
+                                station.GetOutputPort("arm.desired_state"))
     builder.Connect(controller.GetOutputPort("velocity_command"), safety_stop.command)
     builder.Connect(safety_stop.output, fault_ports.command)
     # The ee path is not logged: it is fk of the logged joint positions (the plant's ee pose
