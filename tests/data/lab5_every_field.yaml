@@ -20,6 +20,30 @@ limits:
   velocity: [0.75, 0.65, 0.75, 0.9, 0.9, 0.9]
   acceleration: [0.33, 0.25, 0.33, 0.4, 0.4, 0.4]
 monitor_period: 0.005
+realism:
+  profile: every_field
+  servo: pid
+  control_rate: 500.0
+  command_rate: 250.0
+  command_jitter: 0.001
+  command_delay_steps: 2
+  pid:
+    kp: [150.0, 150.0, 150.0, 120.0, 120.0, 120.0]
+    ki: [2.0, 2.0, 2.0, 2.0, 2.0, 2.0]
+    kd: [1.5, 1.5, 1.5, 1.2, 1.2, 1.2]
+    integral_clamp: [2.0, 2.0, 2.0, 1.0, 1.0, 1.0]
+  encoder_resolution: 0.0005
+  position_noise: 0.0001
+  velocity_noise: 0.005
+  payload_mass: 0.1
+  mass_scale: 1.1
+  viscous_friction: [0.01, 0.01, 0.01, 0.005, 0.005, 0.005]
+  coulomb_friction: [0.05, 0.05, 0.05, 0.0, 0.0, 0.0]
+  coulomb_velocity: 0.1
+  seed: 9
+  faults:
+    - {kind: push, time: 0.5, duration: 0.01, joint: 1, link: link6, force: [0.1, 0.0, 0.0],
+       torque: [0.0, 0.0, 0.0], hold: last}
 plant_config:
   time_step: 0.001
   use_sampled_output_ports: true
