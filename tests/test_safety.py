@@ -234,3 +234,18 @@ def test_under_the_noisy_profile_a_push_during_a_swing_is_ridden_out():
     assert 8.04 < results["strike_times"][0] < 9.5
     assert results["strike_errors"][0] < 5e-3
     assert results["min_clearance"] > 0.01
+
+
+def test_a_frozen_encoder_is_found_and_the_arm_stopped():
+    # 10.5 s: the freeze at 10 s, on the way back from the first strike.
+    freeze = FaultConfig(kind="encoder_freeze", joint=1, time=10.0)
+    results = RunLab5(_Scenario(10.5), faults=[freeze])
+    stops = [event for event in results["events"] if event["kind"] in ("joint_fault",
+                                                                       "safety_stop")]
+    assert [event["kind"] for event in stops] == ["joint_fault"]
+    assert stops[0]["detail"].startswith("joint 1: measured at 0.000 rad/s")
+    assert 10.0 < stops[0]["time"] <= 10.2
+    assert results["collisions"] == 0
+    # The arm itself (its true state, logged) brought to rest.
+    assert np.max(np.abs(results["v"][-1])) < 1e-9
+    assert RunStatus(results) == EXIT_SAFETY_STOP
