@@ -174,3 +174,15 @@ def test_a_push_is_the_wrench_drake_maps_through_the_links_jacobian():
     # The arm was deflected by it, and not before it.
     assert np.max(np.abs(logs["true"][_Index(times, 0.04), :6])) < 1e-12
     assert np.max(np.abs(logs["true"][-1, :6])) > 1e-4
+
+
+def test_the_same_faults_give_the_same_run_to_the_bit():
+    # Faults draw no random numbers: two runs with all four kinds agree exactly.
+    faults = [FaultConfig(kind="push", link="link4", time=0.05, duration=0.05, force=[3, 0, 1]),
+              FaultConfig(kind="encoder_freeze", joint=3, time=0.1, duration=0.05),
+              FaultConfig(kind="command_dropout", time=0.15, duration=0.05, hold="last"),
+              FaultConfig(kind="joint_lock", joint=5, time=0.2)]
+    runs = [_Run(faults, ConstantVectorSource([0.2, -0.1, 0.3, 0.2, 0.4, 0.1]), 0.3)[4]
+            for _ in range(2)]
+    for key in runs[0]:
+        assert np.array_equal(runs[0][key], runs[1][key]), key
