@@ -335,3 +335,61 @@ def test_lab5_replayed_rings_the_same(tmp_path, lab5_original, suffix):
                                                          abs=tolerance)
     assert replayed["min_clearance"] == pytest.approx(original["min_clearance"], abs=tolerance)
     assert replayed["collisions"] == 0
+
+
+def _Profile(name: str):
+    from anno_drake.arm.scenario import LoadLabScenario
+    from anno_drake.cli import RealismOverride
+
+    return LoadLabScenario(overrides=[RealismOverride(name)])
+
+
+def test_an_export_replayed_under_course_gives_the_course_figures(tmp_path, lab2_original,
+                                                                   lab3_original):
+    # The ideal run's exports, sent to the arm as the course's Gazebo moved it (its 100 Hz
+    # command stream with jitter, integrated at 300 Hz): the replay meets what the lab itself
+    # meets there, not the ideal figures.
+    course = _Profile("course")
+    lab3_json, lab2_json = tmp_path / "lab3.json", tmp_path / "lab2.json"
+    ExportCommanded(lab3_original["commanded"], trajectory_json=lab3_json)
+    ExportCommanded(lab2_original["run"].commanded, trajectory_json=lab2_json)
+
+    def replay(q_points):
+        return MakeReplay(lab3_json, "trajectory", start=q_points[0])
+
+    lab3_course = lab3_trajectory.RunLab3(scenario=course)
+    lab3_replayed = lab3_trajectory.RunLab3(scenario=course, source=replay)
+    tolerance = _Lever(lab3_original["q"]) * np.sqrt(6) * _StreamBound(
+        lab3_original["commanded"])
+    errors = np.array([[entry["error"] for entry in run["waypoints"]]
+                       for run in (lab3_original, lab3_course, lab3_replayed)])
+    assert np.abs(errors[1] - errors[0]).max() > 10 * tolerance  # course is not ideal
+    np.testing.assert_allclose(errors[2], errors[1], rtol=0, atol=tolerance)
+    # Lab 2's closed loop corrects what the stream's sampling does; the trajectory replayed
+    # with the lab's feedback gain does the same.
+    lab2_course = lab2_velocity._measure(lab2_velocity.MakeLab2Diagram(scenario=course))
+    lab2_replayed = lab2_velocity._measure(lab2_velocity.MakeLab2Diagram(
+        scenario=course, controller=MakeReplay(lab2_json, "controller", gain=10.0)))
+    tolerance = _Lever(lab2_original["run"].q) * np.sqrt(6) * _StreamBound(
+        lab2_original["run"].commanded)
+    assert abs(lab2_course["max_path_deviation"] - lab2_original["max_path_deviation"]) > (
+        10 * tolerance)
+    for key in ("stop_error", "max_path_deviation"):
+        assert lab2_replayed[key] == pytest.approx(lab2_course[key], abs=tolerance)
+
+
+@pytest.mark.skip(reason="waiting: under the servo profile as it stands Lab 3's arm loses its "
+                         "reference (1.8 rad tracking error, joint speeds 33 times the limit), "
+                         "so two runs whose commands differ by 1e-8 rad part by centimetres "
+                         "and no tolerance follows from the export rate")
+def test_an_export_replayed_under_servo_gives_the_servo_figures(tmp_path, lab3_original):
+    servo = _Profile("servo")
+    path = tmp_path / "lab3.json"
+    ExportCommanded(lab3_original["commanded"], trajectory_json=path)
+    live = lab3_trajectory.RunLab3(scenario=servo)
+    again = lab3_trajectory.RunLab3(
+        scenario=servo, source=lambda q_points: MakeReplay(path, "trajectory"))
+    tolerance = _Lever(lab3_original["q"]) * np.sqrt(6) * _StreamBound(
+        lab3_original["commanded"])
+    for one, other in zip(live["waypoints"], again["waypoints"]):
+        assert other["error"] == pytest.approx(one["error"], abs=tolerance)

@@ -357,23 +357,24 @@ class _ReplayBase(LeafSystem):
     velocity output, the mean velocity of the position function over the coming plant step
     (for the controller and the bell ringer; the trajectory role's state holds it)."""
 
-    def __init__(self, role: str, time_step: float, label: str):
+    def __init__(self, role: str, time_step: float, label: str, gain: float = 0.0):
         super().__init__()
         if not (math.isfinite(time_step) and time_step > 0):
             raise ExportError(f"time_step must be a positive number of seconds, got "
                               f"{time_step!r}")
-        self._h = float(time_step)
+        if not (math.isfinite(gain) and gain >= 0):
+            raise ExportError(f"gain must be a finite number >= 0 (1/s), got {gain!r}")
+        self._h, self._gain = float(time_step), float(gain)
         self._role = role
-        if role == "controller":
-            self.DeclareVectorInputPort("V_WE_desired", 6)
-            self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
-            self.DeclareVectorOutputPort("velocity_command", NUM_JOINTS, self._CalcVelocity,
-                                         prerequisites_of_calc={self.time_ticket()})
-        elif role == "bell_ringer":
-            self.DeclareVectorInputPort("ee_pose", 6)
-            self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
-            self.DeclareVectorOutputPort("velocity_command", NUM_JOINTS, self._CalcVelocity,
-                                         prerequisites_of_calc={self.time_ticket()})
+        if role in ("controller", "bell_ringer"):
+            self.DeclareVectorInputPort("V_WE_desired" if role == "controller" else "ee_pose",
+                                        6)
+            self._arm_state = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
+            # With feedback the command reads the measured state; without, only the time.
+            arm_state = {self._arm_state.ticket()} if self._gain > 0 else set()
+            self.DeclareVectorOutputPort(
+                "velocity_command", NUM_JOINTS, self._CalcVelocity,
+                prerequisites_of_calc={self.time_ticket()} | arm_state)
         elif role == "trajectory":
             self.DeclareVectorOutputPort("state", 2 * NUM_JOINTS, self._CalcState,
                                          prerequisites_of_calc={self.time_ticket()})
@@ -395,7 +396,12 @@ class _ReplayBase(LeafSystem):
         return self._MeanVelocity(time)
 
     def _CalcVelocity(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._MeanVelocity(context.get_time()))
+        time = context.get_time()
+        command = self._MeanVelocity(time)
+        if self._gain > 0:
+            measured = self._arm_state.Eval(context)[:NUM_JOINTS]
+            command = command + self._gain * (self.PositionAt(time) - measured)
+        output.SetFromVector(command)
 
     def _CalcState(self, context: Context, output: BasicVector) -> None:
         time = context.get_time()
@@ -450,6 +456,10 @@ class JointTrajectoryReplay(_ReplayBase):
     points' positions, velocities and accelerations; the first point before it, the last one
     (at rest) after it.
 
+    As the controller or the bell ringer it may also correct the arm's position towards the
+    trajectory's, as a trajectory controller on the arm does (`gain`); a velocity stream has
+    no such feedback.
+
     Args:
         times, positions, velocities, accelerations: the points, (K,) and (K, 6).
         role: "controller" (inputs V_WE_desired, arm_state; output velocity_command),
@@ -457,12 +467,15 @@ class JointTrajectoryReplay(_ReplayBase):
             "trajectory" (outputs state and acceleration, the quintic's).
         time_step: the plant step over which each command is held (s).
         label: the system's name, which the lab's report shows.
+        gain: K (1/s) of the position feedback, for the controller and the bell ringer: the
+            command is the trajectory's mean velocity over the step plus K (q_trajectory -
+            q_measured); 0 sends the trajectory alone.
     """
 
     def __init__(self, times, positions, velocities, accelerations, *,
                  role: str = "controller", time_step: float = DEFAULT_TIME_STEP,
-                 label: str = "joint trajectory replay"):
-        super().__init__(role, time_step, label)
+                 label: str = "joint trajectory replay", gain: float = 0.0):
+        super().__init__(role, time_step, label, gain if role != "trajectory" else 0.0)
         self._times = np.asarray(times, dtype=float)
         q, v, a = (np.asarray(values, dtype=float).reshape(-1, NUM_JOINTS)
                    for values in (positions, velocities, accelerations))
@@ -516,7 +529,8 @@ class JointTrajectoryReplay(_ReplayBase):
         output.SetFromVector(self._Evaluate(context.get_time(), 2))
 
 
-def MakeReplay(path, role: str, *, start=None, time_step: float = DEFAULT_TIME_STEP):
+def MakeReplay(path, role: str, *, start=None, time_step: float = DEFAULT_TIME_STEP,
+               gain: float = 0.0):
     """A replay of an exported file for a lab's role, by the file's kind (.csv or .json).
 
     Args:
@@ -524,6 +538,7 @@ def MakeReplay(path, role: str, *, start=None, time_step: float = DEFAULT_TIME_S
         role: "controller", "trajectory" or "bell_ringer".
         start: the positions a CSV's integral starts from (the trajectory role needs them).
         time_step: the plant's step (s).
+        gain: a trajectory's position feedback (1/s), see `JointTrajectoryReplay`.
 
     Raises:
         ExportError: for a file of another kind or one that cannot be read (the message names
@@ -536,7 +551,8 @@ def MakeReplay(path, role: str, *, start=None, time_step: float = DEFAULT_TIME_S
                               "start positions")
         return VelocityStreamReplay.FromCsv(path, start, role=role, time_step=time_step)
     if suffix == ".json":
-        return JointTrajectoryReplay.FromJson(path, role=role, time_step=time_step)
+        return JointTrajectoryReplay.FromJson(path, role=role, time_step=time_step,
+                                              gain=gain)
     raise ExportError(f"{path}: a replay plays a velocity stream (.csv) or a joint trajectory "
                       f"(.json), not a {suffix or 'file without a suffix'}")
 
@@ -545,8 +561,9 @@ def ReplayFactory(path, role: str, time_step: float = DEFAULT_TIME_STEP):
     """A factory for a lab's role (see `anno_drake.harness.roles`) that replays a file.
 
     The file is read here, so that a bad one is refused before anything is built; the
-    factory takes the trajectory role's `q_points` for where a velocity stream starts, and the
-    bell ringer's `command_hold` for the plant's step.
+    factory takes the trajectory role's `q_points` for where a velocity stream starts, the
+    bell ringer's `command_hold` for the plant's step, and the controller's `gain` for a
+    trajectory's position feedback (the lab's --gain, as its own controller has).
 
     Raises:
         ExportError: for a file that cannot be replayed (the message names it).
@@ -560,13 +577,14 @@ def ReplayFactory(path, role: str, time_step: float = DEFAULT_TIME_STEP):
         MakeReplay(path, role)  # (raises the one-line error for any other kind)
     label = f"replay of {Path(path).name}"
 
-    def factory(q_points=None, command_hold=None):
+    def factory(q_points=None, command_hold=None, gain=None):
         step = time_step if command_hold is None else command_hold
         if suffix == ".csv":
             start = None if q_points is None else np.asarray(q_points)[0]
             return VelocityStreamReplay(times, velocities, start, role=role, time_step=step,
                                         label=label)
-        return JointTrajectoryReplay(*points, role=role, time_step=step, label=label)
+        return JointTrajectoryReplay(*points, role=role, time_step=step, label=label,
+                                     gain=0.0 if gain is None else gain)
 
     factory.__qualname__ = factory.__name__ = label
     return factory
