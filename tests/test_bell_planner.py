@@ -99,7 +99,7 @@ def test_bounds_are_the_closed_form_bang_bang_times(planned):
     assert plan.approach_lower_bound == pytest.approx(
         _closed_form_bound(q["A"], q["B"], v_max, a_max), rel=1e-12)
     if name == "default":
-        # SPEC.md: 2 sqrt(1.2319 / 0.3491) and 2 sqrt(1.2835 / 0.2618).
+        # docs/lab5-bell.md: 2 sqrt(1.2319 / 0.3491) and 2 sqrt(1.2835 / 0.2618).
         assert plan.swing_lower_bound == pytest.approx(3.757, abs=1e-3)
         assert plan.approach_lower_bound == pytest.approx(4.428, abs=1e-3)
     if name == "velocity bound":

@@ -1,7 +1,7 @@
 """Tests of `anno_drake.arm.kinematics` against independent computations.
 
-The oracles are: the figures of SPEC.md (Lab 1's FK groups, section 2's IK solutions), a
-reference forward kinematics written here straight from SPEC.md's MDH table as a product of
+The oracles are: the course's figures (Lab 1's FK groups, Lab 5's IK solutions; docs/), a
+reference forward kinematics written here straight from the MDH table of docs/arm.md as a product of
 elementary transforms, Drake's MultibodyPlant of `models/anno.sdf`, central finite differences,
 and closed forms (Rodrigues' formula, the Frobenius distance of rotations).
 """
@@ -40,7 +40,7 @@ HYPOTHESIS_SETTINGS = settings(max_examples=100, deadline=None)
 # ---------------------------------------------------------------------------------------------
 # Independent helpers.
 
-# SPEC.md section 1: (alpha_{i-1}, a_{i-1}, d_i) and the joint offsets.
+# docs/arm.md: (alpha_{i-1}, a_{i-1}, d_i) and the joint offsets.
 REFERENCE_MDH = [
     (0.0, 0.0, 0.284),
     (PI / 2, 0.0, 0.0),
@@ -92,7 +92,7 @@ def _reference_dh_frames(q) -> list[np.ndarray]:
 
 
 def _reference_fk(q) -> np.ndarray:
-    """X_BE from SPEC.md: the ee frame is DH frame 6 turned by Rx(-pi/2)."""
+    """X_BE as docs/arm.md gives it: the ee frame is DH frame 6 turned by Rx(-pi/2)."""
     return _reference_dh_frames(q)[-1] @ _homogeneous(_rot_x(-PI / 2))
 
 
@@ -169,7 +169,7 @@ def drake_arm():
 
 
 def test_reference_fk_is_the_spec_table():
-    """The reference itself: at q = 0 the ee is at SPEC.md's home, tool down."""
+    """The reference itself: at q = 0 the ee is at the course's home, tool down."""
     X = _reference_fk(np.zeros(6))
     np.testing.assert_allclose(X[:3, 3], [0.2289, 0.0, 0.454], atol=1e-15)
     np.testing.assert_allclose(X[:3, :3], _rot_x(PI / 2), atol=1e-15)
@@ -179,7 +179,7 @@ def test_reference_fk_is_the_spec_table():
     "q, expected",
     [
         ([0.322, -0.855, -0.021, 0.0, 0.877, 0.322], (0.300121, 0.100124, 0.200812)),
-        # SPEC.md prints z = -0.272 in the seed; the sign is the seed's typo.
+        # The seed prints z = -0.272; the sign is its typo (docs/lab1-kinematics.md).
         ([-0.322, -0.636, -0.011, 0.0, 0.647, -0.322], (0.300029, -0.100093, 0.272028)),
     ],
 )
@@ -193,7 +193,7 @@ def test_fk_lab1_group_1():
     p = fk(q)[:3, 3]
     assert p[0] == pytest.approx(0.150047, abs=2e-5)
     assert p[2] == pytest.approx(0.200760, abs=2e-5)
-    # SPEC.md prints y = 0.199994, but its own MDH table gives 0.1999402 (see the reference
+    # The course prints y = 0.199994, but its own MDH table gives 0.1999402 (see the reference
     # below) and the seed's simulated y was 0.199922, consistent with 0.19994: the printed
     # figure has two digits transposed. So y is checked against 0.199940.
     assert p[1] == pytest.approx(0.199940, abs=2e-5)
@@ -716,7 +716,7 @@ def test_ragged_or_non_numeric_arguments_are_named(function, argument, name):
 
 
 # ---------------------------------------------------------------------------------------------
-# 9. SPEC.md section 2's IK facts.
+# 9. Lab 5's IK facts (docs/lab5-bell.md).
 
 
 @pytest.mark.parametrize(

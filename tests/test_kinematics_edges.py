@@ -31,7 +31,7 @@ PI = np.pi
 LIMIT_SLACK = 1e-12
 CHECK_TOLERANCE = 1e-9 + 1e-15  # the IK's own fk check, and rounding between the measures
 
-# The modified DH table of SPEC.md, written out again: (alpha_{i-1}, a_{i-1}, d_i), offsets.
+# The modified DH table of docs/arm.md, written out again: (alpha_{i-1}, a_{i-1}, d_i), offsets.
 MDH = [(0.0, 0.0, 0.284), (PI / 2, 0.0, 0.0), (0.0, 0.225, 0.0), (PI / 2, 0.0, 0.2289),
        (-PI / 2, 0.0, 0.0), (PI / 2, 0.0, 0.055)]
 OFFSETS = [0.0, PI / 2, 0.0, 0.0, -PI / 2, 0.0]

@@ -13,7 +13,7 @@ def results():
 
 
 def test_stops_at_theoretical_point(results):
-    # SPEC rounds the stop to 1e-6; the exact one is home + 0.15 m along (1, 0, -1)/sqrt(2).
+    # The course rounds the stop to 1e-6; the exact one is home + 0.15 m along (1, 0, -1)/sqrt(2).
     exact = np.array([0.2289, 0.0, 0.454]) + 0.15 / np.sqrt(2) * np.array([1.0, 0.0, -1.0])
     np.testing.assert_allclose(THEORETICAL_STOP, exact, atol=5e-7)
     # The README: the closed loop stops about 1e-10 m from it (measured 2.4e-11 m).

@@ -177,7 +177,7 @@ def _bang_bang(distance, v_max, a_max):
 
 def test_default_strike_bound_is_specs():
     bound = ScenarioStrikeBound(LoadLab5Scenario())
-    # SPEC.md: joint 2's approach and joint 1's swing, at their acceleration limits.
+    # docs/lab5-bell.md: joint 2's approach and joint 1's swing, at their acceleration limits.
     assert bound.approach == pytest.approx(2 * math.sqrt(1.2835 / 0.2618), abs=2e-3)
     assert bound.swing == pytest.approx(2 * math.sqrt(1.2319 / 0.3491), abs=2e-3)
     assert bound.first_strike == pytest.approx(8.185, abs=3e-3)

@@ -23,7 +23,7 @@ from anno_drake.systems.quintic import (
     time_quintic_trajectory,
 )
 
-# Joint-space points of the course's scenes (SPEC.md 2): home, B, a point over the bottle
+# Joint-space points of the course's scenes (docs/lab5-bell.md): home, B, a point over the bottle
 # chosen for these tests, and the bell.
 HOME = np.zeros(NUM_JOINTS)
 POINT_B = np.array([0.5234, -1.2835, 0.0904, 0.0, 1.1927, 0.5234])

@@ -30,7 +30,7 @@ def test_partial_file_keeps_defaults():
 
 def test_spec_joint_targets():
     targets = ScenarioJointTargets(Lab5Scenario())
-    # SPEC.md section 2 (joint 6 is free: it keeps A's value).
+    # docs/lab5-bell.md (joint 6 is free: it keeps A's value).
     assert targets["B"][:5] == pytest.approx([0.5234, -1.2835, 0.0904, 0.0, 1.1927], abs=2e-3)
     assert targets["bell"][:5] == pytest.approx([-0.7085, -1.4472, 0.5651, 0.0, 0.8826],
                                                 abs=2e-3)
