@@ -39,7 +39,8 @@ def test_lab2_line_ends_at_spec_stop():
     np.testing.assert_allclose(X_end[:3, 3], THEORETICAL_STOP, atol=5e-7)
     np.testing.assert_array_equal(V_end, np.zeros(6))
     np.testing.assert_allclose(X_end[:3, :3], fk(np.zeros(6))[:3, :3], atol=1e-15)
-    # Lab 2's speed profile (docs/lab2-velocity.md): 0.005 t until 4 s, then 0.02 until 7 s, then down to 0 at 12 s.
+    # Lab 2's speed profile (docs/lab2-velocity.md): 0.005 t until 4 s, then 0.02 until 7 s,
+    # then down to 0 at 12 s.
     for t, speed in [(2.0, 0.01), (5.5, 0.02), (9.5, 0.01)]:
         np.testing.assert_allclose(np.linalg.norm(reference.evaluate(t)[1][3:]), speed)
 

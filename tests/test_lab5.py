@@ -109,7 +109,8 @@ def test_default_scene_reaches_the_bound(default_results):
 
 def test_default_scene_timing_against_spec_bound(default_results):
     results = default_results
-    # docs/lab5-bell.md: a swing takes at least 3.757 s (joint 1), the approach at least 4.428 s (joint 2).
+    # docs/lab5-bell.md: a swing takes at least 3.757 s (joint 1), the approach at least
+    # 4.428 s (joint 2).
     assert results["swing_lower_bound"] == pytest.approx(3.757, abs=1e-3)
     assert results["approach_lower_bound"] == pytest.approx(4.428, abs=1e-3)
     # The README: each swing within 0.05 % of its bound (3.760 s against 3.757 s), then

@@ -1,4 +1,5 @@
-"""The bang-bang bound of the bell task against its closed forms and the default scene's (docs/lab5-bell.md)."""
+"""The bang-bang bound of the bell task against its closed forms and the default scene's
+(docs/lab5-bell.md)."""
 
 import math
 
@@ -40,7 +41,8 @@ def test_spec_default_scene_bound():
     velocity, acceleration = scenario.limits.validated()
     bound = ComputeStrikeBound(targets["A"], targets["B"], targets["bell"], velocity,
                                acceleration, 100.0)
-    # docs/lab5-bell.md: joint 1 swings 1.2319 rad at 0.3491 rad/s^2, joint 2 travels 1.2835 at 0.2618.
+    # docs/lab5-bell.md: joint 1 swings 1.2319 rad at 0.3491 rad/s^2, joint 2 travels 1.2835
+    # at 0.2618.
     assert bound.swing == pytest.approx(2 * math.sqrt(1.2319 / 0.3491), abs=2e-3)
     assert bound.approach == pytest.approx(2 * math.sqrt(1.2835 / 0.2618), abs=2e-3)
     assert (bound.binding_joint_swing, bound.binding_joint_approach) == (1, 2)
