@@ -677,7 +677,7 @@ class LabSession:
         from anno_drake.labs.export import ReplayFactory
 
         role = self.args.lab_roles[0]
-        if any(item.partition("=")[0] == role for item in self.args.use):
+        if any(item.partition("=")[0] == role for item in getattr(self.args, "use", [])):
             raise ValueError(f"--replay {path}: plays the {role}, which --use replaces too")
         return role, ReplayFactory(path, role, time_step or DEFAULT_TIME_STEP)
 
@@ -710,7 +710,7 @@ class LabSession:
         replacements = {}
         try:
             replacements = self.Replacements()
-            specs = dict(item.split('=', 1) for item in self.args.use)
+            specs = dict(item.split('=', 1) for item in getattr(self.args, "use", []))
             scenario = kwargs.get("scenario")
             replay = self.Replay(scenario.plant_config.time_step if scenario is not None
                                  else None)
