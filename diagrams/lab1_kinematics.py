@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Lab 1: forward and inverse kinematics of the Anno arm under position control.
 
-For each of SPEC.md's three FK groups the arm is commanded to the joint positions; for each of
+For each of the course's three FK groups the arm is commanded to the joint positions; for each of
 the three IK targets the ee pose goes through the IK system (closed form, nearest branch) to the
 arm. The arm starts at home, settles under its joint servos, and the ee pose is read from the
-simulated plant. The table compares it with the computed pose and the seed's figures.
+simulated plant. The table compares it with the computed pose and the seed's figures (the
+original report's; docs/lab1-kinematics.md has the lab, docs/original-reports.md the report).
 
 JSON (--json FILE):
   {"fk": [{"q", "computed", "simulated", "position_error", "orientation_error"}, ...],

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""The report across the five labs: each figure of this simulation beside the seed's and, where
-SPEC.md has it, the course's other report.
+"""The report across the five labs: each figure of this simulation beside the original report's
+("the seed") and, where it has one, the course's other report (docs/original-reports.md).
 
 Reads the labs' JSON from RESULTS (as `make run` writes them: results/lab1_kinematics.json ...
 results/lab5_bell.json), prints the table and writes RESULTS/report.md. A lab whose JSON is

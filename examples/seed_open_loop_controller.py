@@ -1,5 +1,8 @@
 r"""The seed's Lab 2 method as a controller replacement: qdot = J(q)^-1 V, open loop.
 
+(The seed is the course's original report, docs/original-reports.md; the lab is
+docs/lab2-velocity.md.)
+
 The seed built the Jacobian column by column from the DH frames, z_i x (p_N - p_i) for the
 linear part and z_i for the angular part, inverted it, and sent the joint velocities. This
 is that method, written the way a student would, on its own DH chain (not the library's

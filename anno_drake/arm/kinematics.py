@@ -1,6 +1,6 @@
 """Closed-form kinematics of the PROBOT Anno arm (numpy only).
 
-The arm is described by the modified Denavit-Hartenberg table of SPEC.md (Craig's convention):
+The arm is described by the modified Denavit-Hartenberg table of docs/arm.md (Craig's convention):
 the transform from DH frame i-1 to DH frame i is Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)
 with theta_i = q_i + offset_i. The end-effector frame `ee` shares the origin of DH frame 6 and
 is rotated from it by Rx(-pi/2).
@@ -737,7 +737,7 @@ def fk(q) -> np.ndarray:
     """Forward kinematics: the (4, 4) transform X_BE of the ee frame in the base frame.
 
     Args:
-        q: six joint positions (rad) in SPEC.md's convention.
+        q: six joint positions (rad) in the course's convention (docs/arm.md).
     """
     R, p = _fk_terms(_as_vector(q, "q"), _ScalarMath)
     return np.array([[*R[0], p[0]], [*R[1], p[1]], [*R[2], p[2]], [0.0, 0.0, 0.0, 1.0]])

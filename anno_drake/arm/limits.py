@@ -1,7 +1,7 @@
 """Joint limits of the PROBOT Anno arm and the course's motion limits.
 
-All values are in SPEC.md's joint convention (q, with theta_i = q_i + offset_i), in radians,
-rad/s and rad/s^2.
+All values are in the course's joint convention (q, with theta_i = q_i + offset_i; docs/arm.md),
+in radians, rad/s and rad/s^2.
 """
 
 from dataclasses import dataclass, field

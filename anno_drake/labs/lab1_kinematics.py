@@ -28,7 +28,7 @@ from anno_drake.systems.ik import IkSystem
 
 HOME = np.zeros(NUM_JOINTS)
 
-# SPEC.md, Lab 1.
+# The course's inputs (docs/lab1-kinematics.md).
 FK_GROUPS = np.array([
     [0.927, -0.687, -0.396, 0.0, 1.083, 0.927],
     [0.322, -0.855, -0.021, 0.0, 0.877, 0.322],
@@ -39,9 +39,10 @@ IK_TARGETS = np.array([
     [0.15, 0.2, 0.2007, 0.0, 0.0, 0.0],
     [0.3, 0.0, 0.122, 1.57, 0.0, 0.0],
 ])
-# The seed's figures: its error between computed and simulated ee (m), its reached-position
-# errors for the IK targets (m; the first is its own arithmetic, its listed coordinates give
-# 1.1e-4) and its largest orientation error (rad).
+# The seed's figures (the original report's, docs/lab1-kinematics.md): its error between
+# computed and simulated ee (m), its reached-position errors for the IK targets (m; the first
+# is its own arithmetic, its listed coordinates give 1.1e-4) and its largest orientation error
+# (rad).
 SEED_FK_POSITION_ERRORS = [7.7e-5, 3.1e-5, 3.7e-5]
 SEED_IK_POSITION_ERRORS = [1.1e-3, 1.4e-4, 1.5e-4]
 SEED_MAX_ORIENTATION_ERROR = 5.3e-3

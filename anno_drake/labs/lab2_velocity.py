@@ -1,7 +1,8 @@
 """Lab 2: the ee along a straight line at a prescribed speed, by the Jacobian.
 
-From home the ee origin moves along (1, 0, -1)/sqrt(2) with the speed profile of SPEC.md
-(0.005 t up to 4 s, 0.02 m/s until 7 s, down to 0 at 12 s): 0.15 m in all, orientation fixed.
+From home the ee origin moves along (1, 0, -1)/sqrt(2) with the course's speed profile
+(docs/lab2-velocity.md: 0.005 t up to 4 s, 0.02 m/s until 7 s, down to 0 at 12 s): 0.15 m in
+all, orientation fixed.
 """
 
 import numpy as np
@@ -28,7 +29,7 @@ from anno_drake.systems.jacobian_controller import DEFAULT_GAIN
 HOME = np.zeros(NUM_JOINTS)
 DIRECTION = np.array([1.0, 0.0, -1.0]) / np.sqrt(2.0)
 SPEED_PROFILE = PiecewiseLinearSpeed(times=[0.0, 4.0, 7.0, 12.0], speeds=[0.0, 0.02, 0.02, 0.0])
-# Where the ee must stop (SPEC.md): home + 0.15 m along the direction.
+# Where the ee must stop (docs/lab2-velocity.md): home + 0.15 m along the direction.
 THEORETICAL_STOP = np.array([0.334966, 0.0, 0.347934])
 SEED_SIMULATED_STOP = np.array([0.34861, -0.000002, 0.347941])
 SEED_REPORTED_ERROR = 1e-4

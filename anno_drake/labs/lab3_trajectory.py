@@ -1,10 +1,10 @@
 """Lab 3: quintic joint trajectories through via points, inside the course's motion limits.
 
-The four ee waypoints of SPEC.md go through IK on one consistent branch (each solution nearest
-the previous one, the first nearest home); a minimum-jerk quintic through them, timed as fast
-as the course limits allow, passes points 2 and 3 at speed and stops at point 4. Its joint
-velocities go to the arm's velocity interface as feed-forward, with position feedback on the
-planned q:
+The four ee waypoints of the course (docs/lab3-trajectory.md) go through IK on one consistent
+branch (each solution nearest the previous one, the first nearest home); a minimum-jerk quintic
+through them, timed as fast as the course limits allow, passes points 2 and 3 at speed and stops
+at point 4. Its joint velocities go to the arm's velocity interface as feed-forward, with
+position feedback on the planned q:
 
     trajectory [q; qdot], qddot --\\
                                    follower --> station (arm.velocity)

@@ -60,8 +60,8 @@ from anno_drake.harness.roles import BuildReplacement
 from anno_drake.harness.watch import AdvanceWatched, CommandWatch
 from anno_drake.labs.export import CommandedFromLog, LogCommanded
 
-# SPEC.md: the seed's and the other report's strike counts, and the default scene's bound (each
-# run compares itself with its own scene's, `ScenarioStrikeBound`; this one is for the
+# docs/lab5-bell.md: the seed's and the other report's strike counts, and the default scene's
+# bound (each run compares itself with its own scene's, `ScenarioStrikeBound`; this one is for the
 # comparison with the original report, whose scene is the default).
 SEED_STRIKES = 10
 OTHER_REPORT_STRIKES = 9

@@ -5,7 +5,7 @@ position, a velocity and an acceleration at both ends. A `QuinticTrajectory` cha
 through K via points for n joints at once; where the caller does not give the via velocities and
 accelerations it picks the ones that minimise the integral of squared jerk over the whole path.
 `time_quintic_trajectory` then chooses the segment durations, as short as it can find, that keep
-every joint within its velocity and acceleration limits (by default the course's, SPEC.md 1).
+every joint within its velocity and acceleration limits (by default the course's, docs/arm.md).
 
 Derivation of the segment (used by `quintic_coefficients`). The start conditions give
 c0 = q0, c1 = v0, c2 = a0 / 2 directly. What is left for c3, c4, c5 is the part of the end state
