@@ -393,3 +393,17 @@ def test_an_export_replayed_under_servo_gives_the_servo_figures(tmp_path, lab3_o
         lab3_original["commanded"])
     for one, other in zip(live["waypoints"], again["waypoints"]):
         assert other["error"] == pytest.approx(one["error"], abs=tolerance)
+
+
+def test_a_replay_and_a_replacement_of_the_same_role_are_refused(tmp_path, capsys):
+    from lab_scripts import DIAGRAMS, LoadScript
+
+    path = tmp_path / "lab2.csv"
+    path.write_text(",".join(CSV_HEADER) + "\n0,0,0,0,0,0,0\n")
+    spec = f"controller={DIAGRAMS.parent / 'examples' / 'seed_open_loop_controller.py'}"
+    status = LoadScript("lab2_velocity").main(["--replay", str(path), "--use",
+                                               f"{spec}:SeedController"])
+    assert status == 2
+    error = capsys.readouterr().err
+    assert error == (f"error: --replay {path}: plays the controller, which --use replaces "
+                     "too\n")
