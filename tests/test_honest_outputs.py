@@ -21,7 +21,7 @@ STRETCH = 1.25
 
 
 class SlowQuintic(QuinticTrajectorySource):
-    """The built-in quintic's shape, 25 % slower; with `declare`, its via times declared."""
+    """The built-in quintic's shape, 25 % slower; its via times declared unless not `declare`."""
 
     def __init__(self, declare: bool):
         built_in = MakeLab3Trajectory()
@@ -30,8 +30,9 @@ class SlowQuintic(QuinticTrajectorySource):
             velocities=built_in.via_velocities() / STRETCH,
             accelerations=built_in.via_accelerations() / STRETCH**2)
         super().__init__(self._trajectory)
-        if declare:
-            self.via_times = self._trajectory.via_times
+        if not declare:
+            # QuinticTrajectorySource declares its trajectory's via times; this one hides them.
+            self.via_times = None
 
 
 @pytest.fixture(scope="module")
