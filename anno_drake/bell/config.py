@@ -71,6 +71,7 @@ class Lab5Scenario(LabScenario):
             at least the plant's step).
         plant_config: as every lab's (`LabScenario`), its time step Lab 5's 2 ms.
         simulator_config: as every lab's.
+        realism: as every lab's: the servo profile, sensing, model error and faults.
     """
 
     start_pose: list[float] = field(
