@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
 """Lab 3: a quintic joint trajectory through four ee waypoints, inside the course's limits.
 
-The waypoints of SPEC.md (home, then (0.3, 0.25, 0.322), (0.3, 0.1, 0.172) and
-(0.3, -0.1, 0.122) with the tool pitched -1.57) go through IK on one branch. A quintic per joint
-per segment joins them, the via velocities and accelerations chosen to minimise the squared jerk
-over the whole path (so the arm passes points 2 and 3 at speed), the segment durations the
-shortest that keep every joint within the course's velocity and acceleration limits (times
-0.999, a margin for tracking). The joint velocities go to the arm's velocity interface as
-feed-forward, with position feedback on the planned q; the ee position and speed at each via
-time are read from the simulated plant.
+The course's waypoints (docs/lab3-trajectory.md; home, then (0.3, 0.25, 0.322),
+(0.3, 0.1, 0.172) and (0.3, -0.1, 0.122) with the tool pitched -1.57) go through IK on one
+branch. A quintic per joint per segment joins them, the via velocities and accelerations chosen to
+minimise the squared jerk over the whole path (so the arm passes points 2 and 3 at speed), the
+segment durations the shortest that keep every joint within the course's velocity and
+acceleration limits (times 0.999, a margin for tracking). The joint velocities go to the arm's
+velocity interface as feed-forward, with position feedback on the planned q; the ee position and
+speed at each via time are read from the simulated plant.
 
 With a trajectory of your own (--use trajectory=...) the report names it, its tracking is
 measured against its own output, and the ee is measured at its own via times when its system
