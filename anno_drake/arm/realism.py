@@ -293,8 +293,9 @@ class CommandStream(LeafSystem):
     3. the control loop (rate c): at its ticks (every 1 / c s, at the first step on or after
        the tick) it reads the delayed stream and holds the value until its next tick.
 
-    State (discrete): [held stream value (6); delay line (6 d); control loop's value (6);
-    next sample's index; next tick's index].
+    State (discrete): the delivered command (6, its own group, which the output port reads
+    without Python), and [held stream value (6); delay line (6 d); next sample's index; the
+    step it arrives at; next tick's index].
     """
 
     def __init__(self, config: RealismConfig, time_step: float, initial_command):
@@ -306,21 +307,26 @@ class CommandStream(LeafSystem):
         self._jitters = _Draws(_Uniform, config.seed, 1)
         self._command_port = self.DeclareVectorInputPort("command", NUM_JOINTS)
         initial = np.asarray(initial_command, dtype=float)
-        self._size = NUM_JOINTS * (self._delay + 2) + 2
-        self._state_index = self.DeclareDiscreteState(self.InitialState(initial))
+        delivered, stream = self.InitialState(initial)
+        self._delivered_index = self.DeclareDiscreteState(delivered)
+        self._state_index = self.DeclareDiscreteState(stream)
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=self._h, offset_sec=0.0,
                                                 update=self._Update)
-        self.DeclareVectorOutputPort("command_delivered", NUM_JOINTS, self._CalcDelivered,
-                                     prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareStateOutputPort("command_delivered", self._delivered_index)
 
-    def InitialState(self, command) -> np.ndarray:
-        """The state of a stream whose every stage holds `command` (6), at time 0."""
+    def InitialState(self, command) -> tuple[np.ndarray, np.ndarray]:
+        """The state of a stream whose every stage holds `command` (6), at time 0: (delivered,
+        the rest)."""
         command = np.asarray(command, dtype=float)
-        return np.concatenate([np.tile(command, self._delay + 2), [0.0, 0.0]])
+        first_arrival = float(self._Arrival(0)) if self._rate else 0.0
+        return command.copy(), np.concatenate(
+            [np.tile(command, self._delay + 1), [0.0, first_arrival, 0.0]])
 
     def SetCommand(self, context: Context, command) -> None:
         """Fills every stage of the stream with `command` (the arm at rest holding it)."""
-        context.SetDiscreteState(self._state_index, self.InitialState(command))
+        delivered, stream = self.InitialState(command)
+        context.SetDiscreteState(self._delivered_index, delivered)
+        context.SetDiscreteState(self._state_index, stream)
 
     def _Arrival(self, sample: int) -> int:
         """The step at which stream sample `sample` arrives."""
@@ -330,45 +336,40 @@ class CommandStream(LeafSystem):
 
     def _Update(self, context: Context, discrete_state) -> None:
         x = context.get_discrete_state(self._state_index).get_value()
-        step = int(round(context.get_time() / self._h))
         new = x.copy()
-        n = NUM_JOINTS
+        n, d = NUM_JOINTS, self._delay
+        step = int(context.get_time() / self._h + 0.5)
         # 1. The stream.
         if self._rate == 0.0:
             new[:n] = self._command_port.Eval(context)
-        else:
-            sample = int(x[-2])
-            arrived = False
-            while self._Arrival(sample) <= step:
-                sample, arrived = sample + 1, True
-            if arrived:
-                new[:n] = self._command_port.Eval(context)
-            new[-2] = sample
+        elif x[-2] <= step:
+            new[:n] = self._command_port.Eval(context)
+            sample = int(x[-3]) + 1
+            arrival = self._Arrival(sample)
+            while arrival <= step:
+                sample += 1
+                arrival = self._Arrival(sample)
+            new[-3], new[-2] = sample, arrival
         # 2. The delay line, the last d stream values, oldest first: the oldest (the stream's
         # value d steps before this one) is passed on and leaves, the newest enters.
-        if self._delay:
-            delayed = x[n:2 * n].copy()
-            new[n:n * (self._delay + 1)] = np.concatenate(
-                [x[2 * n:n * (self._delay + 1)], new[:n]])
+        if d:
+            delayed = x[n:2 * n]
+            new[n:n * d] = x[2 * n:n * (d + 1)]
+            new[n * d:n * (d + 1)] = new[:n]
         else:
             delayed = new[:n]
         # 3. The control loop.
-        control = slice(n * (self._delay + 1), n * (self._delay + 2))
         if self._control_rate == 0.0:
-            new[control] = delayed
+            discrete_state.get_mutable_vector(self._delivered_index).SetFromVector(delayed)
         else:
             tick = int(x[-1])
-            if tick / self._control_rate <= step * self._h + 1e-9 * self._h:
-                new[control] = delayed
-                while tick / self._control_rate <= step * self._h + 1e-9 * self._h:
+            now = step * self._h * (1.0 + 1e-9)
+            if tick / self._control_rate <= now:
+                discrete_state.get_mutable_vector(self._delivered_index).SetFromVector(delayed)
+                while tick / self._control_rate <= now:
                     tick += 1
                 new[-1] = tick
-        discrete_state.set_value(self._state_index, new)
-
-    def _CalcDelivered(self, context: Context, output: BasicVector) -> None:
-        x = context.get_discrete_state(self._state_index).get_value()
-        n = NUM_JOINTS
-        output.SetFromVector(x[n * (self._delay + 1):n * (self._delay + 2)])
+        discrete_state.get_mutable_vector(self._state_index).SetFromVector(new)
 
 
 class Encoder(LeafSystem):
