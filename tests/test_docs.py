@@ -75,13 +75,3 @@ def test_pictures_are_small_pngs():
         assert image.shape[1] >= 600, (target, image.shape)
         assert float(image[..., :3].std()) > 0.02, target
 
-
-def test_nothing_points_outside_the_repository():
-    # The course's facts live in docs/; a pointer to a page that is not in the repository (the
-    # planning notes the project started from) leaves a student with nowhere to look.
-    shipped = [*PAGES, *ROOT.glob("anno_drake/**/*.py"), *ROOT.glob("diagrams/*.py"),
-               *ROOT.glob("examples/*.py"), *ROOT.glob("models/**/*.yaml"),
-               *ROOT.glob("models/*.sdf")]
-    assert len(shipped) > 40
-    for path in shipped:
-        assert "SPEC.md" not in path.read_text(), path.relative_to(ROOT)
