@@ -296,8 +296,10 @@ def RealismOverride(name_or_file: str) -> str:
     import yaml
 
     from anno_drake.arm.realism import ProfilePath, RealismConfig
+    from anno_drake.arm.scenario import MIN_TIME_STEP
     from anno_drake.common.yaml_config import (
         CheckFields,
+        LoadTypedYaml,
         ParseYamlText,
         ReadYamlFile,
         ScenarioError,
@@ -309,6 +311,10 @@ def RealismOverride(name_or_file: str) -> str:
         raise ScenarioError(f"realism profile {path} must be a YAML mapping of fields")
     CheckFields(fields, RealismConfig, "realism", f"realism profile {path}")
     fields.setdefault("profile", path.stem)
+    # The profile's own values checked here, so that an error in it names --realism (the
+    # rates against the shortest plant step; the scenario checks them against its own).
+    LoadTypedYaml(RealismConfig, text=yaml.safe_dump(fields), what="realism profile").check(
+        MIN_TIME_STEP)
     return yaml.safe_dump({"realism": fields}, default_flow_style=True, width=1 << 20)
 
 
@@ -354,8 +360,7 @@ def LoadScenario(parser: argparse.ArgumentParser, args: argparse.Namespace, load
         # An error about a field a shorthand option set names the option; one about the file's
         # own fields names the file.
         message, where = str(error), f"{args.scenario}: " if args.scenario is not None else ""
-        for option, name, key in (("--realism", "realism", "realism."),
-                                  ("--seed", "seed", "realism.seed"),
+        for option, name, key in (("--seed", "seed", "realism.seed"),
                                   ("--time-step", "time_step", "plant_config.time_step"),
                                   ("--duration", "duration", "duration")):
             if getattr(args, name, None) is not None and message.startswith(key):

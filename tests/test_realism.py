@@ -439,3 +439,34 @@ def test_a_lab_under_noisy_gives_the_same_figures_from_the_same_seed():
         assert repr(first[key]) == repr(again[key]), key
     # The noise is there: the arm tracks its plan far worse than the ideal's 1e-8 rad.
     assert first["max_joint_tracking_error"] > 1e-4
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--realism", "nosiy"], "error: argument --realism: unknown realism profile 'nosiy'"),
+    (["--realism", "servo", "--scenario-text", "{realism: {seed: -1}}"],
+     "error: realism.seed must be a whole number"),
+    (["--seed", "-4"], "argument --seed: must be in [0, 2^63)"),
+])
+def test_a_lab_script_refuses_a_bad_realism_option_in_one_line(argv, message, capsys):
+    from lab_scripts import LoadScript
+
+    from anno_drake.cli import EXIT_BAD_INPUT
+
+    try:
+        status = LoadScript("lab2_velocity").main(argv + ["--quiet"])
+    except SystemExit as exit:  # argparse's own refusals
+        status = exit.code
+    assert status == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+
+
+def test_a_profile_file_with_a_bad_field_is_refused_naming_the_option(tmp_path, capsys):
+    from lab_scripts import LoadScript
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("servo: pid\npid: {kd: [1, 1, 1, 1, 1, 0]}\n")
+    assert LoadScript("lab2_velocity").main(["--realism", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("error: argument --realism: realism.pid.kd[5] (joint 6) must be a positive "
+                   "finite number, got 0.0")
