@@ -882,7 +882,7 @@ class LabSession:
 
 
 def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv=None, *,
-                    add_options=None, run_options=None) -> int:
+                    add_options=None, run_options=None, load=None) -> int:
     """The whole `main` of a velocity lab script (Labs 2 and 4): its options plus --gain, the
     run with an optional --use controller, and the report.
 
@@ -896,6 +896,7 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
         argv: the arguments (default sys.argv).
         add_options: parser -> None, adds the lab's own options (Lab 4's --fixed-point).
         run_options: parsed arguments -> the keyword arguments they give `run`.
+        load: the lab's scenario loader (default `LoadLabScenario`).
     """
     from anno_drake.systems.jacobian_controller import DEFAULT_GAIN
 
@@ -912,7 +913,7 @@ def VelocityLabMain(description: str, run, report, json_keys, make_visuals, argv
         parser.error(f"argument --gain: {problem}")
     from anno_drake.arm.scenario import LoadLabScenario
 
-    scenario = LoadScenario(parser, args, LoadLabScenario)
+    scenario = LoadScenario(parser, args, load or LoadLabScenario)
     if isinstance(scenario, int):
         return scenario
     session = LabSession(args)

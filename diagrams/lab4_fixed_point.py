@@ -8,11 +8,12 @@ rotation, V = [w; 0]; the controller sends qdot = J^+ (V + K * pose error) to th
 interface, K = 10/s by default, and a second run with K = 0 (the course's qdot = J^-1 [0; w])
 shows the drift without feedback. Positions are read from the simulated plant.
 
---fixed-point X Y Z (m) turns the tool about another point, as the course lets a real-robot run
-choose: the arm starts there with the tool down (the IK solution nearest home), and the whole
-motion is checked reachable before the run (an IK solution within the joint limits every 5 ms
-along it, joint speeds within the arm's 3 rad/s); if it is not, one line names the point and the
-first time out of reach (exit status 2).
+--fixed-point X Y Z (m), or the scenario's fixed_point, turns the tool about another point, as
+the course lets a real-robot run choose (the option wins over the scenario): the arm starts
+there with the tool down (the IK solution nearest home), and the whole motion is checked
+reachable before the run (an IK solution within the joint limits every 5 ms along it, joint
+speeds within the arm's 3 rad/s); if it is not, one line names the point and the first time out
+of reach (exit status 2).
 
 JSON (--json FILE): {"controller_label" (which controller ran), "fixed_point", "max_drift",
 "rotation_deg",
@@ -29,7 +30,12 @@ lab4_errors.png (drift, orientation error and rotation over time).
 import sys
 
 from anno_drake.cli import RunScript, VelocityLabMain
-from anno_drake.labs.lab4_fixed_point import FIXED_POINT, SEED_MAX_DRIFT, RunLab4
+from anno_drake.labs.lab4_fixed_point import (
+    FIXED_POINT,
+    SEED_MAX_DRIFT,
+    LoadLab4Scenario,
+    RunLab4,
+)
 from anno_drake.viz.table import FormatTable, OpenLoopLabel
 
 JSON_KEYS = ("controller_label", "fixed_point", "max_drift", "rotation_deg",
@@ -76,7 +82,8 @@ def _RunOptions(args) -> dict:
 
 def main(argv=None) -> int:
     return VelocityLabMain(__doc__, RunLab4, Report, JSON_KEYS, _Visuals, argv,
-                           add_options=_AddOptions, run_options=_RunOptions)
+                           add_options=_AddOptions, run_options=_RunOptions,
+                           load=LoadLab4Scenario)
 
 
 if __name__ == "__main__":

@@ -4,14 +4,17 @@ import numpy as np
 import pytest
 
 from anno_drake.arm.kinematics import fk, ik_nearest, jacobian, rotation_angle
+from anno_drake.common.yaml_config import ScenarioError
 from anno_drake.labs import lab4_fixed_point
 from anno_drake.labs.lab4_fixed_point import (
     FIXED_POINT,
     HOME,
     CheckLab4Reachable,
     Lab4StartPositions,
+    LoadLab4Scenario,
     MakeLab4Reference,
     RunLab4,
+    ScenarioFixedPoint,
 )
 
 
@@ -79,3 +82,21 @@ def test_the_tool_turns_about_the_chosen_point():
     assert figures["final_orientation_error"] <= 1e-8
     drift = np.linalg.norm(figures["run"].X_WE[:, :3, 3] - point, axis=1)
     assert drift.max() == pytest.approx(figures["max_drift"], abs=1e-15)
+
+
+def test_the_scenario_holds_the_fixed_point():
+    assert LoadLab4Scenario().fixed_point == FIXED_POINT.tolist()
+    assert ScenarioFixedPoint(LoadLab4Scenario()) is None  # home: the lab as before
+    scenario = LoadLab4Scenario(data="{fixed_point: [0.15, 0.1, 0.35]}")
+    assert ScenarioFixedPoint(scenario) == [0.15, 0.1, 0.35]
+    # The run takes it (and refuses it here, before anything is simulated).
+    with pytest.raises(ValueError, match=r"^fixed point \(0.15, 0.1, 0.35\): the motion is "
+                                         r"out of reach at t = 17.835 s"):
+        RunLab4(scenario=scenario)
+    for text, message in (("{fixed_point: [0.1, 0.2]}", "fixed_point must be three finite "
+                           "numbers [x, y, z] (m), got [0.1, 0.2]"),
+                          ("{fixed_point: [0.1, .nan, 0.3]}", "fixed_point must be three "
+                           "finite numbers")):
+        with pytest.raises(ScenarioError) as error:
+            LoadLab4Scenario(data=text)
+        assert str(error.value).startswith(message)

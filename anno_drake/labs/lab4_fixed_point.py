@@ -10,14 +10,20 @@ then starts there with home's tool orientation (the IK solution nearest home), a
 motion is checked reachable before anything is simulated (`CheckLab4Reachable`).
 """
 
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
 import numpy as np
 from pydrake.systems.framework import System
 
 from anno_drake.arm.kinematics import fk, ik_nearest, rotation_angle
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.realism import RealismResults
-from anno_drake.arm.scenario import LabScenario
+from anno_drake.arm.scenario import CheckLabScenario, LabScenario
 from anno_drake.arm.station import StationConfig
+from anno_drake.common.yaml_config import LoadTypedYaml, ScenarioError
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.labs.velocity import (
     MakeVelocityControlDiagram,
@@ -40,6 +46,42 @@ MOTION_DESCRIPTION = (
     "tilt 45 deg about world x and back, 45 deg about world y and back, then tilt 30 deg and "
     "sweep one cone about the vertical, and back upright"
 )
+
+
+@dataclass(eq=False)
+class Lab4Scenario(LabScenario):
+    """Lab 4's scenario: the shared configs and the fixed point.
+
+    Attributes:
+        fixed_point: the point the ee origin is held at, [x, y, z] (m, in the base frame);
+            home's ee origin by default. The course lets a real-robot run choose its own.
+    """
+
+    fixed_point: list[float] = field(default_factory=lambda: FIXED_POINT.tolist())
+
+
+def LoadLab4Scenario(filename: str | Path | None = None, *, data: str | None = None,
+                     overrides: Sequence[str] = ()) -> Lab4Scenario:
+    """Loads and checks Lab 4's scenario (see `LoadLabScenario`; here also the fixed point).
+
+    Raises:
+        ScenarioError: naming the bad field, in one line.
+    """
+    scenario = LoadTypedYaml(Lab4Scenario, path=filename, text=data, overrides=overrides)
+    CheckLabScenario(scenario)
+    point = scenario.fixed_point
+    if len(point) != 3 or not all(math.isfinite(value) for value in point):
+        raise ScenarioError(f"fixed_point must be three finite numbers [x, y, z] (m), got "
+                            f"{point!r}")
+    return scenario
+
+
+def ScenarioFixedPoint(scenario) -> list[float] | None:
+    """The scenario's fixed point when it moves it from home's ee origin, else None."""
+    point = getattr(scenario, "fixed_point", None)
+    if point is None or np.array_equal(np.asarray(point, dtype=float), FIXED_POINT):
+        return None
+    return list(point)
 
 
 # The reachability check samples the reference this often (s): joint speeds are read from the
@@ -183,8 +225,8 @@ def RunLab4(gain: float = DEFAULT_GAIN, controller: System | None = None, *, mes
 
     `meshcat` (optional) draws the closed-loop run; `progress` (optional) advances both;
     `scenario` (optional) sets the plant's and simulator's configs of both; `fixed_point`
-    (optional, m) moves the fixed point from home's ee origin. The whole motion is checked
-    reachable first (`CheckLab4Reachable`).
+    (optional, m) moves the fixed point from home's ee origin (default: a `Lab4Scenario`'s
+    own). The whole motion is checked reachable first (`CheckLab4Reachable`).
 
     Returns:
         The figures of `diagrams/lab4_fixed_point.py --json` plus "run" (the logs).
@@ -193,6 +235,8 @@ def RunLab4(gain: float = DEFAULT_GAIN, controller: System | None = None, *, mes
         ValueError: one line naming the fixed point when the motion is out of reach (the
             first time, and why) or the point is not three finite numbers.
     """
+    if fixed_point is None:
+        fixed_point = ScenarioFixedPoint(scenario)
     q_start = Lab4StartPositions(fixed_point)
     CheckLab4Reachable(MakeLab4Reference(fixed_point), q_start)
 
