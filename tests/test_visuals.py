@@ -250,7 +250,7 @@ def lab1_outputs(tmp_path_factory):
 def test_lab1_outputs(lab1_outputs):
     folder, _ = lab1_outputs
     data = json.loads((folder / "lab1.json").read_text())
-    assert set(data) == {"fk", "ik"}
+    assert set(data) == {"fk", "ik", "realism", "seed"}
     assert all(set(entry) == {"q", "computed", "simulated", "position_error",
                               "orientation_error"} for entry in data["fk"])
     assert all(set(entry) == {"target", "q", "solutions", "simulated", "position_error",
@@ -274,7 +274,10 @@ def _run_script(name: str, folder: Path, extra=()) -> tuple[dict, Path]:
             "--record", str(folder / f"{name}.html"), *extra]
     assert module.main(argv) == 0
     data = json.loads((folder / f"{name}.json").read_text())
-    assert set(data) == set(module.JSON_KEYS)
+    # The velocity labs' shared main adds what the safety stop saw to every lab's own keys.
+    velocity_lab = name in ("lab2_velocity", "lab4_fixed_point")
+    shared = {"events", "safety_stopped"} if velocity_lab else set()
+    assert set(data) == set(module.JSON_KEYS) | shared
     assert (folder / f"{name}.html").stat().st_size > 100_000
     return data, folder
 
