@@ -8,8 +8,9 @@ Drake's KinematicTrajectoryOptimization with SceneGraph distance constraints, re
 way back, and an approach A -> B that joins it smoothly. A state machine (BellRinger) sequences
 it through the arm's velocity interface, counting a strike when the ee origin comes within the
 tolerance (5 mm) of the bell centre and only after a return within it of B; a CollisionMonitor
-reads SceneGraph's distances during the simulation. Under the course limits at most 13 strikes
-fit in 100 s in the default scene (docs/lab5-bell.md derives it); the seed (the original
+reads SceneGraph's distances during the simulation. Under the course limits at most 13 strikes,
+each swing from rest at B to rest at the bell, fit in 100 s in the default scene
+(docs/lab5-bell.md derives it); the seed (the original
 report, docs/original-reports.md) reached 10. Every scene is compared with its own bound: the
 joints' bang-bang rest-to-rest times under the velocity and acceleration limits, for the
 approach A -> B and the swing B -> bell.
