@@ -50,7 +50,7 @@ def test_script_writes_documented_json(tmp_path):
     # checks the file, not the accuracy, which the tests above check on the full run.
     assert module.main(["--json", str(out), "--quiet", "--settle-time", "0.2"]) == 0
     data = json.loads(out.read_text())
-    assert set(data) == {"fk", "ik"}
+    assert set(data) == {"fk", "ik", "realism", "seed"}
     assert set(data["fk"][0]) == {"q", "computed", "simulated", "position_error",
                                   "orientation_error"}
     assert set(data["ik"][0]) == {"target", "q", "solutions", "simulated", "position_error",

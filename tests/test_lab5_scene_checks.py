@@ -334,9 +334,13 @@ def test_run_into_the_table_reports_the_pair():
     from anno_drake.labs.lab5_bell import RunLab5
 
     script = _script()
+    from anno_drake.bell.safety import SafetyConfig
+
     # 6 s: enough to reach the table and stay in it for a while; the full 100 s would only add
-    # more samples of the same pair.
-    results = RunLab5(Lab5Scenario(), duration=6.0, ringer=_IntoTheTable)
+    # more samples of the same pair. The safety stop is off: it would stop the arm before the
+    # contact (tests/test_safety.py), and this test is about how a contact is recorded.
+    results = RunLab5(Lab5Scenario(), duration=6.0, ringer=_IntoTheTable,
+                      safety=SafetyConfig(enabled=False))
     assert results["collisions"] > 50
     pairs = {tuple(pair["pair"]): pair for pair in results["collided_pairs"]}
     assert ("link6", "table") in pairs

@@ -140,6 +140,8 @@ def test_labs_1_to_4_take_the_same_options(capsys):
         assert LoadScript(name).main(["--time-step", "0.0005", "--print-scenario"]) == 0
         printed = yaml.safe_load(capsys.readouterr().out)
         assert printed["plant_config"]["time_step"] == 0.0005, name
-        assert set(printed) == {"realism", "plant_config", "simulator_config"}, name
+        # Lab 4's scenario also holds its fixed point.
+        own = {"fixed_point"} if name == "lab4_fixed_point" else set()
+        assert set(printed) == {"realism", "plant_config", "simulator_config"} | own, name
     with pytest.raises(ScenarioError, match="unknown field 'duration'"):
         LoadLabScenario(data="duration: 3")
