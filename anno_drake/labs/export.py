@@ -104,10 +104,9 @@ def LogCommanded(builder: DiagramBuilder, station, time_step: float):
 
 def CommandedFromLog(log) -> CommandedMotion:
     """The commanded motion from the VectorLog of `LogCommanded`."""
+    # (LogPeriodically samples each time once: no forced publish adds a repeat)
     times, data = np.asarray(log.sample_times()), np.asarray(log.data())
-    # (a forced publish could log a time twice; the later sample is the state at that time)
-    keep = np.append(np.diff(times) > 0, True)
-    return CommandedMotion(times[keep].copy(), data[:NUM_JOINTS, keep].T.copy())
+    return CommandedMotion(times.copy(), data[:NUM_JOINTS].T.copy())
 
 
 def CheckExportRate(rate: float) -> str | None:

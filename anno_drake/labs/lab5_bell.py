@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake.arm.faults import (
     AddFaults,
@@ -172,7 +171,7 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     limit = np.asarray(StationConfig().velocity_limit, dtype=float)
     # The watch reads the command that reaches the arm: the ringer's, until a safety stop
     # makes it irrelevant.
-    command_logger = LogVectorOutput(safety_stop.output, builder, time_step)
+    command_logger = LogPeriodically(safety_stop.output, builder, time_step)
     command_logger.set_name("log_bell_ringer_velocity_command")
     watches = [CommandWatch("bell_ringer", "velocity_command", command_logger, -limit, limit,
                             "the arm's velocity limit")]

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import LogVectorOutput
 
 from anno_drake.arm.faults import (
     AddFaults,
@@ -140,7 +139,7 @@ def MakeVelocityControlDiagram(
     limit = np.asarray(config.velocity_limit, dtype=float)
     # The watch reads the command that reaches the arm: the controller's, until a safety stop
     # makes it irrelevant.
-    command_logger = LogVectorOutput(safety_stop.output, builder,
+    command_logger = LogPeriodically(safety_stop.output, builder,
                                      station.GetSubsystemByName("plant").time_step())
     command_logger.set_name("log_controller_velocity_command")
     watches = [CommandWatch("controller", "velocity_command", command_logger, -limit, limit,
