@@ -22,7 +22,8 @@ PACKAGE = ROOT / "anno_drake"
 # level. The package itself, whose `__init__` exports names lazily and imports none of the
 # package's modules, shares the top layer with `command`: only the console script may import
 # from it (its `__version__`).
-LAYERS = ["common", "arm", "systems", "bell", "harness", "labs", "viz", "cli", "command"]
+LAYERS = ["common", "arm", "systems", "bell", "harness", "labs", "viz", "sweep", "grade", "cli",
+          "command"]
 
 
 def _ModuleName(path: Path) -> str:
