@@ -3,16 +3,17 @@
     anno-drake lab1 ... lab5 [OPTIONS]   one lab (`anno-drake lab3 --help` for its options)
     anno-drake report [RESULTS]          the report across the labs, from their --json files
     anno-drake bench [OPTIONS]           the speed figures
+    anno-drake sweep SWEEP.yaml [OPT]    a lab over a sweep file's cases, on Dask
     anno-drake teleop [OPTIONS]          jog the arm in Meshcat
     anno-drake --version
 
 Each subcommand runs one of the project's scripts (`diagrams/lab1_kinematics.py` ...,
-`diagrams/report.py`, `benchmarks/run_benchmarks.py`) with the arguments that follow it, so its
-options, its messages and its exit status are the script's. The scripts live in the source tree
-beside the package, which is why the project is installed from a clone (`pip install -e .`),
-as it is for its models. A subcommand that is a module of the package (`teleop`, in
-`anno_drake.viz.teleop`) is imported only when it is asked for, and listed only when its
-module is there.
+`diagrams/report.py`, `diagrams/sweep.py`, `benchmarks/run_benchmarks.py`) with the arguments
+that follow it, so its options, its messages and its exit status are the script's. The
+scripts live in the source tree beside the package, which is why the project is installed from
+a clone (`pip install -e .`), as it is for its models. A subcommand that is a module of the
+package (`teleop`, in `anno_drake.viz.teleop`) is imported only when it is asked for, and
+listed only when its module is there.
 
 The command's own exit statuses: 0 after --help or --version; 2 for a subcommand or an option
 it does not know; 1 when the scripts' source tree is not where the package is; otherwise the
@@ -76,6 +77,8 @@ SUBCOMMANDS = (
                script="diagrams/report.py"),
     Subcommand("bench", "the speed figures: kinematics, IK and every lab's real-time factor",
                script="benchmarks/run_benchmarks.py"),
+    Subcommand("sweep", "a lab over many scenarios, profiles, seeds and replacements, on Dask",
+               script="diagrams/sweep.py"),
     Subcommand("teleop", "jog the arm in Meshcat with joint and ee pose sliders",
                module="anno_drake.viz.teleop"),
 )
