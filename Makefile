@@ -18,9 +18,15 @@ $(STAMP): $(BIN)/python pyproject.toml
 		|| (cat $(VENV)/install.log; exit 1)
 	@touch $(STAMP)
 
-# Every lab, headless, with its figures against the seed's; then one report across the labs.
-# Under results/: each lab's JSON and standalone replay (<lab>.html), the plots (plots/) and
-# the report (report.md).
+# Every lab, headless, with its figures against the seed's; then every lab again under each
+# realism profile of REALISM_PROFILES, JSON only (no replay, no plots: they would double the
+# time); then one report across the labs and the profiles. Under results/: each lab's JSON and
+# standalone replay (<lab>.html), its JSON under each profile (<lab>_<profile>.json), the plots
+# (plots/) and the report (report.md). A profile's run may end in a safety stop (exit status 6)
+# or a collision (5): that is one of its results, written to its JSON and shown in the report,
+# and make run goes on; any other failure (a crash, bad input) stops make run.
+REALISM_PROFILES := course servo
+
 run: $(STAMP)
 	@mkdir -p results/plots
 	@set -e; for lab in $(LABS); do \
@@ -30,6 +36,21 @@ run: $(STAMP)
 			--record results/$$name.html; \
 		echo; \
 	done
+	@for profile in $(REALISM_PROFILES); do for lab in $(LABS); do \
+		name=$$(basename $$lab .py); \
+		json=results/$${name}_$$profile.json; \
+		echo "== $$name under --realism $$profile: $$json"; \
+		rm -f $$json; \
+		status=0; \
+		$(BIN)/python $$lab --realism $$profile --json $$json --quiet || status=$$?; \
+		case $$status in \
+			0) ;; \
+			5) echo "   it collided (exit status 5): the report shows it";; \
+			6) echo "   the safety stop ended it (exit status 6): the report shows it";; \
+			*) echo "make run: $$name under --realism $$profile failed (exit status $$status)" >&2; \
+				exit $$status;; \
+		esac; \
+	done; done; echo
 	@$(BIN)/python diagrams/report.py results
 
 test: $(STAMP)
