@@ -24,6 +24,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -194,7 +195,7 @@ def _ReplacementIdentity(spec: str):
     it is one of the repository's)."""
     target = spec.rsplit(":", 1)[0]
     if target.endswith(".py") or "/" in target:
-        return _FileIdentity(target)
+        return [spec, _FileIdentity(target)[1]]
     relative = Path(*target.split("."))
     for candidate in (relative.with_suffix(".py"), relative / "__init__.py"):
         if (REPOSITORY_ROOT / candidate).is_file():
@@ -278,10 +279,14 @@ def WriteJsonAtomically(path: Path, data) -> None:
 
 
 def _LastLine(text: str) -> str:
+    """The child's last error line: the lab's own one-line error ("error: ...", "stopped:
+    ...", or the script's "prog: error: ...") when there is one (the lines under it are the
+    user's frames), else its last line."""
     lines = [line.strip() for line in text.splitlines() if line.strip()]
     if not lines:
         return ""
-    line = lines[-1]
+    errors = [line for line in lines if re.match(r"^(\S+: )?(error|stopped):", line)]
+    line = (errors or lines)[-1]
     return line if len(line) <= _REASON_LENGTH else line[:_REASON_LENGTH - 3] + "..."
 
 
