@@ -167,7 +167,7 @@ def test_the_sentence_follows_the_numbers(tmp_path):
     near_text = next(p for p in ComparisonParagraphs(ProfileFigures(near))
                      if p.startswith("**Lab 2.**"))
     assert f"{round(seed_error / 7e-5)} times smaller than the original's 1.36e-02 m" in far_text
-    assert "does not come near it" in far_text and "it printed its stop error" in far_text
+    assert "does not come near the original" in far_text and "it printed its stop error" in far_text
     assert f"within 2x of the original's 1.36e-02 m ({1e-2 / seed_error:.2g} times it)" \
         in near_text
     assert "accounts for the original's figure" in near_text
@@ -259,7 +259,7 @@ def test_lab1_under_course_into_the_report(tmp_path, capsys):
     assert fk_row[2:5] == ["not run", f"{fk_error:.1e}", "not run"]
     assert _row(rows, "Lab 1", "how the run ended")[3] == "finished"
     lab1 = next(p for p in ComparisonParagraphs(figures) if p.startswith("**Lab 1.**"))
-    assert "does not come near it" in lab1
+    assert "does not come near the original" in lab1
     assert LoadScript("report").main([str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "== the labs under the realism profiles" in out and f"{fk_error:.1e}" in out

@@ -602,8 +602,8 @@ def _CourseVerdict(figures: ProfileFigures, lab: str, metrics: list[str]) -> str
     if all(close):
         return ("so the course profile's motion alone accounts for the original's figure, "
                 f"to within a factor of {CLOSE_FACTOR:g}.")
-    return ("so the course profile does not come near it: the joints' motion and the command "
-            f"stream do not explain the original's figure, which has its own causes: "
+    return ("so `course` does not come near the original: the joints' motion and the command "
+            "stream do not explain its figures, which have causes of their own: "
             f"{ORIGINAL_SOURCES[lab]}.")
 
 
@@ -634,7 +634,8 @@ def _CourseFigures(figures: ProfileFigures, lab: str) -> tuple[str, list[str]]:
         closed, open_loop = [headline.metric for headline in HEADLINES[lab][:2]]
         metrics = [open_loop]
         what = "stops" if lab == "Lab 2" else "drifts at most"
-        text = (f"the arm {what} {value(closed):.1e} m off closed loop"
+        off = " off" if lab == "Lab 2" else ""
+        text = (f"the arm {what} {value(closed):.1e} m{off} closed loop"
                 f"{_Against(figures, lab, 'course', closed)} and {value(open_loop):.1e} m "
                 f"open loop, the original's method{_Against(figures, lab, 'course', open_loop)}"
                 f": {Closeness(value(open_loop), _Original(lab, open_loop))}")
@@ -745,7 +746,8 @@ def _ServoSentence(figures: ProfileFigures, lab: str, profile: str) -> str:
     elif lab in ("Lab 2", "Lab 4"):
         closed, open_loop = [headline.metric for headline in HEADLINES[lab][:2]]
         what = "stops" if lab == "Lab 2" else "drifts at most"
-        text = (f"the arm {what} {value(closed):.1e} m off closed loop{against(closed)} and "
+        off = " off" if lab == "Lab 2" else ""
+        text = (f"the arm {what} {value(closed):.1e} m{off} closed loop{against(closed)} and "
                 f"{value(open_loop):.1e} m open loop{against(open_loop)}")
         if Rings(figures, lab, profile):
             text += ": the feedback makes it worse than none, the loop rings"
