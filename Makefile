@@ -19,13 +19,16 @@ $(STAMP): $(BIN)/python pyproject.toml
 	@touch $(STAMP)
 
 # Every lab, headless, with its figures against the seed's; then every lab again under each
-# realism profile of REALISM_PROFILES, JSON only (no replay, no plots: they would double the
-# time); then one report across the labs and the profiles. Under results/: each lab's JSON and
+# realism profile of REALISM_PROFILES, JSON only (no replay, no plots, to keep it short);
+# then one report across the labs and the profiles. Under results/: each lab's JSON and
 # standalone replay (<lab>.html), its JSON under each profile (<lab>_<profile>.json), the plots
 # (plots/) and the report (report.md). A profile's run may end in a safety stop (exit status 6)
 # or a collision (5): that is one of its results, written to its JSON and shown in the report,
 # and make run goes on; any other failure (a crash, bad input) stops make run.
 REALISM_PROFILES := course servo
+# The profiles the report gives a column when their JSON is there: make run removes their
+# files from an earlier run first, so that the report shows only this run's.
+REPORTED_PROFILES := course servo servo_stiff noisy
 
 run: $(STAMP)
 	@mkdir -p results/plots
@@ -36,6 +39,7 @@ run: $(STAMP)
 			--record results/$$name.html; \
 		echo; \
 	done
+	@rm -f $(foreach profile,$(REPORTED_PROFILES),results/lab*_$(profile).json)
 	@for profile in $(REALISM_PROFILES); do for lab in $(LABS); do \
 		name=$$(basename $$lab .py); \
 		json=results/$${name}_$$profile.json; \

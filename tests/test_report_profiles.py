@@ -297,6 +297,9 @@ def test_make_run_goes_on_after_a_stop_and_fails_on_a_crash(tmp_path, statuses, 
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "python").symlink_to(sys.executable)
+    # A profile's JSON from an earlier run, which make run removes before it runs its own.
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "lab1_a_servo_stiff.json").write_text("{}")
     env = dict(os.environ, **{f"FAKE_STATUS_{profile}": str(status)
                               for profile, status in statuses.items()})
     result = subprocess.run(
@@ -306,6 +309,7 @@ def test_make_run_goes_on_after_a_stop_and_fails_on_a_crash(tmp_path, statuses, 
     assert (result.returncode != 0) == make_fails, result.stdout + result.stderr
     assert ("the report" in result.stdout) == (not make_fails)
     assert len(list((tmp_path / "results").glob("*.json"))) == written
+    assert not (tmp_path / "results" / "lab1_a_servo_stiff.json").exists()
     if make_fails:
         profile, status = next(iter(statuses.items()))
         assert f"under --realism {profile} failed (exit status {status})" in result.stderr
