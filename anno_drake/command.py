@@ -4,16 +4,17 @@
     anno-drake report [RESULTS]          the report across the labs, from their --json files
     anno-drake bench [OPTIONS]           the speed figures
     anno-drake sweep SWEEP.yaml [OPT]    a lab over a sweep file's cases, on Dask
+    anno-drake grade SUBMISSION [OPT]    a submission (or a class) on a rubric, for Gradescope
     anno-drake teleop [OPTIONS]          jog the arm in Meshcat
     anno-drake --version
 
 Each subcommand runs one of the project's scripts (`diagrams/lab1_kinematics.py` ...,
-`diagrams/report.py`, `diagrams/sweep.py`, `benchmarks/run_benchmarks.py`) with the arguments
-that follow it, so its options, its messages and its exit status are the script's. The
-scripts live in the source tree beside the package, which is why the project is installed from
-a clone (`pip install -e .`), as it is for its models. A subcommand that is a module of the
-package (`teleop`, in `anno_drake.viz.teleop`) is imported only when it is asked for, and
-listed only when its module is there.
+`diagrams/report.py`, `diagrams/sweep.py`, `diagrams/grade.py`, `benchmarks/run_benchmarks.py`)
+with the arguments that follow it, so its options, its messages and its exit status are the
+script's. The scripts live in the source tree beside the package, which is why the project is
+installed from a clone (`pip install -e .`), as it is for its models. A subcommand that is a
+module of the package (`teleop`, in `anno_drake.viz.teleop`) is imported only when it is asked
+for, and listed only when its module is there.
 
 The command's own exit statuses: 0 after --help or --version; 2 for a subcommand or an option
 it does not know; 1 when the scripts' source tree is not where the package is; otherwise the
@@ -79,6 +80,8 @@ SUBCOMMANDS = (
                script="benchmarks/run_benchmarks.py"),
     Subcommand("sweep", "a lab over many scenarios, profiles, seeds and replacements, on Dask",
                script="diagrams/sweep.py"),
+    Subcommand("grade", "a submission, or a folder of them, run on a rubric and scored for "
+               "Gradescope", script="diagrams/grade.py"),
     Subcommand("teleop", "jog the arm in Meshcat with joint and ee pose sliders",
                module="anno_drake.viz.teleop"),
 )
