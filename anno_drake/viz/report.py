@@ -741,21 +741,24 @@ def _ServoSentence(figures: ProfileFigures, lab: str, profile: str) -> str:
     against = lambda metric: _Against(figures, lab, profile, metric)  # noqa: E731
     if lab == "Lab 1":
         fk, ik = "largest FK position error (m)", "largest IK position error (m)"
-        text = (f"the largest FK error is {value(fk):.1e} m{against(fk)} and the largest IK "
-                f"error {value(ik):.1e} m{against(ik)}")
+        text = (f"the largest FK error is {value(fk):.1e} m{against(fk)}, "
+                f"{Closeness(value(fk), _Original(lab, fk))}, and the largest IK error "
+                f"{value(ik):.1e} m{against(ik)}")
     elif lab in ("Lab 2", "Lab 4"):
         closed, open_loop = [headline.metric for headline in HEADLINES[lab][:2]]
         what = "stops" if lab == "Lab 2" else "drifts at most"
         off = " off" if lab == "Lab 2" else ""
         text = (f"the arm {what} {value(closed):.1e} m{off} closed loop{against(closed)} and "
-                f"{value(open_loop):.1e} m open loop{against(open_loop)}")
+                f"{value(open_loop):.1e} m open loop{against(open_loop)}, "
+                f"{Closeness(value(open_loop), _Original(lab, open_loop))}")
         if Rings(figures, lab, profile):
             text += ": the feedback makes it worse than none, the loop rings"
         else:
             text += ": the feedback helps"
     elif lab == "Lab 3":
         via, speed = "largest via error (m)", "ee speed through points 2/3 (m/s)"
-        text = (f"the largest via error is {value(via):.1e} m{against(via)}, the ee through "
+        text = (f"the largest via error is {value(via):.1e} m{against(via)}, "
+                f"{Closeness(value(via), _Original(lab, via))}, the ee through "
                 f"points 2 and 3 at {_join(value(speed), '.2g')} m/s")
         if Rings(figures, lab, profile):
             text += " (the ideal's " + _join(figures.value(lab, "ideal", speed), ".2g") + \
@@ -794,8 +797,7 @@ def ServoFinding(figures: ProfileFigures) -> str:
     ringing = [lab for lab in HEADLINES if Rings(figures, lab, "servo")]
     steady = [lab for lab in HEADLINES if Rings(figures, lab, "servo") is False]
     if ringing:
-        runs = (f"{_Labs(ringing)} ring under them (their feedback loop makes the figure "
-                "worse, as above)")
+        runs = f"{_Labs(ringing)} ring under them (the paragraphs above say how it shows)"
     elif steady:
         runs = f"in these runs {_Labs(steady)} do not ring under them"
     else:
