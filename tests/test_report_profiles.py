@@ -186,6 +186,9 @@ def test_the_servo_finding_follows_the_runs(tmp_path):
     calm = ComparisonParagraphs(ProfileFigures(steady))
     lab2 = next(p for p in ring if p.startswith("**Lab 2, PID servos.**"))
     assert "stops 1.3e-01 m off closed loop" in lab2 and "the loop rings" in lab2
+    # Its open loop sags as the original's did: 1.24e-2 against 1.36e-2 m.
+    assert "1.2e-02 m open loop (1,033 times the ideal's), within 2x of the original's " \
+           "1.36e-02 m (0.91 times it)" in lab2
     assert "the feedback helps" in next(p for p in calm
                                         if p.startswith("**Lab 2, PID servos.**"))
     # Lab 3 rings on its speeds (8.2 m/s against the ideal's 0.13), Lab 4 on its drift.
