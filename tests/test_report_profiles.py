@@ -152,6 +152,13 @@ def test_a_profile_file_that_names_another_profile_is_refused(tmp_path):
     path.write_text(json.dumps({"stop_error": 1e-10, "realism": "course"}))
     with pytest.raises(ReportError, match="missing key 'open_loop_stop_error' for Lab 2"):
         ProfileFigures(tmp_path)
+    path.write_text(json.dumps(dict(_lab2("small", 1e-5), realism="course")))
+    with pytest.raises(ReportError, match="lab2_velocity_course.json: not the figures of Lab "
+                                          "2: a value of the wrong kind"):
+        ProfileFigures(tmp_path)
+    # The script: one line naming the file, exit status 2, no report written.
+    assert LoadScript("report").main(["--quiet", str(tmp_path)]) == 2
+    assert not (tmp_path / "report.md").exists()
 
 
 def test_the_sentence_follows_the_numbers(tmp_path):

@@ -471,10 +471,11 @@ class ProfileFigures:
                 if named != profile:
                     raise ReportError(f"{path}: the figures of {lab} under realism {named!r}, "
                                       f"but the file's name says {profile!r}")
-                self._values[lab, profile] = _Figures(
-                    path, lab, lambda data, lab=lab: {
-                        headline.metric: headline.read(data) for headline in HEADLINES[lab]},
-                    data)
+                # Each figure read and written here, so that a value of the wrong kind is
+                # found with its file named.
+                self._values[lab, profile] = _Figures(path, lab, lambda data, lab=lab: {
+                    headline.metric: _ReadAndWrite(headline, data)
+                    for headline in HEADLINES[lab]}, data)
 
     def ran(self, lab: str, profile: str) -> bool:
         """Whether the lab's JSON under the profile was there."""
@@ -483,7 +484,17 @@ class ProfileFigures:
     def value(self, lab: str, profile: str, metric: str):
         """A headline figure of the lab under the profile (None when not run)."""
         values = self._values.get((lab, profile))
-        return None if values is None else values[metric]
+        return None if values is None else values[metric][0]
+
+    def text(self, lab: str, profile: str, metric: str) -> str:
+        """A headline figure as the table shows it ("not run" when not run)."""
+        values = self._values.get((lab, profile))
+        return "not run" if values is None else values[metric][1]
+
+
+def _ReadAndWrite(headline: _Headline, data: dict) -> tuple[object, str]:
+    value = headline.read(data)
+    return value, headline.write(value)
 
 
 def ComparisonHeader(figures: ProfileFigures) -> list[str]:
@@ -497,8 +508,7 @@ def ComparisonRows(figures: ProfileFigures) -> list[list[str]]:
     rows = []
     for lab, headlines in HEADLINES.items():
         for headline in headlines:
-            cells = [headline.write(figures.value(lab, profile, headline.metric))
-                     if figures.ran(lab, profile) else "not run"
+            cells = [figures.text(lab, profile, headline.metric)
                      for profile in figures.profiles]
             rows.append([lab, headline.metric] + cells + [headline.original_text])
     return rows
@@ -609,14 +619,6 @@ def _CourseVerdict(figures: ProfileFigures, lab: str, metrics: list[str]) -> str
 
 def _Original(lab: str, metric: str) -> float:
     return next(headline.original for headline in HEADLINES[lab] if headline.metric == metric)
-
-
-def _Metric(figures: ProfileFigures, lab: str, profile: str, metric: str) -> str:
-    return _HeadlineByMetric(lab, metric).write(figures.value(lab, profile, metric))
-
-
-def _HeadlineByMetric(lab: str, metric: str) -> _Headline:
-    return next(headline for headline in HEADLINES[lab] if headline.metric == metric)
 
 
 def _CourseFigures(figures: ProfileFigures, lab: str) -> tuple[str, list[str]]:
