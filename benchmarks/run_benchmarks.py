@@ -1,16 +1,20 @@
 #!/usr/bin/env python3
-"""Every benchmark (bench_kinematics.py, bench_ik.py, bench_simulation.py) in one run, as
-`make bench` runs them: one table, and with --json the figures in one file:
+"""Every benchmark (bench_kinematics.py, bench_ik.py, bench_simulation.py, bench_sweep.py) in one
+run, as `make bench` runs them: one table, and with --json the figures in one file:
 
     {"ik_batch_poses_per_s", "ik_nearest_us", "drake_ik_ms", "drake_ik_success", "fk_us",
      "jacobian_us", "labs": {"lab1": {"sim_s", "wall_s", "rtf", "step_s"}, ..., "lab5": {"sim_s",
      "wall_s", "rtf", "step_s", "planning_s", "planning_cpu_s"}, "lab5_1ms": {"sim_s", "wall_s",
-     "rtf", "step_s"}}, "references": {"plant_pd_servos_1ms_rtf", "station_1ms_rtf"}}
+     "rtf", "step_s"}}, "references": {"plant_pd_servos_1ms_rtf", "station_1ms_rtf"},
+     "sweep": {"cases", "wall_s_1_worker", "wall_s_2_workers", "speedup",
+     "overhead_per_case_s"}}
 
 (microseconds, milliseconds and seconds as the names say; successes as fractions;
 "planning_s" and "planning_cpu_s" are the wall and process CPU seconds of planning Lab 5's
-default scene, its planning geometry included). The machine's other load shows in every
-figure: the ratios and the CPU seconds are what carry over.
+default scene, its planning geometry included; "sweep" is a 16-case Lab 5 sweep on 1 and on 2
+Dask workers, see bench_sweep.py, which --skip-sweep leaves out: it takes several minutes).
+The machine's other load shows in every figure: the ratios and the CPU seconds are what carry
+over.
 """
 
 import argparse
@@ -21,8 +25,11 @@ from pathlib import Path
 import bench_ik
 import bench_kinematics
 import bench_simulation
+import bench_sweep
 
 from anno_drake.viz.table import FormatTable
+
+SWEEP_KEYS = ("cases", "wall_s_1_worker", "wall_s_2_workers", "speedup", "overhead_per_case_s")
 
 
 def main() -> int:
@@ -31,6 +38,8 @@ def main() -> int:
     parser.add_argument("--json", metavar="FILE", type=Path, help="also write the figures here")
     parser.add_argument("--runs", type=int, default=bench_simulation.DEFAULT_RUNS,
                         help="runs per lab, the median is reported (default %(default)s)")
+    parser.add_argument("--skip-sweep", action="store_true",
+                        help="leave out the sweep engine's benchmark (bench_sweep.py)")
     args = parser.parse_args()
     if args.runs < 1:
         parser.error("--runs must be at least 1")
@@ -38,6 +47,7 @@ def main() -> int:
     ik = bench_ik.Measure()
     labs = bench_simulation.Measure(args.runs)
     references = bench_simulation.MeasureReferences(args.runs)
+    sweep = None if args.skip_sweep else bench_sweep.Measure()
     print(FormatTable(["kinematics and IK", "measured"],
                       bench_kinematics.Rows(kinematics) + bench_ik.Rows(ik)))
     print()
@@ -45,15 +55,19 @@ def main() -> int:
     print(FormatTable(bench_simulation.HEADER, bench_simulation.Rows(labs)))
     print(FormatTable(bench_simulation.REFERENCE_HEADER,
                       bench_simulation.ReferenceRows(references)))
+    if sweep is not None:
+        print()
+        print(FormatTable(["sweep engine", "measured"], bench_sweep.Rows(sweep)))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(
-            json.dumps(Figures(kinematics, ik, labs, references), indent=2) + "\n")
+            json.dumps(Figures(kinematics, ik, labs, references, sweep), indent=2) + "\n")
     return 0
 
 
-def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = None) -> dict:
-    """The JSON figures from the three benchmarks' measurements."""
+def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = None,
+            sweep: dict | None = None) -> dict:
+    """The JSON figures from the benchmarks' measurements (the sweep's: the issue's five)."""
     return {
         "ik_batch_poses_per_s": ik["ik_batch_poses_per_s"],
         "ik_nearest_us": ik["ik_nearest_us"],
@@ -63,6 +77,7 @@ def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = No
         "jacobian_us": kinematics["jacobian_us"],
         "labs": {name: dict(figures) for name, figures in labs.items()},
         **({"references": dict(references)} if references else {}),
+        **({"sweep": {key: sweep[key] for key in SWEEP_KEYS}} if sweep else {}),
     }
 
 

@@ -216,3 +216,30 @@ def test_the_status_line_counts_and_estimates_the_time_left():
     line.Update(done=0, failed=0, running=2)
     assert line.Line(5.0) == "sweep: 0/10 done, 0 failed, 2 running, 5 s so far"
     assert line.Line(0.0) == "sweep: 0/10 done, 0 failed, 2 running, 0 s so far"
+
+
+def test_the_sweep_bench_reports_the_issues_figures():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import bench_sweep
+        import run_benchmarks
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    cases = bench_sweep.BenchCases(16)
+    assert len({case.case_id() for case in cases}) == 16
+    assert all(case.lab == "lab5" and case.scenario_text == [] for case in cases)
+    assert bench_sweep.BenchCases(2, duration=20)[0].scenario_text == ["{duration: 20}"]
+    # 16 cases of 14 s each: one worker in 230 s spends 230 / 16 - 14 = 0.375 s a case on
+    # its own; two in 120 s, 2 * 120 / 16 - 14 = 1 s.
+    figures = bench_sweep.Figures(16, 230.0, 120.0, [14.0] * 16)
+    assert figures == {"cases": 16, "wall_s_1_worker": 230.0, "wall_s_2_workers": 120.0,
+                       "speedup": 230.0 / 120.0, "overhead_per_case_s": 1.0}
+    assert bench_sweep.Overhead(1, 230.0, [14.0] * 16) == 230.0 / 16 - 14.0
+    measured = {**figures, "child_wall_s_1_worker": 14.0, "child_wall_s_2_workers": 14.0,
+                "overhead_per_case_s_1_worker": 0.375}
+    json_figures = run_benchmarks.Figures({"fk_us": 1.0, "jacobian_us": 2.0},
+                                          {"ik_batch_poses_per_s": 1.0, "ik_nearest_us": 1.0,
+                                           "drake_ik_ms": 1.0, "drake_ik_success": 1.0},
+                                          {}, sweep=measured)
+    assert json_figures["sweep"] == figures
+    assert len(bench_sweep.Rows(measured)) == 6

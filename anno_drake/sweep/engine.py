@@ -47,9 +47,10 @@ def _StartCluster(workers: int):
 
     # One process per worker, one thread each: a case is a child process that takes a core,
     # and a worker runs one at a time. The scheduler's web server on a free port (its usual
-    # 8787 may be taken by another sweep, which would print a warning), its logs errors only.
+    # 8787 may be taken by another sweep, which would print a warning); no log lines (a case's
+    # failure is in its record, and a worker cut off by Ctrl-C logs tracebacks that are noise).
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
 
 
