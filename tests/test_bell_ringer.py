@@ -159,6 +159,67 @@ def test_collision_monitor_matches_scene_geometry():
     assert fk(q_inside)[2, 3] < scenario.obstacle.height  # the ee is low, beside the bottle
 
 
+def test_collision_monitor_on_a_query_only_copy_measures_the_same():
+    # Lab 5's monitor measures its own copy of the scene posed at the arm's joints (the
+    # simulated plant has no collision geometry): the same record, to the bit, as the monitor
+    # on the SceneGraph of a plant with the geometry, at poses in the bottle and near it.
+    from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
+    from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
+    from anno_drake.bell.config import Lab5Scenario
+    from anno_drake.bell.scenario import ScenarioJointTargets
+    from anno_drake.bell.scene import AddLab5Scene, MakeLab5Geometry
+
+    scenario = Lab5Scenario()
+    targets = ScenarioJointTargets(scenario)
+    # B, the bell, halfway between them (in the bottle) and B lowered to 2 cm above the table.
+    low_b = ik_nearest(pose_to_transform([*scenario.waypoint_b[:2], 0.02, 1.57, 0.0, 0.0]),
+                       targets["B"])
+    poses = [targets["B"], 0.5 * (targets["B"] + targets["bell"]), targets["bell"], low_b]
+    ids = []
+    station = MakeArmStation(StationConfig(interface="velocity"),
+                             add_scene=lambda plant, parser: ids.append(
+                                 AddLab5Scene(plant, parser, scenario)))
+    station_context = station.CreateDefaultContext()
+    geometry = MakeLab5Geometry(scenario)
+    config = CollisionMonitorConfig(max_distance=0.05, period=0.01)
+    on_scene_graph = CollisionMonitor(ids[0], config)
+    on_copy = CollisionMonitor(geometry.obstacle_id, config, geometry=geometry)
+    assert on_copy.HasInputPort("arm_state") and not on_copy.HasInputPort("query_object")
+    contexts = [on_scene_graph.CreateDefaultContext(), on_copy.CreateDefaultContext()]
+    simulators = [Simulator(on_scene_graph, contexts[0]), Simulator(on_copy, contexts[1])]
+    for sample, q in enumerate(poses):
+        SetArmPositions(station, station_context, q)
+        on_scene_graph.GetInputPort("query_object").FixValue(
+            contexts[0], station.GetOutputPort("query_object").Eval(station_context))
+        on_copy.GetInputPort("arm_state").FixValue(contexts[1],
+                                                   np.concatenate([q, np.zeros(6)]))
+        for simulator in simulators:
+            simulator.AdvanceTo((sample + 0.5) * config.period)
+    expected, measured = (on_scene_graph.Status(contexts[0]), on_copy.Status(contexts[1]))
+    assert measured.samples == expected.samples == len(poses)
+    assert expected.min_clearance < 0 < expected.min_table_clearance < 0.05
+    assert measured == expected
+
+
+def test_lab5_plant_has_no_collision_geometry():
+    # What the monitor's copy is for: the simulated plant computes no contact.
+    from anno_drake.bell.config import Lab5Scenario
+    from anno_drake.bell.planner import PlanBellRinging
+    from anno_drake.bell.scene import MakeLab5Geometry
+    from anno_drake.labs.lab5_bell import MakeLab5Diagram
+
+    scenario = Lab5Scenario()
+    geometry = MakeLab5Geometry(scenario)
+    lab = MakeLab5Diagram(scenario, PlanBellRinging(scenario, geometry), geometry=geometry)
+    plant = lab.station.GetSubsystemByName("plant")
+    assert plant.num_collision_geometries() == 0
+    # The copy has the arm's 7 geometries, the table's and the obstacle's.
+    assert geometry.plant.num_collision_geometries() == 9
+    # The scene is still drawn: the obstacle, the bell and B are visual geometry of the plant.
+    world = plant.world_body()
+    assert len(plant.GetVisualGeometriesForBody(world)) == 3
+
+
 @pytest.fixture(scope="module")
 def default_swing():
     from anno_drake.bell.config import Lab5Scenario

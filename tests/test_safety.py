@@ -76,8 +76,11 @@ def test_the_reckless_ringer_collides_without_the_safety_stop(reckless_runs):
     _, unguarded, _ = reckless_runs
     assert unguarded["collisions"] > 0
     assert unguarded["least_clearance"] < 0
-    assert _Kinds(unguarded) == ["collision"]
-    assert "table" in unguarded["events"][0]["detail"]
+    # (Lab 5's plant computes no contact, so the arm goes on through the table and more of
+    # its links follow the first one in: one collision event per pair, each with the table.)
+    kinds = _Kinds(unguarded)
+    assert kinds and set(kinds) == {"collision"}
+    assert all("table" in event["detail"] for event in unguarded["events"])
     assert RunStatus(unguarded) == EXIT_COLLIDED
 
 

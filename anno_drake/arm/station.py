@@ -134,23 +134,28 @@ def AddAnnoPackage(parser: Parser) -> None:
 
 
 def AddAnnoArm(plant: MultibodyPlant, parser: Parser | None = None, *,
-               mass_scale: float = 1.0):
+               mass_scale: float = 1.0, collision: bool = True):
     """Adds the arm to a plant, its base welded to the world origin.
 
     Args:
         plant: the plant, not finalized.
         parser: its parser (default a new one).
         mass_scale: every link's mass and inertia times this (model error; 1 for the SDF's).
+        collision: register the links' collision geometry (false: visual geometry only, and
+            the plant then computes no contact for the arm).
 
     Returns:
         The arm's model instance.
     """
     parser = parser or Parser(plant)
     AddAnnoPackage(parser)
-    if mass_scale == 1.0:
+    if mass_scale == 1.0 and collision:
         (model,) = parser.AddModels(url=ARM_URL)
     else:
-        (model,) = parser.AddModelsFromString(_ScaledArmSdf(mass_scale), "sdf")
+        text = _ScaledArmSdf(mass_scale)
+        if not collision:
+            text = re.sub(r"<collision\b.*?</collision>", "", text, flags=re.DOTALL)
+        (model,) = parser.AddModelsFromString(text, "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(BASE_FRAME_NAME, model))
     return model
 
@@ -319,6 +324,7 @@ def MakeArmStation(
     add_scene: Callable[[MultibodyPlant, Parser], None] | None = None,
     meshcat=None,
     realism: RealismConfig | None = None,
+    collision: bool = True,
 ) -> RobotDiagram:
     """Builds the simulated arm as a diagram with ports named `arm.<signal>`.
 
@@ -331,6 +337,10 @@ def MakeArmStation(
         meshcat: if given, a MeshcatVisualizer of the illustration geometry is added inside.
         realism: how the arm departs from the ideal one (`anno_drake.arm.realism`: the servo
             kind, the command stream, the sensors, model error, friction); default ideal.
+        collision: give the plant the arm's collision geometry (false: none, so the plant's
+            step computes no contact and SceneGraph poses nothing for it at every step; a
+            caller that needs distances keeps a query-only copy, as Lab 5 does, and its
+            `add_scene` then adds no collision geometry either).
 
     Returns:
         The RobotDiagram, named "station": `station.plant()` and `station.scene_graph()` (also
@@ -353,7 +363,7 @@ def MakeArmStation(
     # The plant's own settings (solver, sampled ports), before any model is added.
     ApplyMultibodyPlantConfig(plant_config, robot_builder.plant())
     # The arm and the scene; the plant finalized, its default the arm at rest at the start pose.
-    arm = _AddArmAndScene(robot_builder, config, add_scene, realism)
+    arm = _AddArmAndScene(robot_builder, config, add_scene, realism, collision)
     # The pairs that never touch, or do not matter, left out of collision queries.
     ApplyArmCollisionFilters(robot_builder.plant(), robot_builder.scene_graph())
     # The joint servos between the command and the plant's actuation.
@@ -372,14 +382,16 @@ def MakeArmStation(
 
 
 def _AddArmAndScene(robot_builder: RobotDiagramBuilder, config: StationConfig,
-                    add_scene, realism: RealismConfig) -> ModelInstanceIndex:
+                    add_scene, realism: RealismConfig,
+                    collision: bool = True) -> ModelInstanceIndex:
     """Adds the arm and the scene, finalizes the plant, sets the start pose; returns the arm.
 
     The arm is the real one of the realism profile: its masses scaled, a payload at the tool,
-    joint damping, and the `pid` servo's PD terms in the plant's own actuators.
+    joint damping, and the `pid` servo's PD terms in the plant's own actuators; with its
+    collision geometry unless `collision` is false.
     """
     plant, parser = robot_builder.plant(), robot_builder.parser()
-    arm = AddAnnoArm(plant, parser, mass_scale=realism.mass_scale)
+    arm = AddAnnoArm(plant, parser, mass_scale=realism.mass_scale, collision=collision)
     _AddRealArmParts(plant, arm, realism)
     if config.scene_directives is not None:
         directives = LoadModelDirectives(_resolve(parser, config.scene_directives))

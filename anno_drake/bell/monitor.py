@@ -131,16 +131,25 @@ class CollisionMonitor(LeafSystem):
     (the arm's own pairs, and its base and shoulder against the table, are filtered out of
     SceneGraph), and each pair found in penetration (`CollidedPair`).
 
+    It measures either the SceneGraph of the simulated plant (input `query_object`) or, given a
+    `geometry`, a query-only copy of the scene (`anno_drake.bell.scene.Lab5Geometry`) posed at
+    the arm's measured joints (input `arm_state`): the same geometry and the same distances,
+    without the simulated plant needing any collision geometry of its own (SceneGraph then
+    poses the geometry only at the samples, not at every plant step).
+
     Ports:
-        input `query_object`: SceneGraph's query port.
+        input `query_object` (without `geometry`): SceneGraph's query port.
+        input `arm_state` (with `geometry`): the arm's [q; v] (12); q poses the copy.
 
     Args:
-        obstacle_id: the obstacle's collision geometry (other pairs count as table pairs).
+        obstacle_id: the obstacle's collision geometry (other pairs count as table pairs); with
+            `geometry`, its `obstacle_id`.
         config: the range and the sampling period.
+        geometry: the query-only copy to measure (None: the `query_object` input).
     """
 
     def __init__(self, obstacle_id: GeometryId,
-                 config: CollisionMonitorConfig = CollisionMonitorConfig()):
+                 config: CollisionMonitorConfig = CollisionMonitorConfig(), geometry=None):
         super().__init__()
         if not isinstance(config, CollisionMonitorConfig):
             raise ValueError(
@@ -148,9 +157,14 @@ class CollisionMonitor(LeafSystem):
         self._config = config
         self._obstacle_id = obstacle_id
         self._max_distance = float(config.max_distance)
-        self._query_port = self.DeclareAbstractInputPort(
-            "query_object", AbstractValue.Make(QueryObject())
-        )
+        self._geometry = geometry
+        if geometry is None:
+            self._query_port = self.DeclareAbstractInputPort(
+                "query_object", AbstractValue.Make(QueryObject())
+            )
+        else:
+            self._state_port = self.DeclareVectorInputPort("arm_state",
+                                                           2 * geometry.plant.num_positions())
         self._record = self.DeclareCacheEntry(
             "record",
             ValueProducer(allocate=lambda: AbstractValue.Make(_MonitorRecord()),
@@ -178,7 +192,14 @@ class CollisionMonitor(LeafSystem):
 
     def _Sample(self, context: Context) -> None:
         record = self._Record(context)
-        query: QueryObject = self._query_port.Eval(context)
+        geometry = self._geometry
+        if geometry is None:
+            query: QueryObject = self._query_port.Eval(context)
+        else:
+            state = self._state_port.Eval(context)
+            geometry.plant.SetPositions(geometry.plant_context,
+                                        state[:geometry.plant.num_positions()])
+            query = geometry.plant.get_geometry_query_input_port().Eval(geometry.plant_context)
         obstacle, table = self._max_distance, self._max_distance
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(self._max_distance):
             distance = pair.distance

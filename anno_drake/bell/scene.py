@@ -1,6 +1,7 @@
 """The Lab 5 scene built from a scenario: table, obstacle, bell and a marker at B."""
 
 import functools
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,21 +52,33 @@ def _illustration(color) -> IllustrationProperties:
     return properties
 
 
-def AddLab5Scene(plant: MultibodyPlant, parser: Parser, scenario: Lab5Scenario) -> GeometryId:
+def AddLab5Scene(plant: MultibodyPlant, parser: Parser, scenario: Lab5Scenario,
+                 collision: bool = True) -> GeometryId | None:
     """Adds the table, the obstacle (collision and visual), the bell and B (visual only).
 
+    Args:
+        plant, parser: the plant, not finalized, and its parser.
+        scenario: the scene.
+        collision: register the table's and the obstacle's collision geometry (false: visual
+            geometry only, for a plant that computes no contact).
+
     Returns:
-        The obstacle's collision geometry id.
+        The obstacle's collision geometry id (None without collision geometry).
     """
     AddAnnoPackage(parser)
-    (table,) = parser.AddModelsFromString(_table_sdf(), "sdf")
+    table_text = _table_sdf()
+    if not collision:
+        table_text = re.sub(r"<collision\b.*?</collision>", "", table_text, flags=re.DOTALL)
+    (table,) = parser.AddModelsFromString(table_text, "sdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("top", table))
     world = plant.world_body()
     obstacle = scenario.obstacle
     X_WO = RigidTransform(np.asarray(obstacle.center, dtype=float))
     shape = Cylinder(obstacle.radius, obstacle.height)
-    obstacle_id = plant.RegisterCollisionGeometry(world, X_WO, shape, "obstacle",
-                                                  ProximityProperties())
+    obstacle_id = None
+    if collision:
+        obstacle_id = plant.RegisterCollisionGeometry(world, X_WO, shape, "obstacle",
+                                                      ProximityProperties())
     plant.RegisterVisualGeometry(world, X_WO, shape, "obstacle_visual", OBSTACLE_COLOR)
     bell = scenario.bell
     plant.RegisterVisualGeometry(world, RigidTransform(np.asarray(bell.center, dtype=float)),

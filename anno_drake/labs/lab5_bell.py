@@ -2,7 +2,12 @@
 
     planner (before the simulation) -> BellRinger --velocity_command--> station (arm.velocity)
                                     ^-- arm.ee_pose_measured, arm.state_estimated --'
-    station.query_object -> CollisionMonitor
+    station.state_true -> CollisionMonitor (on a query-only copy of the arm and the scene)
+
+The simulated arm has no collision geometry, so the plant computes no contact: in a run
+nothing is meant to touch, the safety stop keeps it so, and the monitor and the stop measure
+their own copy of the geometry (`MakeLab5Geometry`) at the arm's joints. A run that does hit
+something (the stop turned off) goes on through it, and the monitor reports how deep.
 
 With faults (`anno_drake.arm.faults`) their systems sit around the station; the safety stop
 (`anno_drake.bell.safety`) sits between the ringer and the arm in every run, silent unless the
@@ -100,8 +105,8 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
             `velocity_command` (6). Default `MakeBellRinger`'s. The lab counts strikes itself.
         faults: the run's faults (`FaultConfig`s); default the scenario's realism profile's.
         safety: the safety stop's settings; default `SafetyConfigFor` the scenario's servos.
-        geometry: the scene's `Lab5Geometry` for the safety stop's clearance check; default a
-            new one (`MakeLab5Geometry`).
+        geometry: the scene's `Lab5Geometry`, the query-only copy the safety stop and the
+            collision monitor measure; default a new one (`MakeLab5Geometry`).
 
     Raises:
         RoleContractError: when the replacement's ports do not match the role.
@@ -114,17 +119,19 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     plan = AlignPlanToSteps(plan or PlanBellRinging(scenario), time_step)
     duration = scenario.duration if duration is None else duration
     builder = DiagramBuilder()
-    obstacle_ids = []
-
-    def add_scene(plant, parser):
-        obstacle_ids.append(AddLab5Scene(plant, parser, scenario))
-
+    # The simulated plant has no collision geometry: nothing is meant to touch, and the safety
+    # stop and the collision monitor measure a query-only copy of the arm and the scene
+    # (`geometry`) instead, posed at the arm's joints when they sample. The plant's step then
+    # computes no contact, and nothing asks SceneGraph for poses at every step.
+    geometry = geometry if geometry is not None else MakeLab5Geometry(scenario)
     station = builder.AddNamedSystem(
         "station",
         MakeArmStation(StationConfig(interface="velocity",
                                      initial_positions=list(plan.targets["A"])),
-                       plant_config=scenario.plant_config, add_scene=add_scene,
-                       meshcat=meshcat, realism=scenario.realism),
+                       plant_config=scenario.plant_config,
+                       add_scene=lambda plant, parser: AddLab5Scene(plant, parser, scenario,
+                                                                    collision=False),
+                       meshcat=meshcat, realism=scenario.realism, collision=False),
     )
     if ringer is None:
         role = MakeBellRinger(
@@ -153,17 +160,16 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
         builder,
         SafetyConfigFor(scenario.realism, plan.targets["A"]) if safety is None else safety,
         fault_ports.state,
-        station.GetOutputPort("arm.desired_state"),
-        geometry if geometry is not None else MakeLab5Geometry(scenario),
-        scenario.clearance_margin)
+        station.GetOutputPort("arm.desired_state"), geometry, scenario.clearance_margin)
     builder.Connect(role.GetOutputPort("velocity_command"), safety_stop.command)
     builder.Connect(safety_stop.output, fault_ports.command)
+    # The monitor sees the arm as it is (the plant's own state), not as it is measured.
     monitor = builder.AddNamedSystem(
         "collision_monitor",
-        CollisionMonitor(obstacle_ids[0], CollisionMonitorConfig(
-            max_distance=MonitorRange(scenario), period=monitor_period)),
+        CollisionMonitor(geometry.obstacle_id, CollisionMonitorConfig(
+            max_distance=MonitorRange(scenario), period=monitor_period), geometry=geometry),
     )
-    builder.Connect(station.GetOutputPort("query_object"), monitor.GetInputPort("query_object"))
+    builder.Connect(station.GetOutputPort("arm.state_true"), monitor.GetInputPort("arm_state"))
     # The state is logged at every plant step.
     state_logger = LogPeriodically(station.GetOutputPort("arm.state_true"), builder,
                                    time_step)
