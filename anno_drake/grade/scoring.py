@@ -215,12 +215,14 @@ def ReportMarkdown(student: str, rubric: Rubric, scores: list[CaseScore],
         if score.status != "ok":
             lines += [f"The run failed ({score.status}): {score.reason or 'no reason given'}",
                       ""]
-        lines += ["| figure | value | rule | points | why |", "|---|---|---|---|---|"]
+        lines += ["| figure | value | rule | points | note |", "|---|---|---|---|---|"]
         for figure in score.figures:
             value = "" if figure.value is None else f"{figure.value:.6g}"
+            # (A value scored by its rule needs no note; a missing one says why.)
+            note = _Cell(figure.why) if figure.value is None else ""
             lines.append(f"| `{figure.rule.figure}` | {value} | {_Cell(figure.rule.Describe())} "
                          f"| {_Points(figure.points)} / {_Points(figure.rule.points)} | "
-                         f"{_Cell(figure.why)} |")
+                         f"{note} |")
     return "\n".join(lines) + "\n"
 
 
