@@ -246,8 +246,9 @@ def test_servo_stiff_gets_a_column_when_its_runs_are_there(tmp_path):
     assert _row(ComparisonRows(figures), "Lab 2", "stop error, closed loop (m)")[5] == "6.4e-08"
     assert len(MissingLines(figures)) == 4  # servo_stiff's other four labs
     paragraphs = ComparisonParagraphs(figures)
-    assert "Under `servo_stiff` the arm stops 6.4e-08 m off closed loop" in next(
-        p for p in paragraphs if p.startswith("**Lab 2, PID servos.**"))
+    lab2 = next(p for p in paragraphs if p.startswith("**Lab 2, PID servos.**"))
+    assert "Under `servo_stiff` the arm stops 6.4e-08 m off closed loop" in lab2
+    assert f"3.6e-06 m open loop ({1.2e-5 / 3.6e-6:.2g} times smaller than the ideal's)" in lab2
     assert "Under `servo_stiff` (p 2000, d 20)" in paragraphs[-1]
 
 

@@ -595,15 +595,17 @@ def CourseProfileSentence() -> str:
 
 def _Against(figures: ProfileFigures, lab: str, profile: str, metric: str,
              reference: str = "ideal") -> str:
-    """"(2.7 times the ideal's)", or nothing when either figure is missing or zero."""
+    """"(2.7 times the ideal's)", "(3.3 times smaller than the ideal's)", or nothing when
+    either figure is missing or zero."""
     value = figures.value(lab, profile, metric)
     other = figures.value(lab, reference, metric)
     if not isinstance(value, (int, float)) or not isinstance(other, (int, float)):
         return ""
     if value <= 0 or other <= 0:
         return ""
-    factor = _Times(value / other) if value >= other else "1/" + _Times(other / value)
-    return f" ({factor} times the {reference}'s)"
+    if value >= other:
+        return f" ({_Times(value / other)} times the {reference}'s)"
+    return f" ({_Times(other / value)} times smaller than the {reference}'s)"
 
 
 def _CourseVerdict(figures: ProfileFigures, lab: str, metrics: list[str]) -> str:
