@@ -164,12 +164,49 @@ def dask_cluster(tmp_path):
             _Stop(process)
 
 
+def _Parent(pid: int) -> int:
+    status = Path(f"/proc/{pid}/status").read_text()
+    return int(next(line.split()[1] for line in status.splitlines()
+                    if line.startswith("PPid:")))
+
+
+def _KillTheWorkerOfTheFirstChild(out_dir: Path, killed: dict) -> None:
+    """Waits for a lab child writing into out_dir, then kills the worker that started it."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        for entry in Path("/proc").iterdir():
+            try:
+                command = (entry / "cmdline").read_bytes().split(b"\0")
+            except (OSError, ValueError):
+                continue
+            if b"lab1_kinematics.py" in b" ".join(command) and str(out_dir).encode() in (
+                    b" ".join(command)) and b"--use" not in command:
+                killed["child"] = int(entry.name)
+                killed["worker"] = _Parent(killed["child"])
+                os.kill(killed["worker"], signal.SIGKILL)
+                return
+        time.sleep(0.2)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_sweep_runs_on_a_separate_dask_scheduler_and_workers(dask_cluster, tmp_path):
+    import threading
+
     cases = [SweepCase("lab1", label="lab1"),
              SweepCase("lab1", use=_Faulty("Raises"), label="raises")]
     out_dir = tmp_path / "sweep"
+    # The worker running the Lab 1 case is killed once the case has started: Dask runs the
+    # case again on a worker that is left (the killed one's nanny starts it again too).
+    killed = {}
+    killer = threading.Thread(target=_KillTheWorkerOfTheFirstChild, args=(out_dir, killed))
+    killer.start()
     results = RunSweep(cases, out_dir, scheduler=dask_cluster, time_limit_s=300,
                        progress=False)
+    killer.join()
+    assert set(killed) == {"child", "worker"}
+    # The lab the lost worker had started did not outlive it.
+    assert not Path(f"/proc/{killed['child']}").exists() or (
+        "zombie" in Path(f"/proc/{killed['child']}/status").read_text())
     lab1, raises = results
     assert (lab1.status, raises.status) == ("ok", "role_failed")
     # Lab 1's own figures came back through the cluster (its FK to rounding, its IK to 1e-11).
