@@ -31,8 +31,9 @@ from anno_drake.viz.report import (
 def main(argv=None) -> int:
     parser = ScriptArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="exit status: 0 done; 2 a bad folder, a lab's JSON that is not its figures "
-               "(the file named), or a report that cannot be written; 130 interrupted")
+        epilog="exit status: 0 done; 2 a bad folder, a lab's JSON that is not its figures or "
+               "that names another realism profile than its file name (the file named), or a "
+               "report that cannot be written; 130 interrupted")
     parser.add_argument("results", nargs="?", type=Path, default=Path("results"),
                         metavar="RESULTS", help="folder of the labs' JSON (default %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="write the file, print nothing")
