@@ -60,8 +60,9 @@ def _Joint6Turns(q, turn):
 
 
 def test_the_strike_bound_is_the_least_over_the_tool_yaw_choices(scenes):
-    """SPEC's bound: bang-bang rest-to-rest times of every joint under both limits, for the
-    approach and the swing, the least over the tool's turns about its axis (joint 6)."""
+    """The bound of docs/lab5-bell.md: bang-bang rest-to-rest times of every joint under both
+    limits, for the approach and the swing, the least over the tool's turns about its axis
+    (joint 6)."""
     paths, _ = scenes
     scenario = LoadLab5Scenario(paths[0])
     targets = ScenarioJointTargets(scenario)
