@@ -4,6 +4,7 @@ Nothing here starts a child process or a cluster; tests/test_sweep.py runs sweep
 """
 
 import dataclasses
+import io
 import sys
 
 import pytest
@@ -216,6 +217,21 @@ def test_the_status_line_counts_and_estimates_the_time_left():
     line.Update(done=0, failed=0, running=2)
     assert line.Line(5.0) == "sweep: 0/10 done, 0 failed, 2 running, 5 s so far"
     assert line.Line(0.0) == "sweep: 0/10 done, 0 failed, 2 running, 0 s so far"
+
+
+def test_the_status_line_is_redrawn_in_place_and_ended_once():
+    stream = io.StringIO()
+    line = SweepProgress(4, stream=stream, enabled=True)
+    line.Update(done=1, failed=0, running=2, force=True)
+    line.Update(done=2, failed=1, running=1, force=True)
+    line.Close()
+    text = stream.getvalue()
+    assert text.count("\r") == 2 and text.endswith("\n") and text.count("\n") == 1
+    assert text.split("\r")[2].startswith("sweep: 2/4 done, 1 failed, 1 running, ")
+    # Not a terminal, and not asked for: nothing is drawn.
+    quiet = io.StringIO()
+    SweepProgress(4, stream=quiet).Update(done=1, failed=0, running=1, force=True)
+    assert quiet.getvalue() == ""
 
 
 def test_the_sweep_bench_reports_the_issues_figures():

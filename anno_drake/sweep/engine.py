@@ -15,6 +15,7 @@ crash resumes where it stopped.
 """
 
 import logging
+import os
 import threading
 from pathlib import Path
 
@@ -143,8 +144,6 @@ def _Relabelled(record: CaseResult, case: SweepCase) -> CaseResult:
 
 def _RunOnDask(to_run: dict, out_dir: Path, scheduler, workers, time_limit_s, memory_limit_mb,
                progress) -> dict:
-    import os
-
     from distributed import as_completed
 
     if scheduler is None:
