@@ -30,6 +30,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
+from importlib import metadata
 from pathlib import Path
 
 # The repository the package lives in: the labs' scripts and models are read from it, and the
@@ -141,10 +142,8 @@ class SweepCase:
 
     def case_id(self) -> str:
         """A short hash of everything that decides the run (see the module docstring)."""
-        from anno_drake import __version__
-
         identity = {
-            "version": __version__,
+            "version": _PackageVersion(),
             "lab": self.lab,
             "scenario": _FileIdentity(self.scenario),
             "scenario_text": list(self.scenario_text),
@@ -163,6 +162,15 @@ class SweepCase:
     def FromJson(data: dict) -> "SweepCase":
         """The case a CaseResult's JSON holds."""
         return SweepCase(**data)
+
+
+def _PackageVersion() -> str:
+    """The installed project's version (read here: the package's own `__version__` is in the
+    top layer, which this one may not import)."""
+    try:
+        return metadata.version("anno-drake")
+    except metadata.PackageNotFoundError:
+        return "not installed"
 
 
 def _InRepository(path: str) -> Path:
