@@ -1,18 +1,23 @@
 #!/usr/bin/env python3
-"""Every benchmark (bench_kinematics.py, bench_ik.py, bench_simulation.py, bench_sweep.py) in one
-run, as `make bench` runs them: one table, and with --json the figures in one file:
+"""Every benchmark (bench_kinematics.py, bench_ik.py, bench_simulation.py, bench_lab5.py,
+bench_sweep.py) in one run, as `make bench` runs them: one table, and with --json the figures in
+one file:
 
     {"ik_batch_poses_per_s", "ik_nearest_us", "drake_ik_ms", "drake_ik_success", "fk_us",
      "jacobian_us", "labs": {"lab1": {"sim_s", "wall_s", "rtf", "step_s"}, ..., "lab5": {"sim_s",
      "wall_s", "rtf", "step_s", "planning_s", "planning_cpu_s"}, "lab5_1ms": {"sim_s", "wall_s",
      "rtf", "step_s"}}, "references": {"plant_pd_servos_1ms_rtf", "station_1ms_rtf"},
      "sweep": {"cases", "wall_s_1_worker", "wall_s_2_workers", "speedup",
-     "overhead_per_case_s"}}
+     "overhead_per_case_s"}, "lab5_process_s", "lab5_process_cpu_s", "lab5_import_s",
+     "lab5_shares": {"sim_s", "sim_cpu_s", "rtf_cpu", "shares": {"collision_monitor",
+     "safety_stop", "ringer_state_machine", "drake"}}}
 
 (microseconds, milliseconds and seconds as the names say; successes as fractions;
 "planning_s" and "planning_cpu_s" are the wall and process CPU seconds of planning Lab 5's
 default scene, its planning geometry included; "sweep" is a 16-case Lab 5 sweep on 1 and on 2
-Dask workers, see bench_sweep.py, which --skip-sweep leaves out: it takes several minutes).
+Dask workers, see bench_sweep.py, which --skip-sweep leaves out: it takes several minutes;
+"lab5_process_s" is one whole Lab 5 process, the figure a sweep pays per case, and
+"lab5_shares" where its simulation's CPU time goes, see bench_lab5.py).
 The machine's other load shows in every figure: the ratios and the CPU seconds are what carry
 over.
 """
@@ -24,6 +29,7 @@ from pathlib import Path
 
 import bench_ik
 import bench_kinematics
+import bench_lab5
 import bench_simulation
 import bench_sweep
 
@@ -47,6 +53,7 @@ def main() -> int:
     ik = bench_ik.Measure()
     labs = bench_simulation.Measure(args.runs)
     references = bench_simulation.MeasureReferences(args.runs)
+    lab5_process = bench_lab5.Measure(args.runs)
     sweep = None if args.skip_sweep else bench_sweep.Measure()
     print(FormatTable(["kinematics and IK", "measured"],
                       bench_kinematics.Rows(kinematics) + bench_ik.Rows(ik)))
@@ -55,19 +62,23 @@ def main() -> int:
     print(FormatTable(bench_simulation.HEADER, bench_simulation.Rows(labs)))
     print(FormatTable(bench_simulation.REFERENCE_HEADER,
                       bench_simulation.ReferenceRows(references)))
+    print()
+    print(FormatTable(["Lab 5, default scene, ideal", "measured"], bench_lab5.Rows(lab5_process)))
     if sweep is not None:
         print()
         print(FormatTable(["sweep engine", "measured"], bench_sweep.Rows(sweep)))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(
-            json.dumps(Figures(kinematics, ik, labs, references, sweep), indent=2) + "\n")
+            json.dumps(Figures(kinematics, ik, labs, references, sweep, lab5_process), indent=2)
+            + "\n")
     return 0
 
 
 def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = None,
-            sweep: dict | None = None) -> dict:
-    """The JSON figures from the benchmarks' measurements (the sweep's: the issue's five)."""
+            sweep: dict | None = None, lab5_process: dict | None = None) -> dict:
+    """The JSON figures from the benchmarks' measurements (the sweep's: the issue's five;
+    `lab5_process`: bench_lab5's, at the top level)."""
     return {
         "ik_batch_poses_per_s": ik["ik_batch_poses_per_s"],
         "ik_nearest_us": ik["ik_nearest_us"],
@@ -78,6 +89,7 @@ def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = No
         "labs": {name: dict(figures) for name, figures in labs.items()},
         **({"references": dict(references)} if references else {}),
         **({"sweep": {key: sweep[key] for key in SWEEP_KEYS}} if sweep else {}),
+        **(dict(lab5_process) if lab5_process else {}),
     }
 
 
