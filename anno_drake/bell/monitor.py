@@ -163,8 +163,11 @@ class CollisionMonitor(LeafSystem):
                 "query_object", AbstractValue.Make(QueryObject())
             )
         else:
-            self._state_port = self.DeclareVectorInputPort("arm_state",
-                                                           2 * geometry.plant.num_positions())
+            # (the copy's handles kept: each call into Drake costs, at every sample)
+            self._copy = (geometry.plant, geometry.plant_context,
+                          geometry.plant.get_geometry_query_input_port(),
+                          geometry.plant.num_positions())
+            self._state_port = self.DeclareVectorInputPort("arm_state", 2 * self._copy[3])
         self._record = self.DeclareCacheEntry(
             "record",
             ValueProducer(allocate=lambda: AbstractValue.Make(_MonitorRecord()),
@@ -192,14 +195,12 @@ class CollisionMonitor(LeafSystem):
 
     def _Sample(self, context: Context) -> None:
         record = self._Record(context)
-        geometry = self._geometry
-        if geometry is None:
+        if self._geometry is None:
             query: QueryObject = self._query_port.Eval(context)
         else:
-            state = self._state_port.Eval(context)
-            geometry.plant.SetPositions(geometry.plant_context,
-                                        state[:geometry.plant.num_positions()])
-            query = geometry.plant.get_geometry_query_input_port().Eval(geometry.plant_context)
+            plant, plant_context, query_port, positions = self._copy
+            plant.SetPositions(plant_context, self._state_port.Eval(context)[:positions])
+            query = query_port.Eval(plant_context)
         obstacle, table = self._max_distance, self._max_distance
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(self._max_distance):
             distance = pair.distance
