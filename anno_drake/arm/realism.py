@@ -26,11 +26,20 @@ All randomness (jitter, noise) is drawn from `seed` by the step's index, so that
 gives the same run, however the run is split into chunks.
 """
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    Diagram,
+    DiagramBuilder,
+    EventStatus,
+    LeafSystem,
+)
+from pydrake.systems.primitives import LinearSystem
 
 from anno_drake.arm.faults import CheckFaults, FaultConfig
 from anno_drake.arm.limits import NUM_JOINTS
@@ -43,6 +52,9 @@ MAX_SEED = 2**63 - 1
 # Draws are made in blocks of this many steps (or samples), each from its own counter-based
 # generator keyed by the seed, so that any step's draw is found without drawing the ones before.
 _BLOCK = 4096
+# A regular stream's samples (`RegularCommandStream`) are checked to fall on plant steps for
+# this many samples: hours of simulated time at the shipped profiles' 100 Hz.
+_ALIGNED_SAMPLES = 2**20
 
 
 @dataclass
@@ -334,11 +346,15 @@ class CommandStream(LeafSystem):
                                       else 0.0)
         return max(0, int(round(time / self._h)))
 
-    def _Update(self, context: Context, discrete_state) -> None:
+    def _Update(self, context: Context, discrete_state) -> EventStatus:
         x = context.get_discrete_state(self._state_index).get_value()
-        new = x.copy()
         n, d = NUM_JOINTS, self._delay
         step = int(context.get_time() / self._h + 0.5)
+        # Without a delay line nothing changes between an arrival and a tick: most steps.
+        if not d and self._rate and self._control_rate and x[-2] > step and (
+                x[-1] / self._control_rate > step * self._h * (1.0 + 1e-9)):
+            return EventStatus.DidNothing()
+        new = x.copy()
         # 1. The stream.
         if self._rate == 0.0:
             new[:n] = self._command_port.Eval(context)
@@ -370,6 +386,106 @@ class CommandStream(LeafSystem):
                     tick += 1
                 new[-1] = tick
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(new)
+        return EventStatus.Succeeded()
+
+
+def _SampleSteps(config: RealismConfig, time_step: float) -> int | None:
+    """The plant steps between a regular stream's samples, or None when the stream is not one.
+
+    A stream is regular when it has no jitter and no control loop, and its period is a whole
+    number P of plant steps whose sample times k P h are the plant's step times (k P) h to the
+    bit (so that a sample and the plant's step are one event); 1 for a stream that only delays.
+    """
+    if config.command_jitter or config.control_rate:
+        return None
+    if not config.command_rate:
+        return 1
+    return _AlignedSteps(float(config.command_rate), float(time_step))
+
+
+@functools.lru_cache(maxsize=32)
+def _AlignedSteps(rate: float, time_step: float) -> int | None:
+    """P when sample k of a stream at `rate` arrives at step k P, at time k (P h) equal to the
+    plant's (k P) h, for the first _ALIGNED_SAMPLES samples; else None."""
+    steps = round(1.0 / (rate * time_step))
+    samples = np.arange(_ALIGNED_SAMPLES, dtype=float)
+    if steps < 1 or not np.array_equal(np.round(samples / rate / time_step), samples * steps):
+        return None
+    if not np.array_equal(samples * (steps * time_step), (samples * steps) * time_step):
+        return None
+    return int(steps)
+
+
+class RegularCommandStream(Diagram):
+    """`CommandStream` for a stream without jitter or control loop, of Drake's C++ systems.
+
+    The same command at the same step, to the bit: a sample-and-hold every P plant steps (a
+    discrete linear system whose update copies its input, at the stream's period), then a
+    shift register of d steps (a discrete linear system at the plant's step). The sample taken
+    at step n is read by the servos from step n + 1 on, as the stream's state is, and the
+    register passes it on d steps later. A stream that only delays (no rate) is a register of
+    d + 1 steps. Input `command` (6), output `command_delivered` (6).
+    """
+
+    def __init__(self, config: RealismConfig, time_step: float, initial_command):
+        super().__init__()
+        steps = _SampleSteps(config, time_step)
+        if steps is None:
+            raise ValueError(
+                "RegularCommandStream needs a stream without jitter or control loop whose period "
+                "is a whole number of plant steps")
+        h, n = float(time_step), NUM_JOINTS
+        self._stages = []
+        builder = DiagramBuilder()
+        delay = int(config.command_delay_steps)
+        port = None
+        if config.command_rate:
+            sample = builder.AddNamedSystem("sample", LinearSystem(
+                A=np.zeros((n, n)), B=np.eye(n), C=np.eye(n), D=np.zeros((n, n)),
+                time_period=steps * h))
+            builder.ExportInput(sample.get_input_port(), "command")
+            port = sample.get_output_port()
+            self._stages.append((sample, 1))
+        else:
+            delay += 1
+        if delay:
+            size = n * delay
+            # Oldest first: each step the register moves up one command and takes the new one.
+            shift = np.eye(size, k=n)
+            enter = np.zeros((size, n))
+            enter[-n:] = np.eye(n)
+            register = builder.AddNamedSystem("delay", LinearSystem(
+                A=shift, B=enter, C=np.eye(n, size), D=np.zeros((n, n)), time_period=h))
+            if port is None:
+                builder.ExportInput(register.get_input_port(), "command")
+            else:
+                builder.Connect(port, register.get_input_port())
+            port = register.get_output_port()
+            self._stages.append((register, delay))
+        builder.ExportOutput(port, "command_delivered")
+        builder.BuildInto(self)
+        initial = np.asarray(initial_command, dtype=float)
+        for system, copies in self._stages:
+            system.configure_default_state(np.tile(initial, copies))
+
+    def SetCommand(self, context: Context, command) -> None:
+        """Fills every stage of the stream with `command` (the arm at rest holding it)."""
+        command = np.asarray(command, dtype=float)
+        for system, copies in self._stages:
+            self.GetMutableSubsystemContext(system, context).SetDiscreteState(
+                np.tile(command, copies))
+
+
+def MakeCommandStream(config: RealismConfig, time_step: float, initial_command):
+    """The profile's command stream: `RegularCommandStream` (Drake's C++ systems) where the
+    stream is regular, else `CommandStream` (a Python system updated at every plant step).
+
+    Both have input `command` (6), output `command_delivered` (6) and `SetCommand`, and
+    deliver the same commands to the bit.
+    """
+    if _SampleSteps(config, time_step) is not None:
+        return RegularCommandStream(config, time_step, initial_command)
+    return CommandStream(config, time_step, initial_command)
 
 
 class Encoder(LeafSystem):

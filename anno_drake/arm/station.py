@@ -88,7 +88,7 @@ from anno_drake.arm.limits import (
     POSITION_LOWER,
     POSITION_UPPER,
 )
-from anno_drake.arm.realism import CommandStream, Encoder, RealismConfig
+from anno_drake.arm.realism import Encoder, MakeCommandStream, RealismConfig
 from anno_drake.arm.sensors import EePoseSensor
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
@@ -613,7 +613,7 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     desired_state = reference.get_output_port()
     lab_command = None
     if realism.has_command_stream():
-        stream = builder.AddNamedSystem(COMMAND_STREAM_NAME, CommandStream(
+        stream = builder.AddNamedSystem(COMMAND_STREAM_NAME, MakeCommandStream(
             realism, time_step,
             initial if config.interface == "position" else np.zeros(NUM_JOINTS)))
         builder.ExportInput(stream.get_input_port(), "command")
