@@ -235,3 +235,53 @@ def test_damping_vanishes_at_the_threshold_and_is_full_at_the_singularity():
     assert sigma_min == 0.0
     sigma = np.diag(J)
     np.testing.assert_allclose(qdot, sigma / (sigma**2 + MAX_DAMPING**2), rtol=1e-12)
+
+
+def _sampled_sigma_min_band():
+    """Poses whose J has sigma_min from well below to well above the damping threshold: the
+    wrist turned away from its singularity by growing angles."""
+    poses = []
+    for offset in (0.0, 1e-6, 1e-3, 0.005, 0.01, 0.015, 0.02, 0.03, 0.05, 0.1, 0.3, 0.6):
+        q = WRIST_SINGULAR_Q.copy()
+        q[4] -= offset
+        poses.append(q)
+    return poses
+
+
+def test_lu_path_agrees_with_the_damped_svd_to_rounding_and_hands_over_below_threshold():
+    # Where J is well conditioned the controller solves J qdot = V by LU instead of the SVD;
+    # where the Frobenius bound cannot prove sigma_min >= threshold it takes the SVD. Either way
+    # the command is the damped least squares' (the SVD's) to rounding, J's condition times
+    # 1e-16, and the LU path is taken wherever sigma_min is comfortably above the threshold.
+    controller = JacobianVelocityController(gain=0.0)
+    rng = np.random.default_rng(11)
+    took_lu = []
+    for q in _sampled_sigma_min_band():
+        J = jacobian(q)
+        sigma = np.linalg.svd(J, compute_uv=False)
+        V = rng.uniform(-0.05, 0.05, 6)
+        expected, _ = damped_pseudoinverse_solve(J, V)
+        expected = scale_to_limits(expected, HARDWARE_VELOCITY_LIMIT)
+        actual = _command(controller, q, V)
+        tolerance = 1e-15 * (sigma[0] / sigma[-1]) * np.linalg.norm(expected) + 1e-300
+        assert np.linalg.norm(actual - expected) <= 10 * tolerance, q
+        undamped = controller._UndampedSolve(J, V)
+        took_lu.append(undamped is not None)
+        if undamped is not None:
+            # (proved undamped: the SVD agrees that sigma_min is at least the threshold)
+            assert sigma[-1] >= SINGULAR_THRESHOLD
+        if sigma[-1] > np.sqrt(6) * SINGULAR_THRESHOLD:
+            # |J^-1|_F <= sqrt(6) / sigma_min: the bound proves it from here on
+            assert undamped is not None, q
+    assert took_lu[0] is False and took_lu[-1] is True
+
+
+def test_exactly_singular_jacobian_takes_the_svd_without_a_warning():
+    import warnings
+
+    controller = JacobianVelocityController(gain=0.0)
+    J = np.zeros((6, 6))
+    V = np.ones(6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert controller._UndampedSolve(J, V) is None

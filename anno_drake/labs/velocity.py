@@ -38,7 +38,7 @@ from anno_drake.harness.roles import BuildReplacement, ReplacementLabel
 from anno_drake.harness.watch import AdvanceWatched, CommandWatch
 from anno_drake.labs.export import CommandedFromLog, CommandedMotion, LogCommanded
 from anno_drake.systems.cartesian_reference import CartesianReference
-from anno_drake.systems.cartesian_reference_source import CartesianReferenceSource
+from anno_drake.systems.cartesian_reference_source import MakeSampledReferenceSource
 from anno_drake.systems.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
 
 # Loggers sample every 5 ms: the figures (stops, drifts, peaks) change slowly on that scale.
@@ -102,7 +102,10 @@ def MakeVelocityControlDiagram(
     station = builder.AddNamedSystem(
         "station", MakeArmStation(config, plant_config=scenario.plant_config, meshcat=meshcat,
                                   realism=scenario.realism))
-    source = builder.AddNamedSystem("reference", CartesianReferenceSource(reference))
+    plant_step = station.GetSubsystemByName("plant").time_step()
+    # The reference sampled at the plant's steps, where the lab reads the controller.
+    source = builder.AddNamedSystem("reference",
+                                    MakeSampledReferenceSource(reference, plant_step))
     if controller is None:
         controller = JacobianVelocityController(gain=gain, velocity_limit=config.velocity_limit)
     else:
@@ -133,14 +136,12 @@ def MakeVelocityControlDiagram(
         ),
         "reference_pose": LogPeriodically(source.GetOutputPort("X_WE"), builder, LOG_PERIOD),
         # What the arm was commanded, at every step, for the exports to the real arm.
-        "commanded": LogCommanded(builder, station,
-                                  station.GetSubsystemByName("plant").time_step()),
+        "commanded": LogCommanded(builder, station, plant_step),
     }
     limit = np.asarray(config.velocity_limit, dtype=float)
     # The watch reads the command that reaches the arm: the controller's, until a safety stop
     # makes it irrelevant.
-    command_logger = LogPeriodically(safety_stop.output, builder,
-                                     station.GetSubsystemByName("plant").time_step())
+    command_logger = LogPeriodically(safety_stop.output, builder, plant_step)
     command_logger.set_name("log_controller_velocity_command")
     watches = [CommandWatch("controller", "velocity_command", command_logger, -limit, limit,
                             "the arm's velocity limit")]

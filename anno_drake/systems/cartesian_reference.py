@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from anno_drake.arm.kinematics import pose_from_transform
+
 # The segments below are evaluated at every control step: their small rotations are worked out
 # in plain floats, where numpy's overhead per call would outweigh the arithmetic of 3 x 3
 # matrices.
@@ -192,6 +194,7 @@ class CartesianReference:
             X_end, _ = segment.evaluate(segment.duration, self._segment_starts[-1])
             self._segment_starts.append(X_end)
             self._segment_times.append(self._segment_times[-1] + segment.duration)
+        self._samples = {}
 
     @property
     def end_time(self) -> float:
@@ -200,6 +203,35 @@ class CartesianReference:
     @property
     def X_end(self) -> np.ndarray:
         return self._segment_starts[-1].copy()
+
+    def Samples(self, period: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference at every multiple of `period` from 0 to its end, and one more (the last
+        two samples at or after the end, where it holds its final pose: an interpolation
+        between them holds it too), computed once per period.
+
+        Args:
+            period: the sampling period (s), positive.
+
+        Returns:
+            (times (N,), poses (6, N) as `[x, y, z, roll, pitch, yaw]`, V_WE (6, N)), read-only;
+            each time is `k * period`, as Drake computes a periodic event's times, and each
+            sample is `evaluate`'s value there, to the bit.
+        """
+        if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
+            raise ValueError(f"period must be a positive number (s), got {period!r}")
+        period = float(period)
+        if period not in self._samples:
+            count = math.ceil(self.end_time / period) + 2
+            times = np.arange(count) * period
+            poses, velocities = np.empty((6, count)), np.empty((6, count))
+            for index, time in enumerate(times.tolist()):
+                X, V = self.evaluate(time)
+                poses[:, index] = pose_from_transform(X)
+                velocities[:, index] = V
+            for array in (times, poses, velocities):
+                array.flags.writeable = False
+            self._samples[period] = (times, poses, velocities)
+        return self._samples[period]
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Returns (X_WE (4, 4), V_WE (6,)) at time t."""

@@ -6,9 +6,11 @@ down together when a joint would exceed its velocity limit.
 """
 
 import math
+from operator import truediv
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.linalg import _umath_linalg
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
@@ -16,6 +18,10 @@ from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 from anno_drake.arm.kinematics import rotation_rows
 from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
 from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant
+
+# numpy's LU solve itself (LAPACK's gesv), what np.linalg.solve calls after checks that cost
+# more than the solve on a 6 x 6.
+_LU_SOLVE = _umath_linalg.solve
 
 DEFAULT_CONTROL_PERIOD = 1e-3
 # Feedback gains (1/s) on the orientation and position errors.
@@ -111,7 +117,7 @@ def damped_pseudoinverse_solve(J: np.ndarray, V: np.ndarray,
 
 def scale_to_limits(qdot: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """Scales the whole vector down so that no joint exceeds its limit (direction kept)."""
-    ratio = max(abs(value) / bound for value, bound in zip(qdot.tolist(), limit.tolist()))
+    ratio = max(map(truediv, map(abs, qdot.tolist()), limit.tolist()))
     return qdot / ratio if ratio > 1.0 else qdot
 
 
@@ -178,6 +184,9 @@ class JacobianVelocityController(LeafSystem):
         # The held command is the state itself: no Python call to read it.
         self.DeclareStateOutputPort("velocity_command", self._command_index)
         self._zero = np.zeros(3)
+        # [V | I]: the right-hand sides of the solve for J^-1 V and J^-1.
+        self._right_hand_sides = np.hstack([np.zeros((NUM_JOINTS, 1)), np.eye(NUM_JOINTS)])
+        self._largest_inverse_norm_squared = config.singular_threshold ** -2
 
     @property
     def config(self) -> JacobianControllerConfig:
@@ -186,29 +195,58 @@ class JacobianVelocityController(LeafSystem):
 
     def CalcVelocityCommand(self, q: np.ndarray, V_desired: np.ndarray, pose_desired=None):
         """The command for joint positions q (what a sample computes), for tests and tools."""
+        q = np.asarray(q, dtype=float)
+        V_desired = np.asarray(V_desired, dtype=float)
+        if self._gain > 0 and pose_desired is not None:
+            pose_desired = np.asarray(pose_desired, dtype=float)
+        else:
+            pose_desired = None
+        return self._Command(q, V_desired, pose_desired)
+
+    def _Command(self, q: np.ndarray, V_desired: np.ndarray, pose_desired) -> np.ndarray:
+        # (runs at every sample: plain floats and numpy's own gufuncs, no wrappers)
         self._plant.SetPositions(self._plant_context, q)
         J = self._plant.CalcJacobianSpatialVelocity(
             self._plant_context, JacobianWrtVariable.kV, self._ee_frame, self._zero,
             self._world_frame, self._world_frame,
         )
-        V = np.array(V_desired, dtype=float)
-        if self._gain > 0 and pose_desired is not None:
+        V = V_desired
+        if pose_desired is not None:
             X_WE = self._plant.CalcRelativeTransform(
                 self._plant_context, self._world_frame, self._ee_frame
             ).GetAsMatrix34().tolist()
-            x, y, z, roll, pitch, yaw = np.asarray(pose_desired, dtype=float).tolist()
+            x, y, z, roll, pitch, yaw = pose_desired.tolist()
             K = self._gain
             w = _rotation_error([row[:3] for row in X_WE], rotation_rows(roll, pitch, yaw))
-            V += (K * w[0], K * w[1], K * w[2],
-                  K * (x - X_WE[0][3]), K * (y - X_WE[1][3]), K * (z - X_WE[2][3]))
-        # The SVD even where J is well conditioned: an inverse there would be cheaper, but it
-        # rounds worse, which shows in Lab 2's stop error (tests/test_lab2.py).
-        qdot, _ = damped_pseudoinverse_solve(J, V, self._config.singular_threshold,
-                                             self._config.max_damping)
+            V = V + (K * w[0], K * w[1], K * w[2],
+                     K * (x - X_WE[0][3]), K * (y - X_WE[1][3]), K * (z - X_WE[2][3]))
+        qdot = self._UndampedSolve(J, V)
+        if qdot is None:
+            qdot, _ = damped_pseudoinverse_solve(J, V, self._config.singular_threshold,
+                                                 self._config.max_damping)
         return scale_to_limits(qdot, self._velocity_limit)
+
+    def _UndampedSolve(self, J: np.ndarray, V: np.ndarray) -> np.ndarray | None:
+        """J^-1 V where J is certainly conditioned well enough for no damping, else None.
+
+        One LU solve gives J^-1 V and J^-1 together: sigma_min(J) = 1 / |J^-1|_2 >=
+        1 / |J^-1|_F, so a Frobenius norm of J^-1 within 1 / singular_threshold means the
+        damped least squares has no damping here, and its answer is J^-1 V. (The LU solve
+        costs a sixth of the SVD, and rounds as well: tests/test_jacobian_controller.py.)
+        """
+        right = self._right_hand_sides
+        right[:, 0] = V
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            solution = _LU_SOLVE(J, right, signature="dd->d")
+            # (|[J^-1 V, J^-1]|_F bounds |J^-1|_F from above: one contiguous dot product)
+            flat = solution.ravel()
+            norm_squared = float(flat @ flat)
+        if not norm_squared <= self._largest_inverse_norm_squared:
+            return None  # (NaN too: an exactly singular J)
+        return solution[:, 0]
 
     def _Update(self, context: Context, discrete_state: DiscreteValues) -> None:
         q = self._state_port.Eval(context)[:NUM_JOINTS]
         pose = self._X_desired_port.Eval(context) if self._X_desired_port else None
-        command = self.CalcVelocityCommand(q, self._V_desired_port.Eval(context), pose)
+        command = self._Command(q, self._V_desired_port.Eval(context), pose)
         discrete_state.set_value(self._command_index, command)
