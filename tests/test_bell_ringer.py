@@ -337,3 +337,6 @@ def test_bad_monitor_settings_are_one_line_errors(field, value, message):
         CollisionMonitorConfig(**{field: value})
     with pytest.raises(ValueError, match="^config must be a CollisionMonitorConfig, got float$"):
         CollisionMonitor(None, 0.05)
+    with pytest.raises(ValueError, match=r"^geometry must be a Lab5Geometry \(anno_drake\.bell\."
+                                         r"scene\), got str$"):
+        CollisionMonitor(None, CollisionMonitorConfig(), geometry="scene")

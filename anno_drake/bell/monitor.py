@@ -154,6 +154,10 @@ class CollisionMonitor(LeafSystem):
         if not isinstance(config, CollisionMonitorConfig):
             raise ValueError(
                 f"config must be a CollisionMonitorConfig, got {type(config).__name__}")
+        if geometry is not None and not all(
+                hasattr(geometry, name) for name in ("plant", "plant_context", "obstacle_id")):
+            raise ValueError(f"geometry must be a Lab5Geometry (anno_drake.bell.scene), got "
+                             f"{type(geometry).__name__}")
         self._config = config
         self._obstacle_id = obstacle_id
         self._max_distance = float(config.max_distance)
