@@ -15,6 +15,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+import anno_drake.arm.realism as realism_module
 import anno_drake.arm.station as station_module
 from anno_drake.arm.realism import (
     CommandStream,
@@ -48,7 +49,7 @@ def _Command(interface: str, duration: float) -> PiecewisePolynomial:
 
 
 def _Run(realism: RealismConfig, interface: str, time_step: float, duration: float,
-         monkeypatch, python: bool):
+         monkeypatch, python: bool, command: PiecewisePolynomial | None = None):
     """(the stream's class, commanded velocities, the plant's states), read at every step."""
     if python:
         monkeypatch.setattr(station_module, "MakeCommandStream", CommandStream)
@@ -58,7 +59,8 @@ def _Run(realism: RealismConfig, interface: str, time_step: float, duration: flo
     station = builder.AddNamedSystem("station", MakeArmStation(
         StationConfig(interface=interface), plant_config=DefaultPlantConfig(time_step),
         realism=realism))
-    source = builder.AddSystem(TrajectorySource(_Command(interface, duration)))
+    command = _Command(interface, duration) if command is None else command
+    source = builder.AddSystem(TrajectorySource(command))
     builder.Connect(source.get_output_port(), station.GetInputPort(f"arm.{interface}"))
     diagram = builder.Build()
     simulator = Simulator(diagram)
@@ -117,3 +119,29 @@ def test_which_streams_are_regular():
                       CommandStream)
     with pytest.raises(ValueError, match="RegularCommandStream needs"):
         RegularCommandStream(_Realism(control_rate=300.0), 1e-3, np.zeros(6))
+
+
+def test_a_stream_with_jitter_and_a_control_loop_delivers_the_last_sample_at_each_tick(
+        monkeypatch):
+    # course's stream (the Python one): the command is the time, so that what the servos move
+    # at names the step it was sampled at. Sample k arrives at step round((k / r + J w_k) / h)
+    # (w_k the seed's uniform draws); the loop's tick k reads the last arrival at the first
+    # step on or after k / c; the servos move at it from the next step on.
+    h, rate, jitter, control, seed, duration = 1e-3, 100.0, 0.002, 300.0, 3, 0.25
+    realism = _Realism(command_rate=rate, command_jitter=jitter, control_rate=control,
+                       seed=seed)
+    ramp = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.tile([[0.0, 1.0]], (6, 1)))
+    kind, commanded, _ = _Run(realism, "velocity", h, duration, monkeypatch, python=False,
+                              command=ramp)
+    assert kind == CommandStream
+    draws = realism_module._Uniform(seed, 1, 0)
+    arrivals = [max(0, round((k / rate + jitter * draws[k]) / h)) for k in range(40)]
+    ticks = sorted({int(np.ceil(k / control / h - 1e-6)) for k in range(100)})
+    expected, held = [], 0.0
+    for step in range(len(commanded)):
+        expected.append(held)
+        arrived = [arrival for arrival in arrivals if arrival <= step]
+        if step in ticks and arrived:  # (before the first arrival: the initial command, 0)
+            held = max(arrived) * h
+    assert len(set(np.diff(arrivals))) > 1  # the jitter does move the arrivals
+    np.testing.assert_allclose(commanded[:, 0], expected, rtol=0, atol=1e-15)
