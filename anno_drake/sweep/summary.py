@@ -115,7 +115,7 @@ def CsvText(results: list[CaseResult]) -> str:
 def MarkdownText(results: list[CaseResult]) -> str:
     """The table as markdown, with the counts by kind above it."""
     columns = Columns(results)
-    lines = [f"# Sweep: {len(results)} cases", "", CountsLine(results), ""]
+    lines = ["# Sweep", "", CountsLine(results), ""]
     extra = Lab5Line(results)
     if extra:
         lines += [extra, ""]
@@ -131,8 +131,8 @@ def MarkdownText(results: list[CaseResult]) -> str:
 def CountsLine(results: list[CaseResult]) -> str:
     """One line: the cases by kind."""
     counts = Counts(results)
-    return f"{len(results)} cases: " + ", ".join(f"{count} {kind}"
-                                                  for kind, count in counts.items())
+    cases = "1 case" if len(results) == 1 else f"{len(results)} cases"
+    return f"{cases}: " + ", ".join(f"{count} {kind}" for kind, count in counts.items())
 
 
 def Lab5Line(results: list[CaseResult]) -> str | None:
