@@ -133,7 +133,8 @@ class CollisionMonitor(LeafSystem):
 
     It measures either the SceneGraph of the simulated plant (input `query_object`) or, given a
     `geometry`, a query-only copy of the scene (`anno_drake.bell.scene.Lab5Geometry`) posed at
-    the arm's measured joints (input `arm_state`): the same geometry and the same distances,
+    the arm's joints (input `arm_state`, Lab 5 gives it the plant's own state): the same
+    geometry and the same distances,
     without the simulated plant needing any collision geometry of its own (SceneGraph then
     poses the geometry only at the samples, not at every plant step).
 
