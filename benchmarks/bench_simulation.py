@@ -8,8 +8,11 @@ also the planning time, measured on its own: `PlanBellRinging` of the default sc
 geometry it plans in, wall and process CPU seconds (the CPU figure is the one that carries over
 on a shared machine). The median of several runs.
 Lab 5 is measured at its own plant step (2 ms) and, as "lab5_1ms", at the other labs' 1 ms;
-and, as "lab5_course", "lab5_servo" and "lab5_noisy", under those realism profiles
-(models/realism/), each real-time factor also given as a fraction of the ideal Lab 5's.
+and Labs 2, 4 and 5, as "lab2_course", ..., "lab5_noisy", under the realism profiles course,
+servo and noisy (models/realism/), each real-time factor also given as a fraction of the same
+lab's under the ideal profile. Beside the wall seconds, the process CPU seconds of the same
+stretches ("cpu_s") and the real-time factor they give ("rtf_cpu"): on a shared machine the CPU
+figures are the ones to compare, and the fractions are taken from them.
 
 For scale on a machine whose speed varies, two references without any lab: the arm's plant
 alone with the plant's own PD servos (SAP, 1 ms, no Python in the loop: what the issue's
@@ -29,6 +32,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from anno_drake.arm.realism import ProfilePath
+from anno_drake.arm.scenario import LoadLabScenario
 from anno_drake.arm.station import (
     AddAnnoArm,
     ApplyArmCollisionFilters,
@@ -43,7 +47,7 @@ from anno_drake.harness.progress import SimulationObserver, SimulationProgress
 from anno_drake.labs.lab1_kinematics import RunLab1
 from anno_drake.labs.lab2_velocity import RunLab2
 from anno_drake.labs.lab3_trajectory import RunLab3
-from anno_drake.labs.lab4_fixed_point import RunLab4
+from anno_drake.labs.lab4_fixed_point import LoadLab4Scenario, RunLab4
 from anno_drake.labs.lab5_bell import RunLab5
 from anno_drake.viz.table import FormatTable
 
@@ -54,17 +58,19 @@ REFERENCE_Q = np.array([0.3, -0.8, 0.4, 0.2, 0.6, 0.1])
 
 
 class SimulationTimer(SimulationObserver):
-    """Adds up simulated and wall time over every simulation it is shown."""
+    """Adds up simulated, wall and process CPU time over every simulation it is shown."""
 
     def __init__(self):
         self.simulated = 0.0
         self.wall = 0.0
+        self.cpu = 0.0
         self._context = None
 
     def _Close(self) -> None:
         if self._context is not None:
             self.simulated += self._context.get_time() - self._start_time
             self.wall += self._last_wall - self._start_wall
+            self.cpu += self._last_cpu - self._start_cpu
             self._context = None
 
     def Begin(self, simulator, time_offset: float) -> None:
@@ -72,14 +78,21 @@ class SimulationTimer(SimulationObserver):
         self._context = simulator.get_context()
         self._start_time = self._context.get_time()
         self._start_wall = self._last_wall = time.perf_counter()
+        self._start_cpu = self._last_cpu = time.process_time()
 
     def Sample(self, context, time_offset: float) -> None:
         self._last_wall = time.perf_counter()
+        self._last_cpu = time.process_time()
 
     def Totals(self) -> tuple[float, float]:
         """(simulated s, wall s) so far."""
         self._Close()
         return self.simulated, self.wall
+
+    def CpuTotal(self) -> float:
+        """Process CPU seconds so far."""
+        self._Close()
+        return self.cpu
 
 
 # name: (run it with a progress, its plant step in s)
@@ -93,28 +106,41 @@ LABS = {
                                           progress=progress), 1e-3),
 }
 REALISM_PROFILES = ("course", "servo", "noisy")
+# The labs measured under each realism profile beside their ideal runs.
+REALISM_LABS = ("lab2", "lab4", "lab5")
 
 
-def _Lab5Under(profile: str):
-    def run(progress):
-        text = ProfilePath(profile).read_text()
-        overrides = [yaml.safe_dump({"realism": yaml.safe_load(text)})]
-        return RunLab5(LoadLab5Scenario(overrides=overrides), progress=progress)
-
-    return run
+def _ProfileOverrides(profile: str) -> list[str]:
+    text = ProfilePath(profile).read_text()
+    return [yaml.safe_dump({"realism": yaml.safe_load(text)})]
 
 
-LABS.update({f"lab5_{profile}": (_Lab5Under(profile), LAB5_TIME_STEP)
-             for profile in REALISM_PROFILES})
+def _Under(lab: str, profile: str):
+    """Runs `lab` (2, 4 or 5) under a realism profile, as `--realism profile` does."""
+    overrides = _ProfileOverrides(profile)
+    if lab == "lab5":
+        return lambda progress: RunLab5(LoadLab5Scenario(overrides=overrides),
+                                        progress=progress)
+    if lab == "lab4":
+        return lambda progress: RunLab4(progress=progress,
+                                        scenario=LoadLab4Scenario(overrides=overrides))
+    return lambda progress: RunLab2(progress=progress,
+                                    scenario=LoadLabScenario(overrides=overrides))
+
+
+LABS.update({f"{lab}_{profile}": (_Under(lab, profile), LABS[lab][1])
+             for lab in REALISM_LABS for profile in REALISM_PROFILES})
 
 
 def MeasureLab(name: str) -> dict:
-    """One run of a lab: {"sim_s", "wall_s", "rtf", "step_s"}."""
+    """One run of a lab: {"sim_s", "wall_s", "rtf", "cpu_s", "rtf_cpu", "step_s"}."""
     timer = SimulationTimer()
     run, step = LABS[name]
     run(SimulationProgress(enabled=False, observers=[timer]))
     simulated, wall = timer.Totals()
-    return {"sim_s": simulated, "wall_s": wall, "rtf": simulated / wall, "step_s": step}
+    cpu = timer.CpuTotal()
+    return {"sim_s": simulated, "wall_s": wall, "rtf": simulated / wall, "cpu_s": cpu,
+            "rtf_cpu": simulated / cpu, "step_s": step}
 
 
 def MeasurePlanning(runs: int = DEFAULT_RUNS) -> dict:
@@ -138,8 +164,11 @@ def Measure(runs: int = DEFAULT_RUNS, labs=tuple(LABS)) -> dict:
     for name in labs:
         samples = [MeasureLab(name) for _ in range(runs)]
         wall = statistics.median(sample["wall_s"] for sample in samples)
-        figures[name] = {"sim_s": samples[0]["sim_s"], "wall_s": wall,
-                         "rtf": samples[0]["sim_s"] / wall, "step_s": samples[0]["step_s"]}
+        cpu = statistics.median(sample["cpu_s"] for sample in samples)
+        simulated = samples[0]["sim_s"]
+        figures[name] = {"sim_s": simulated, "wall_s": wall, "rtf": simulated / wall,
+                         "cpu_s": cpu, "rtf_cpu": simulated / cpu,
+                         "step_s": samples[0]["step_s"]}
         if name == "lab5":
             figures[name].update(MeasurePlanning(runs))
     return figures
@@ -214,28 +243,40 @@ def _Planning(lab: dict) -> str:
     return f"{lab['planning_s']:.2f} ({lab['planning_cpu_s']:.2f} CPU)"
 
 
+def _FractionOfIdeal(name: str, figures: dict) -> str:
+    """A realism run's CPU real-time factor over its lab's ideal one ("-" for an ideal run, or
+    when the ideal one was not measured)."""
+    lab, _, profile = name.partition("_")
+    if profile not in REALISM_PROFILES or "rtf_cpu" not in figures.get(lab, {}):
+        return "-"
+    return f"{figures[name]['rtf_cpu'] / figures[lab]['rtf_cpu']:.2f}"
+
+
+def _Cpu(lab: dict, key: str, digits: int) -> str:
+    return f"{lab[key]:.{digits}f}" if key in lab else "-"
+
+
 def Rows(figures: dict) -> list[list[str]]:
-    """Table rows: lab, plant step ms, simulated s, wall s, real-time factor, planning s (wall,
-    and CPU)."""
+    """Table rows: lab, plant step ms, simulated s, wall s, real-time factor, CPU s, real-time
+    factor by CPU, a realism run's fraction of its ideal lab's (by CPU), planning s (wall, and
+    CPU)."""
     return [[name, f"{1e3 * lab['step_s']:g}", f"{lab['sim_s']:.1f}", f"{lab['wall_s']:.2f}",
-             f"{lab['rtf']:.1f}", _Planning(lab)]
+             f"{lab['rtf']:.1f}", _Cpu(lab, "cpu_s", 2), _Cpu(lab, "rtf_cpu", 1),
+             _FractionOfIdeal(name, figures), _Planning(lab)]
             for name, lab in figures.items()]
 
 
 def RealismCostLines(figures: dict) -> list[str]:
-    """One line per realism profile measured beside the ideal Lab 5: its real-time factor as a
-    fraction of the ideal's."""
-    if "lab5" not in figures:
-        return []
-    ideal = figures["lab5"]["rtf"]
-    return [f"Lab 5 under {profile}: real-time factor {figures[name]['rtf']:.1f}, "
-            f"{figures[name]['rtf'] / ideal:.2f} of the ideal's {ideal:.1f}"
-            for profile in REALISM_PROFILES
-            if (name := f"lab5_{profile}") in figures]
+    """One line per realism run measured beside its ideal lab: its real-time factor (by CPU) as
+    a fraction of the ideal's."""
+    return [f"{lab} under {profile}: real-time factor {figures[name]['rtf_cpu']:.1f} by CPU, "
+            f"{_FractionOfIdeal(name, figures)} of the ideal's {figures[lab]['rtf_cpu']:.1f}"
+            for lab in REALISM_LABS for profile in REALISM_PROFILES
+            if (name := f"{lab}_{profile}") in figures and lab in figures]
 
 
-HEADER = ["lab", "step (ms)", "simulated (s)", "wall (s)", "real-time factor",
-          "planning (s)"]
+HEADER = ["lab", "step (ms)", "simulated (s)", "wall (s)", "real-time factor", "CPU (s)",
+          "RTF by CPU", "of ideal", "planning (s)"]
 
 
 def main() -> None:
