@@ -57,8 +57,10 @@ run: $(STAMP)
 	done; done; echo
 	@$(BIN)/python diagrams/report.py results
 
+# On every core (pytest-xdist); the tests that share an expensive fixture run on one worker
+# (tests/conftest.py groups them), so that it is simulated once.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 lint: $(STAMP)
 	$(BIN)/python -m pip install --quiet ruff

@@ -189,10 +189,10 @@ def _StreamBound(commanded: CommandedMotion, rate: float = RATE) -> float:
 
 
 @pytest.fixture(scope="module")
-def lab2_original():
-    # One closed-loop run (the lab's measurement without its open-loop repeat, which a
-    # replay does not change).
-    return lab2_velocity._measure(lab2_velocity.MakeLab2Diagram())
+def lab2_original(lab2_nominal):
+    # RunLab2() (conftest.py, shared with test_lab2.py): its figures and "run" are the
+    # closed-loop run's, the one a replay repeats.
+    return lab2_nominal.results
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".json"])
@@ -218,8 +218,9 @@ def test_lab2_replayed_gives_its_figures_back(tmp_path, lab2_original, suffix):
 
 
 @pytest.fixture(scope="module")
-def lab3_original():
-    return lab3_trajectory.RunLab3()
+def lab3_original(lab3_nominal):
+    # RunLab3() (conftest.py, shared with test_lab3.py).
+    return lab3_nominal.results
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".json"])

@@ -8,13 +8,15 @@ from lab_scripts import LoadScript
 from pydrake.systems.analysis import Simulator
 
 from anno_drake.arm.kinematics import UnreachablePoseError, fk, ik_nearest, pose_to_transform
-from anno_drake.labs.lab1_kinematics import FK_GROUPS, IK_TARGETS, RunLab1
+from anno_drake.labs.lab1_kinematics import FK_GROUPS, IK_TARGETS
 from anno_drake.systems.ik import IkSystem
 
 
 @pytest.fixture(scope="module")
-def lab1_results():
-    return RunLab1()
+def lab1_results(lab1_nominal):
+    # The default run, simulated once for the test process (conftest.py): the effort-limit
+    # test in test_realism.py reads the same run's torques.
+    return lab1_nominal.results
 
 
 def test_fk_groups_reach_computed_pose(lab1_results):

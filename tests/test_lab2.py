@@ -4,12 +4,14 @@ import numpy as np
 import pytest
 
 from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT
-from anno_drake.labs.lab2_velocity import THEORETICAL_STOP, RunLab2
+from anno_drake.labs.lab2_velocity import THEORETICAL_STOP
 
 
 @pytest.fixture(scope="module")
-def results():
-    return RunLab2()
+def results(lab2_nominal):
+    # RunLab2(), simulated once for the test process (conftest.py) and shared with
+    # test_export.py and the effort-limit test in test_realism.py.
+    return lab2_nominal.results
 
 
 def test_stops_at_theoretical_point(results):

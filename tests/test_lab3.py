@@ -9,14 +9,15 @@ from anno_drake.labs.lab3_trajectory import (
     WAYPOINTS,
     Lab3JointWaypoints,
     MakeLab3Trajectory,
-    RunLab3,
 )
 from anno_drake.systems.quintic_source import QuinticTrajectorySource
 
 
 @pytest.fixture(scope="module")
-def results():
-    return RunLab3()
+def results(lab3_nominal):
+    # RunLab3(), simulated once for the test process (conftest.py) and shared with
+    # test_export.py and the effort-limit test in test_realism.py.
+    return lab3_nominal.results
 
 
 @pytest.fixture(scope="module")

@@ -4,12 +4,14 @@ import numpy as np
 import pytest
 
 from anno_drake.arm.limits import POSITION_LOWER, POSITION_UPPER
-from anno_drake.labs.lab4_fixed_point import FIXED_POINT, RunLab4
+from anno_drake.labs.lab4_fixed_point import FIXED_POINT
 
 
 @pytest.fixture(scope="module")
-def results():
-    return RunLab4()
+def results(lab4_nominal):
+    # RunLab4(), simulated once for the test process (conftest.py) and shared with the
+    # effort-limit test in test_realism.py.
+    return lab4_nominal.results
 
 
 def test_holds_the_point_while_turning(results):

@@ -389,30 +389,32 @@ class _PeakTorques:
         monkeypatch.setattr(module, "Simulator", make)
 
 
-def test_the_ideal_labs_nominal_runs_stay_within_the_effort_limits(monkeypatch):
-    # The servo's demand, before the actuators saturate it, at every step of each lab's own
-    # nominal run: the ideal profile never needs the saturation (so its figures are unchanged
-    # by it).
-    from anno_drake.labs import lab1_kinematics, lab3_trajectory, velocity
-    from anno_drake.labs.lab2_velocity import HOME, MakeLab2Diagram
-    from anno_drake.labs.lab4_fixed_point import MakeLab4Diagram
+# The servo's demand, before the actuators saturate it, at every step of each lab's own nominal
+# run: the ideal profile never needs the saturation (so its figures are unchanged by it). The
+# runs are the ones test_lab1.py ... test_lab4.py check the figures of, simulated once in
+# conftest.py under a monitor like _PeakTorques's; of Labs 2 and 4 both the closed-loop and the
+# open-loop run.
 
-    peaks = {}
-    tracker = _PeakTorques(monkeypatch, lab1_kinematics)
-    lab1_kinematics.RunLab1()
-    peaks["lab1"] = tracker.peak
-    tracker = _PeakTorques(monkeypatch, lab3_trajectory)
-    lab3_trajectory.RunLab3()
-    peaks["lab3"] = tracker.peak
-    # Labs 2 and 4: their closed-loop runs (the open-loop ones command less).
-    for name, make in (("lab2", MakeLab2Diagram), ("lab4", MakeLab4Diagram)):
-        tracker = _PeakTorques(monkeypatch, velocity)
-        lab = make()
-        velocity.SimulateVelocityLab(lab, HOME, lab.reference.end_time + 0.5)
-        peaks[name] = tracker.peak
-    for name, peak in peaks.items():
-        assert np.all(peak < SDF_EFFORT_LIMITS), (name, peak)
-        assert np.max(peak) > 0.5, name  # the monitor did read the servo
+
+def _WithinTheEffortLimits(nominal):
+    assert np.all(nominal.peak_torque < SDF_EFFORT_LIMITS), nominal.peak_torque
+    assert np.max(nominal.peak_torque) > 0.5  # the monitor did read the servo
+
+
+def test_the_ideal_lab1_stays_within_the_effort_limits(lab1_nominal):
+    _WithinTheEffortLimits(lab1_nominal)
+
+
+def test_the_ideal_lab2_stays_within_the_effort_limits(lab2_nominal):
+    _WithinTheEffortLimits(lab2_nominal)
+
+
+def test_the_ideal_lab3_stays_within_the_effort_limits(lab3_nominal):
+    _WithinTheEffortLimits(lab3_nominal)
+
+
+def test_the_ideal_lab4_stays_within_the_effort_limits(lab4_nominal):
+    _WithinTheEffortLimits(lab4_nominal)
 
 
 def test_the_ideal_lab5_stays_within_the_effort_limits(monkeypatch):

@@ -15,7 +15,6 @@ import pytest
 from lab_scripts import LoadScript
 
 from anno_drake.arm.faults import FaultConfig
-from anno_drake.arm.scenario import LoadLabScenario
 from anno_drake.bell.safety import EVENT_KINDS, SafetyConfig
 from anno_drake.bell.scenario import LoadLab5Scenario
 from anno_drake.cli import EXIT_COLLIDED, EXIT_SAFETY_STOP, RealismOverride, RunStatus
@@ -181,10 +180,21 @@ def test_a_bad_safety_setting_is_refused_naming_it(field, value):
         SafetyConfig(**{field: value})
 
 
-def test_lab2_with_a_locked_joint_stops_and_says_so(tmp_path, capsys):
-    # Lab 2 is 5 s long; the lock at 1 s is in the middle of its line.
+def test_lab2_with_a_locked_joint_stops_and_says_so(tmp_path, capsys, monkeypatch):
+    # Lab 2 is 5 s long; the lock at 1 s is in the middle of its line. The script's own run
+    # is the one checked: what RunLab2 returned to it is kept (instead of a second call of
+    # RunLab2 here, which would simulate the same two runs again).
     text = "{realism: {faults: [{kind: joint_lock, joint: 2, time: 1.0}]}}"
-    results = RunLab2(scenario=LoadLabScenario(data=text))
+    script, returned = LoadScript("lab2_velocity"), []
+
+    def run_lab2(*args, **kwargs):
+        returned.append(RunLab2(*args, **kwargs))
+        return returned[-1]
+
+    monkeypatch.setattr(script, "RunLab2", run_lab2)
+    json_path = tmp_path / "lab2.json"
+    status = script.main(["--scenario-text", text, "--json", str(json_path)])
+    (results,) = returned
     run = results["run"]
     assert [event["kind"] for event in run.events] == ["fault", "joint_fault"]
     assert run.events[1]["detail"].startswith("joint 2: measured at 0.000 rad/s")
@@ -192,9 +202,6 @@ def test_lab2_with_a_locked_joint_stops_and_says_so(tmp_path, capsys):
     assert run.safety_stopped
     assert np.max(np.abs(run.v[-1])) < 1e-9  # stopped, at rest
     # The script: the stop error is reported with the events, and the status is 6, not 0.
-    json_path = tmp_path / "lab2.json"
-    status = LoadScript("lab2_velocity").main(["--scenario-text", text, "--json",
-                                               str(json_path)])
     assert status == EXIT_SAFETY_STOP
     out = capsys.readouterr().out
     assert "joint_fault: joint 2" in out
