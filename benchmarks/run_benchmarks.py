@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Every benchmark (bench_kinematics.py, bench_ik.py, bench_simulation.py, bench_lab5.py,
-bench_sweep.py) in one run, as `make bench` runs them: one table, and with --json the figures in
-one file:
+bench_sweep.py, bench_velocity.py) in one run, as `make bench` runs them: one table, and with
+--json the figures in one file:
 
     {"ik_batch_poses_per_s", "ik_nearest_us", "drake_ik_ms", "drake_ik_success", "fk_us",
      "jacobian_us", "labs": {"lab1": {"sim_s", "wall_s", "rtf", "step_s"}, ..., "lab5": {"sim_s",
@@ -10,7 +10,9 @@ one file:
      "sweep": {"cases", "wall_s_1_worker", "wall_s_2_workers", "speedup",
      "overhead_per_case_s"}, "lab5_process_s", "lab5_process_cpu_s", "lab5_import_s",
      "lab5_shares": {"sim_s", "sim_cpu_s", "rtf_cpu", "shares": {"collision_monitor",
-     "safety_stop", "ringer_state_machine", "drake"}}}
+     "safety_stop", "ringer_state_machine", "drake"}}, "velocity_labs": {"lab2": {"sim_s",
+     "wall_s", "cpu_s", "rtf", "cpu_rtf"}, "lab4": {...}}, "velocity_harness": {"direct_us",
+     "in_lab_us", "harness_us", "built_in_us"}}
 
 (microseconds, milliseconds and seconds as the names say; successes as fractions;
 "planning_s" and "planning_cpu_s" are the wall and process CPU seconds of planning Lab 5's
@@ -32,6 +34,7 @@ import bench_kinematics
 import bench_lab5
 import bench_simulation
 import bench_sweep
+import bench_velocity
 
 from anno_drake.viz.table import FormatTable
 
@@ -53,6 +56,8 @@ def main() -> int:
     ik = bench_ik.Measure()
     labs = bench_simulation.Measure(args.runs)
     references = bench_simulation.MeasureReferences(args.runs)
+    velocity_labs = bench_velocity.MeasureLabs(args.runs)
+    harness = bench_velocity.MeasureHarness(args.runs)
     lab5_process = bench_lab5.Measure(args.runs)
     sweep = None if args.skip_sweep else bench_sweep.Measure()
     print(FormatTable(["kinematics and IK", "measured"],
@@ -63,6 +68,10 @@ def main() -> int:
     print(FormatTable(bench_simulation.REFERENCE_HEADER,
                       bench_simulation.ReferenceRows(references)))
     print()
+    print(f"the velocity labs, wall and process CPU, median of {args.runs} run(s)")
+    print(FormatTable(bench_velocity.HEADER, bench_velocity.Rows(velocity_labs)))
+    print(FormatTable(bench_velocity.HARNESS_HEADER, bench_velocity.HarnessRows(harness)))
+    print()
     print(FormatTable(["Lab 5, default scene, ideal", "measured"], bench_lab5.Rows(lab5_process)))
     if sweep is not None:
         print()
@@ -70,15 +79,18 @@ def main() -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(
-            json.dumps(Figures(kinematics, ik, labs, references, sweep, lab5_process), indent=2)
+            json.dumps(Figures(kinematics, ik, labs, references, sweep, lab5_process,
+                               velocity_labs, harness), indent=2)
             + "\n")
     return 0
 
 
 def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = None,
-            sweep: dict | None = None, lab5_process: dict | None = None) -> dict:
+            sweep: dict | None = None, lab5_process: dict | None = None,
+            velocity_labs: dict | None = None, harness: dict | None = None) -> dict:
     """The JSON figures from the benchmarks' measurements (the sweep's: the issue's five;
-    `lab5_process`: bench_lab5's, at the top level)."""
+    `lab5_process`: bench_lab5's, at the top level; `velocity_labs` and `harness`:
+    bench_velocity's)."""
     return {
         "ik_batch_poses_per_s": ik["ik_batch_poses_per_s"],
         "ik_nearest_us": ik["ik_nearest_us"],
@@ -88,6 +100,8 @@ def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = No
         "jacobian_us": kinematics["jacobian_us"],
         "labs": {name: dict(figures) for name, figures in labs.items()},
         **({"references": dict(references)} if references else {}),
+        **({"velocity_labs": dict(velocity_labs)} if velocity_labs else {}),
+        **({"velocity_harness": dict(harness)} if harness else {}),
         **({"sweep": {key: sweep[key] for key in SWEEP_KEYS}} if sweep else {}),
         **(dict(lab5_process) if lab5_process else {}),
     }

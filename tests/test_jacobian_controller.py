@@ -282,6 +282,10 @@ def test_exactly_singular_jacobian_takes_the_svd_without_a_warning():
     controller = JacobianVelocityController(gain=0.0)
     J = np.zeros((6, 6))
     V = np.ones(6)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
+    with warnings.catch_warnings(record=True) as caught:
+        # (appended: every warning the module does not filter itself is recorded)
+        warnings.filterwarnings("always", append=True)
         assert controller._UndampedSolve(J, V) is None
+        np.testing.assert_array_equal(_command(controller, np.zeros(6), np.zeros(6)),
+                                      np.zeros(6))
+    assert [str(warning.message) for warning in caught] == []

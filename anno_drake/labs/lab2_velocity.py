@@ -5,6 +5,8 @@ From home the ee origin moves along (1, 0, -1)/sqrt(2) with the course's speed p
 all, orientation fixed.
 """
 
+import functools
+
 import numpy as np
 from pydrake.systems.framework import System
 
@@ -38,8 +40,10 @@ SEED_ACTUAL_ERROR = float(np.linalg.norm(SEED_SIMULATED_STOP - THEORETICAL_STOP)
 SETTLE_TIME = 1.0
 
 
+@functools.cache
 def MakeLab2Reference() -> CartesianReference:
-    """The straight-line reference from home."""
+    """The straight-line reference from home (one object, shared by every run: a reference is
+    a pure function of time, and its samples are made once)."""
     return CartesianReference(fk(HOME), [LinearMove(DIRECTION, SPEED_PROFILE)])
 
 

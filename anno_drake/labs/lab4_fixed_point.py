@@ -10,6 +10,7 @@ then starts there with home's tool orientation (the IK solution nearest home), a
 motion is checked reachable before anything is simulated (`CheckLab4Reachable`).
 """
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -175,9 +176,19 @@ def CheckLab4Reachable(reference: CartesianReference, q_start, velocity_limit=No
 
 
 def MakeLab4Reference(fixed_point=None) -> CartesianReference:
-    """The fixed-point rotation reference, about home's ee origin or `fixed_point` (m)."""
+    """The fixed-point rotation reference, about home's ee origin or `fixed_point` (m); the
+    same object for the same point (a reference is a pure function of time, and its samples
+    are made once)."""
+    X_start = Lab4StartPose(fixed_point)
+    return _Lab4Reference(tuple(X_start[:3, 3].tolist()))
+
+
+@functools.lru_cache(maxsize=8)
+def _Lab4Reference(point: tuple) -> CartesianReference:
+    X_start = Lab4StartPose()
+    X_start[:3, 3] = point
     x_axis, y_axis = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
-    return CartesianReference(Lab4StartPose(fixed_point), [
+    return CartesianReference(X_start, [
         AxisRotation(x_axis, TILT, TILT_DURATION),
         AxisRotation(x_axis, -TILT, TILT_DURATION),
         AxisRotation(y_axis, TILT, TILT_DURATION),

@@ -2,7 +2,7 @@
 `TrajectorySource`s (`MakeSampledReferenceSource`, what the labs use), or evaluated in Python at
 every call (`CartesianReferenceSource`)."""
 
-import math
+import weakref
 
 import numpy as np
 from pydrake.systems.framework import (
@@ -123,10 +123,26 @@ def MakeSampledReferenceSource(reference: CartesianReference, period: float) -> 
     Returns:
         A system with outputs `V_WE` and `X_WE`, as `CartesianReferenceSource`'s.
     """
-    times, poses, velocities = reference.Samples(period)
-    if (np.min(np.abs(np.cos(poses[4]))) < GIMBAL_LOCK_COSINE
-            or np.max(np.abs(np.diff(poses[3:], axis=1))) > LARGEST_ANGLE_STEP):
+    trajectories = _SampledTrajectories(reference, period)
+    if trajectories is None:
         return CartesianReferenceSource(reference)
-    return _SampledReference(
-        reference, PiecewisePolynomial.FirstOrderHold(times, velocities),
-        PiecewisePolynomial.CubicHermite(times, poses, PoseRates(poses, velocities)), period)
+    return _SampledReference(reference, *trajectories, period)
+
+
+# reference -> {period: (velocity, pose) trajectories, or None where they cannot be made}: a
+# lab's closed- and open-loop runs share their reference, and sample it once.
+_TRAJECTORIES = weakref.WeakKeyDictionary()
+
+
+def _SampledTrajectories(reference: CartesianReference, period: float):
+    by_period = _TRAJECTORIES.setdefault(reference, {})
+    if period not in by_period:
+        times, poses, velocities = reference.Samples(period)
+        if (np.min(np.abs(np.cos(poses[4]))) < GIMBAL_LOCK_COSINE
+                or np.max(np.abs(np.diff(poses[3:], axis=1))) > LARGEST_ANGLE_STEP):
+            by_period[period] = None
+        else:
+            by_period[period] = (
+                PiecewisePolynomial.FirstOrderHold(times, velocities),
+                PiecewisePolynomial.CubicHermite(times, poses, PoseRates(poses, velocities)))
+    return by_period[period]

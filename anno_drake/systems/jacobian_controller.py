@@ -6,8 +6,8 @@ down together when a joint would exceed its velocity limit.
 """
 
 import math
-from operator import truediv
 from dataclasses import dataclass
+from operator import truediv
 
 import numpy as np
 from numpy.linalg import _umath_linalg
@@ -236,6 +236,8 @@ class JacobianVelocityController(LeafSystem):
         """
         right = self._right_hand_sides
         right[:, 0] = V
+        # (an exactly singular J makes the solve answer NaN, taken below as "use the SVD",
+        # without a floating-point warning)
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             solution = _LU_SOLVE(J, right, signature="dd->d")
             # (|[J^-1 V, J^-1]|_F bounds |J^-1|_F from above: one contiguous dot product)
