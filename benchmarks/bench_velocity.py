@@ -165,6 +165,22 @@ def MeasureHarness(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS) -
     return figures
 
 
+def MeasureStationCpuRtf(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS) -> float:
+    """The station alone (computed-torque servos, 1 ms, commanded zero) as bench_simulation's
+    reference times it, but by process CPU: its CPU real-time factor, the median of `runs`,
+    to set beside the labs' CPU figures measured in the same minutes."""
+    def station():
+        builder = DiagramBuilder()
+        station = builder.AddNamedSystem(
+            "station", MakeArmStation(StationConfig(interface="velocity")))
+        zero = builder.AddNamedSystem("zero", ConstantVectorSource(np.zeros(NUM_JOINTS)))
+        builder.Connect(zero.get_output_port(), station.GetInputPort("arm.velocity"))
+        return builder.Build(), station
+
+    step = MakeArmStation(StationConfig()).GetSubsystemByName("plant").time_step()
+    return statistics.median(step / _CpuPerStep(station, seconds) for _ in range(runs))
+
+
 def MeasureRates(periods=RATE_PERIODS) -> list[dict]:
     """The labs' figures with the built-in controller sampling every `period` (the plant at
     1 ms): [{"period_s", "lab2_stop_error", "lab2_open_loop_stop_error", "lab4_max_drift",
@@ -233,6 +249,8 @@ def main() -> None:
         parser.error("--runs must be at least 1")
     if args.labs:
         print(FormatTable(HEADER, Rows(MeasureLabs(args.runs, args.labs))))
+        print(f"the station alone, for scale: CPU real-time factor "
+              f"{MeasureStationCpuRtf(args.runs):.1f}")
     if not args.no_harness:
         print(FormatTable(HARNESS_HEADER, HarnessRows(MeasureHarness(args.runs))))
     if args.rates:

@@ -11,8 +11,8 @@ bench_sweep.py, bench_velocity.py) in one run, as `make bench` runs them: one ta
      "overhead_per_case_s"}, "lab5_process_s", "lab5_process_cpu_s", "lab5_import_s",
      "lab5_shares": {"sim_s", "sim_cpu_s", "rtf_cpu", "shares": {"collision_monitor",
      "safety_stop", "ringer_state_machine", "drake"}}, "velocity_labs": {"lab2": {"sim_s",
-     "wall_s", "cpu_s", "rtf", "cpu_rtf"}, "lab4": {...}}, "velocity_harness": {"direct_us",
-     "in_lab_us", "harness_us", "built_in_us"}}
+     "wall_s", "cpu_s", "rtf", "cpu_rtf"}, "lab4": {...}, "station_cpu_rtf"},
+     "velocity_harness": {"direct_us", "in_lab_us", "harness_us", "built_in_us"}}
 
 (microseconds, milliseconds and seconds as the names say; successes as fractions;
 "planning_s" and "planning_cpu_s" are the wall and process CPU seconds of planning Lab 5's
@@ -57,6 +57,7 @@ def main() -> int:
     labs = bench_simulation.Measure(args.runs)
     references = bench_simulation.MeasureReferences(args.runs)
     velocity_labs = bench_velocity.MeasureLabs(args.runs)
+    velocity_labs["station_cpu_rtf"] = bench_velocity.MeasureStationCpuRtf(args.runs)
     harness = bench_velocity.MeasureHarness(args.runs)
     lab5_process = bench_lab5.Measure(args.runs)
     sweep = None if args.skip_sweep else bench_sweep.Measure()
@@ -69,7 +70,10 @@ def main() -> int:
                       bench_simulation.ReferenceRows(references)))
     print()
     print(f"the velocity labs, wall and process CPU, median of {args.runs} run(s)")
-    print(FormatTable(bench_velocity.HEADER, bench_velocity.Rows(velocity_labs)))
+    print(FormatTable(bench_velocity.HEADER, bench_velocity.Rows(
+        {name: lab for name, lab in velocity_labs.items() if name != "station_cpu_rtf"})))
+    print(f"the station alone, for scale: CPU real-time factor "
+          f"{velocity_labs['station_cpu_rtf']:.1f}")
     print(FormatTable(bench_velocity.HARNESS_HEADER, bench_velocity.HarnessRows(harness)))
     print()
     print(FormatTable(["Lab 5, default scene, ideal", "measured"], bench_lab5.Rows(lab5_process)))
