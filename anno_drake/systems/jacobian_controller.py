@@ -1,8 +1,9 @@
 """JacobianVelocityController: resolved-rate control of the ee (the role "controller").
 
 qdot = J^+ (V_des + K * error), with J the ee Jacobian from the plant, J^+ a damped least-squares
-inverse whose damping rises as the smallest singular value falls, and the whole vector scaled
-down together when a joint would exceed its velocity limit.
+inverse whose damping rises as the smallest singular value falls (an LU solve where J is provably
+too far from singular to be damped, the SVD elsewhere), and the whole vector scaled down
+together when a joint would exceed its velocity limit.
 """
 
 import math
