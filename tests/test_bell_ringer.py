@@ -160,8 +160,8 @@ def test_collision_monitor_matches_scene_geometry():
 
 
 def test_collision_monitor_on_a_query_only_copy_measures_the_same():
-    # Lab 5's monitor measures its own copy of the scene posed at the arm's joints (the
-    # simulated plant has no collision geometry): the same record, to the bit, as the monitor
+    # Lab 5's monitor measures its own copy of the scene posed at the arm's joints (not the
+    # simulated plant's SceneGraph): the same record, to the bit, as the monitor
     # on the SceneGraph of a plant with the geometry, at poses in the bottle and near it.
     from anno_drake.arm.kinematics import ik_nearest, pose_to_transform
     from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
@@ -201,8 +201,10 @@ def test_collision_monitor_on_a_query_only_copy_measures_the_same():
     assert measured == expected
 
 
-def test_lab5_plant_has_no_collision_geometry():
-    # What the monitor's copy is for: the simulated plant computes no contact.
+def test_lab5_plant_keeps_its_contact_geometry_and_the_copy_has_the_same():
+    # The simulated plant keeps its collision geometry (a run into the table is held by
+    # contact); the monitor's copy has the same geometries: the arm's 7, the table's and the
+    # obstacle's.
     from anno_drake.bell.config import Lab5Scenario
     from anno_drake.bell.planner import PlanBellRinging
     from anno_drake.bell.scene import MakeLab5Geometry
@@ -212,10 +214,9 @@ def test_lab5_plant_has_no_collision_geometry():
     geometry = MakeLab5Geometry(scenario)
     lab = MakeLab5Diagram(scenario, PlanBellRinging(scenario, geometry), geometry=geometry)
     plant = lab.station.GetSubsystemByName("plant")
-    assert plant.num_collision_geometries() == 0
-    # The copy has the arm's 7 geometries, the table's and the obstacle's.
     assert geometry.plant.num_collision_geometries() == 9
-    # The scene is still drawn: the obstacle, the bell and B are visual geometry of the plant.
+    assert plant.num_collision_geometries() == geometry.plant.num_collision_geometries()
+    # The scene is drawn: the obstacle, the bell and B are visual geometry of the plant.
     world = plant.world_body()
     assert len(plant.GetVisualGeometriesForBody(world)) == 3
 

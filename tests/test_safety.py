@@ -75,11 +75,9 @@ def test_the_reckless_ringer_collides_without_the_safety_stop(reckless_runs):
     _, unguarded, _ = reckless_runs
     assert unguarded["collisions"] > 0
     assert unguarded["least_clearance"] < 0
-    # (Lab 5's plant computes no contact, so the arm goes on through the table and more of
-    # its links follow the first one in: one collision event per pair, each with the table.)
-    kinds = _Kinds(unguarded)
-    assert kinds and set(kinds) == {"collision"}
-    assert all("table" in event["detail"] for event in unguarded["events"])
+    # The plant's contact holds the arm at the table: one link in, one collision event.
+    assert _Kinds(unguarded) == ["collision"]
+    assert "table" in unguarded["events"][0]["detail"]
     assert RunStatus(unguarded) == EXIT_COLLIDED
 
 

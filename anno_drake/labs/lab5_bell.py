@@ -4,10 +4,11 @@
                                     ^-- arm.ee_pose_measured, arm.state_estimated --'
     station.state_true -> CollisionMonitor (on a query-only copy of the arm and the scene)
 
-The simulated arm has no collision geometry, so the plant computes no contact: in a run
-nothing is meant to touch, the safety stop keeps it so, and the monitor and the stop measure
-their own copy of the geometry (`MakeLab5Geometry`) at the arm's joints. A run that does hit
-something (the stop turned off) goes on through it, and the monitor reports how deep.
+The simulated arm keeps its collision geometry, so a run that does hit something (the stop
+turned off, a ringer of one's own) is held by contact as the real arm would be; in a nominal run
+nothing touches. The monitor and the safety stop measure their own query-only copy of the
+geometry (`MakeLab5Geometry`) at the arm's joints, so their samples ask the plant's SceneGraph
+for nothing.
 
 With faults (`anno_drake.arm.faults`) their systems sit around the station; the safety stop
 (`anno_drake.bell.safety`) sits between the ringer and the arm in every run, silent unless the
@@ -119,19 +120,18 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     plan = AlignPlanToSteps(plan or PlanBellRinging(scenario), time_step)
     duration = scenario.duration if duration is None else duration
     builder = DiagramBuilder()
-    # The simulated plant has no collision geometry: nothing is meant to touch, and the safety
-    # stop and the collision monitor measure a query-only copy of the arm and the scene
-    # (`geometry`) instead, posed at the arm's joints when they sample. The plant's step then
-    # computes no contact, and nothing asks SceneGraph for poses at every step.
+    # The plant keeps its contact geometry (a run into the table or the obstacle is held by
+    # contact, not passed through: dropping it made the simulation only 4 % faster at 2 ms);
+    # the safety stop and the collision monitor measure a query-only copy of the arm and the
+    # scene (`geometry`) instead, posed at the arm's joints when they sample.
     geometry = geometry if geometry is not None else MakeLab5Geometry(scenario)
     station = builder.AddNamedSystem(
         "station",
         MakeArmStation(StationConfig(interface="velocity",
                                      initial_positions=list(plan.targets["A"])),
                        plant_config=scenario.plant_config,
-                       add_scene=lambda plant, parser: AddLab5Scene(plant, parser, scenario,
-                                                                    collision=False),
-                       meshcat=meshcat, realism=scenario.realism, collision=False),
+                       add_scene=lambda plant, parser: AddLab5Scene(plant, parser, scenario),
+                       meshcat=meshcat, realism=scenario.realism),
     )
     if ringer is None:
         role = MakeBellRinger(
