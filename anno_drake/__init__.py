@@ -11,8 +11,10 @@ folder or from a folder below it (`tests/test_layout.py` checks this, lazy impor
 4. `harness/`  running a lab: the replaceable roles, the watch on their outputs, progress
 5. `labs/`     lab1 ... lab5: `Make<Lab>Diagram` and `Run<Lab>`; what the velocity labs share
 6. `viz/`      Meshcat recordings, plots, each lab's visuals, the arm trace, tables, the report
-7. `cli.py`    the scripts' shared command line, on top of everything it runs and shows
-8. `command.py` the `anno-drake` console script, which runs the scripts by subcommand
+7. `sweep/`    many runs of a lab at once on Dask, each a child process under its limits
+8. `grade/`    submissions scored against a rubric, as a sweep; Gradescope's results.json
+9. `cli.py`    the scripts' shared command line, on top of everything it runs and shows
+10. `command.py` the `anno-drake` console script, which runs the scripts by subcommand
 
 The names a user starts from are importable from here (`from anno_drake import RunLab1`).
 They load on first use, so `import anno_drake` imports neither pydrake nor numpy: the command

@@ -22,6 +22,7 @@ role_failed (3 or 4), timeout, memory, crashed (a signal), error (anything else)
 """
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -102,8 +103,13 @@ def main(argv=None, prog: str | None = None) -> int:
         print(f"error: {args.sweep_file}: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if args.print_cases:
-        for case in cases:
-            print(f"{case.case_id()}  {case.Describe()}")
+        try:
+            for case in cases:
+                print(f"{case.case_id()}  {case.Describe()}", flush=True)
+        except BrokenPipeError:
+            # The reader went away (`--print-cases | head`): nothing more to say. Point stdout
+            # at nothing so that Python's flush at exit does not fail on the closed pipe.
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     progress = False if args.quiet else ("always" if args.progress else True)
     try:
