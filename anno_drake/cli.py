@@ -286,6 +286,33 @@ def SeedArgument(text: str) -> int:
     return seed
 
 
+def PositiveSeconds(text: str) -> float:
+    """An option's positive, finite number of seconds (a time limit); `ArgumentTypeError`
+    naming the text otherwise."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return value
+
+
+def WholeNumber(minimum: int):
+    """An option's whole number of at least `minimum` (workers, megabytes): the parser of its
+    text, raising `ArgumentTypeError` naming the text otherwise."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
 def RealismOverride(name_or_file: str) -> str:
     """The YAML layer `--realism NAME|FILE` lays on the scenario: the profile's fields under
     `realism`, its `profile` named after the file when the file does not name it.

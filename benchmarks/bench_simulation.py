@@ -86,8 +86,12 @@ class SimulationTimer(SimulationObserver):
 
     def Totals(self) -> tuple[float, float]:
         """(simulated s, wall s) so far."""
+        return self.TotalsWithCpu()[:2]
+
+    def TotalsWithCpu(self) -> tuple[float, float, float]:
+        """(simulated s, wall s, process CPU s) so far."""
         self._Close()
-        return self.simulated, self.wall
+        return self.simulated, self.wall, self.cpu
 
     def CpuTotal(self) -> float:
         """Process CPU seconds so far."""

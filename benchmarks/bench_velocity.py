@@ -20,13 +20,14 @@ import statistics
 import time
 
 import numpy as np
+from bench_simulation import SimulationTimer
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
-from anno_drake.harness.progress import SimulationObserver, SimulationProgress
+from anno_drake.harness.progress import SimulationProgress
 from anno_drake.labs import velocity
 from anno_drake.labs.lab2_velocity import HOME, MakeLab2Diagram, RunLab2
 from anno_drake.labs.lab4_fixed_point import RunLab4
@@ -42,42 +43,11 @@ RATE_PERIODS = (1e-3, 2e-3, 5e-3, 1e-2)
 LABS = {"lab2": RunLab2, "lab4": RunLab4}
 
 
-class CpuTimer(SimulationObserver):
-    """Adds up simulated, wall and process CPU time over every simulation it is shown."""
-
-    def __init__(self):
-        self.simulated = self.wall = self.cpu = 0.0
-        self._context = None
-
-    def _Close(self) -> None:
-        if self._context is not None:
-            self.simulated += self._context.get_time() - self._start_time
-            self.wall += self._last_wall - self._start_wall
-            self.cpu += self._last_cpu - self._start_cpu
-            self._context = None
-
-    def Begin(self, simulator, time_offset: float) -> None:
-        self._Close()
-        self._context = simulator.get_context()
-        self._start_time = self._context.get_time()
-        self._start_wall = self._last_wall = time.perf_counter()
-        self._start_cpu = self._last_cpu = time.process_time()
-
-    def Sample(self, context, time_offset: float) -> None:
-        self._last_wall = time.perf_counter()
-        self._last_cpu = time.process_time()
-
-    def Totals(self) -> tuple[float, float, float]:
-        """(simulated s, wall s, CPU s) so far."""
-        self._Close()
-        return self.simulated, self.wall, self.cpu
-
-
 def MeasureLab(name: str) -> dict:
     """One run of a lab: {"sim_s", "wall_s", "cpu_s", "rtf", "cpu_rtf"}."""
-    timer = CpuTimer()
+    timer = SimulationTimer()
     LABS[name](progress=SimulationProgress(enabled=False, observers=[timer]))
-    simulated, wall, cpu = timer.Totals()
+    simulated, wall, cpu = timer.TotalsWithCpu()
     return {"sim_s": simulated, "wall_s": wall, "cpu_s": cpu, "rtf": simulated / wall,
             "cpu_rtf": simulated / cpu}
 

@@ -25,7 +25,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from anno_drake.cli import EXIT_BAD_INPUT, EXIT_INTERRUPTED, RunScript, ScriptArgumentParser
+from anno_drake.cli import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    PositiveSeconds,
+    RunScript,
+    ScriptArgumentParser,
+    WholeNumber,
+)
 from anno_drake.common.yaml_config import ScenarioError
 from anno_drake.grade.grader import GradeSubmissions
 from anno_drake.grade.rubric import LoadRubric
@@ -35,29 +42,6 @@ from anno_drake.sweep.case import (
     MIN_MEMORY_LIMIT_MB,
 )
 from anno_drake.sweep.engine import SweepError
-
-
-def _Positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
-    return value
-
-
-def _Whole(minimum: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {text!r}")
-        return value
-
-    return parse
 
 
 def MakeArgumentParser(prog: str | None = None) -> argparse.ArgumentParser:
@@ -75,11 +59,11 @@ def MakeArgumentParser(prog: str | None = None) -> argparse.ArgumentParser:
                         help="where results.json, report.md (and class.csv) go")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
-    parser.add_argument("--workers", type=_Whole(1), metavar="N",
+    parser.add_argument("--workers", type=WholeNumber(1), metavar="N",
                         help="worker processes of the embedded cluster (default: one a core)")
-    parser.add_argument("--time-limit", type=_Positive, default=DEFAULT_TIME_LIMIT_S,
+    parser.add_argument("--time-limit", type=PositiveSeconds, default=DEFAULT_TIME_LIMIT_S,
                         metavar="S", help="each case's wall-time limit (default %(default)g)")
-    parser.add_argument("--memory-limit", type=_Whole(MIN_MEMORY_LIMIT_MB),
+    parser.add_argument("--memory-limit", type=WholeNumber(MIN_MEMORY_LIMIT_MB),
                         default=DEFAULT_MEMORY_LIMIT_MB, metavar="MB",
                         help="each case's memory limit (default %(default)d)")
     parser.add_argument("--quiet", action="store_true",

@@ -26,35 +26,19 @@ import os
 import sys
 from pathlib import Path
 
-from anno_drake.cli import EXIT_BAD_INPUT, EXIT_INTERRUPTED, RunScript, ScriptArgumentParser
+from anno_drake.cli import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    PositiveSeconds,
+    RunScript,
+    ScriptArgumentParser,
+    WholeNumber,
+)
 from anno_drake.common.yaml_config import ScenarioError
 from anno_drake.sweep.case import MIN_MEMORY_LIMIT_MB
 from anno_drake.sweep.config import LoadSweepFile, SweepCases
 from anno_drake.sweep.engine import RunSweep, SweepError
 from anno_drake.sweep.summary import TextTable, WriteSummary
-
-
-def _Positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
-    return value
-
-
-def _Whole(minimum: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {text!r}")
-        return value
-
-    return parse
 
 
 def MakeArgumentParser(prog: str | None = None) -> argparse.ArgumentParser:
@@ -70,11 +54,11 @@ def MakeArgumentParser(prog: str | None = None) -> argparse.ArgumentParser:
                         help="the output folder (default: results/sweeps/<sweep file's name>)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
-    parser.add_argument("--workers", type=_Whole(1), metavar="N",
+    parser.add_argument("--workers", type=WholeNumber(1), metavar="N",
                         help="worker processes of the embedded cluster (default: one a core)")
-    parser.add_argument("--time-limit", type=_Positive, metavar="S",
+    parser.add_argument("--time-limit", type=PositiveSeconds, metavar="S",
                         help="each case's wall-time limit (default: the file's time_limit_s)")
-    parser.add_argument("--memory-limit", type=_Whole(MIN_MEMORY_LIMIT_MB), metavar="MB",
+    parser.add_argument("--memory-limit", type=WholeNumber(MIN_MEMORY_LIMIT_MB), metavar="MB",
                         help="each case's memory limit (default: the file's memory_limit_mb)")
     parser.add_argument("--force", action="store_true",
                         help="run every case again, records or not")
