@@ -26,9 +26,10 @@ class NominalRun:
     peak_torque: np.ndarray
 
 
-def _RunMeasuringTorques(module, run) -> NominalRun:
-    """Calls `run()` with every Simulator `module` makes reporting the station's demanded
-    torques at every step (a monitor that changes nothing), and returns both."""
+def TrackPeakTorques(patch: pytest.MonkeyPatch, module) -> np.ndarray:
+    """Makes every Simulator `module` creates (through `patch`) report the station's demanded
+    torques at every step to a monitor that changes nothing; returns the array (N m, per joint)
+    that then holds the largest of each joint's over all of them."""
     peak = np.zeros(6)
     original = module.Simulator
 
@@ -45,11 +46,24 @@ def _RunMeasuringTorques(module, run) -> NominalRun:
         simulator.set_monitor(monitor)
         return simulator
 
+    patch.setattr(module, "Simulator", make)
+    return peak
+
+
+def _RunMeasuringTorques(module, run) -> NominalRun:
+    """Calls `run()` with the station's demanded torques tracked (`TrackPeakTorques`) and
+    returns both."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(module, "Simulator", make)
+        peak = TrackPeakTorques(patch, module)
         results = run()
     peak.flags.writeable = False
     return NominalRun(results, peak)
+
+
+@pytest.fixture
+def track_peak_torques(monkeypatch):
+    """`TrackPeakTorques` for one test: call it with a lab module before running the lab."""
+    return lambda module: TrackPeakTorques(monkeypatch, module)
 
 
 @pytest.fixture(scope="session")

@@ -365,35 +365,11 @@ def test_lab2_under_the_vendor_servo_closed_loop_beats_open_loop():
     assert results["stop_error"] < results["open_loop_stop_error"] / 50
 
 
-class _PeakTorques:
-    """Every Simulator a lab module makes reports the station's demanded torques at every step
-    (a monitor), so that a lab's own run is measured as it is."""
-
-    def __init__(self, monkeypatch, module):
-        self.peak = np.zeros(6)
-        original = module.Simulator
-
-        def make(diagram, context=None):
-            simulator = original(diagram, context) if context is not None else original(diagram)
-            station = diagram.GetSubsystemByName("station")
-            port = station.GetOutputPort("arm.torque_commanded")
-
-            def monitor(root_context):
-                tau = port.Eval(station.GetMyContextFromRoot(root_context))
-                np.maximum(self.peak, np.abs(tau), out=self.peak)
-                return EventStatus.DidNothing()
-
-            simulator.set_monitor(monitor)
-            return simulator
-
-        monkeypatch.setattr(module, "Simulator", make)
-
-
 # The servo's demand, before the actuators saturate it, at every step of each lab's own nominal
 # run: the ideal profile never needs the saturation (so its figures are unchanged by it). The
 # runs are the ones test_lab1.py ... test_lab4.py check the figures of, simulated once in
-# conftest.py under a monitor like _PeakTorques's; of Labs 2 and 4 both the closed-loop and the
-# open-loop run.
+# conftest.py under its torque monitor (`TrackPeakTorques`); of Labs 2 and 4 both the
+# closed-loop and the open-loop run.
 
 
 def _WithinTheEffortLimits(nominal):
@@ -417,17 +393,17 @@ def test_the_ideal_lab4_stays_within_the_effort_limits(lab4_nominal):
     _WithinTheEffortLimits(lab4_nominal)
 
 
-def test_the_ideal_lab5_stays_within_the_effort_limits(monkeypatch):
+def test_the_ideal_lab5_stays_within_the_effort_limits(track_peak_torques):
     from anno_drake.bell.scenario import LoadLab5Scenario
     from anno_drake.labs import lab5_bell
 
-    tracker = _PeakTorques(monkeypatch, lab5_bell)
+    peak = track_peak_torques(lab5_bell)
     # 20 s instead of 100: the approach, two swings and a return, each segment of the periodic
     # motion once (the later cycles repeat them).
     results = lab5_bell.RunLab5(LoadLab5Scenario(), duration=20.0)
     assert results["strikes"] == 2
-    assert np.all(tracker.peak < SDF_EFFORT_LIMITS), tracker.peak
-    assert np.max(tracker.peak) > 0.5
+    assert np.all(peak < SDF_EFFORT_LIMITS), peak
+    assert np.max(peak) > 0.5
 
 
 def test_a_lab_under_noisy_gives_the_same_figures_from_the_same_seed():
