@@ -17,25 +17,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from anno_drake.common.yaml_config import LoadTypedYaml, ScenarioError, Shown
+from anno_drake.sweep.config import Replacements as RolesConfig
 
 MANIFEST_NAME = "manifest.yaml"
-
-
-@dataclass
-class RolesConfig:
-    """The files that play the roles; "" (or left out) is the built-in.
-
-    Attributes:
-        ik: Lab 1's IK.
-        controller: Labs 2 and 4's velocity controller.
-        trajectory: Lab 3's trajectory source.
-        bell_ringer: Lab 5's bell ringer.
-    """
-
-    ik: str = ""
-    controller: str = ""
-    trajectory: str = ""
-    bell_ringer: str = ""
 
 
 @dataclass

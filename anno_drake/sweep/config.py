@@ -58,8 +58,16 @@ class RandomScenes:
 
 @dataclass
 class Replacements:
-    """One value of the `use` axis: the roles replaced, each `file.py:Name` or `module:Name`
-    (empty: the built-in)."""
+    """One value of the `use` axis, and a submission manifest's `roles`
+    (`anno_drake.grade.manifest`): the roles replaced, each `file.py:Name` or `module:Name`
+    ("" or left out: the built-in).
+
+    Attributes:
+        ik: Lab 1's IK.
+        controller: Labs 2 and 4's velocity controller.
+        trajectory: Lab 3's trajectory source.
+        bell_ringer: Lab 5's bell ringer.
+    """
 
     ik: str = ""
     controller: str = ""
