@@ -379,12 +379,12 @@ def test_an_export_replayed_under_course_gives_the_course_figures(tmp_path, lab2
         assert lab2_replayed[key] == pytest.approx(lab2_course[key], abs=tolerance)
 
 
-@pytest.mark.skip(reason="waiting: under the servo profile as it stands Lab 3's arm loses its "
-                         "reference (1.8 rad tracking error, joint speeds 33 times the limit), "
-                         "so two runs whose commands differ by 1e-8 rad part by centimetres "
-                         "and no tolerance follows from the export rate")
 def test_an_export_replayed_under_servo_gives_the_servo_figures(tmp_path, lab3_original):
-    servo = _Profile("servo")
+    # Under the stiffer PID gains (servo_stiff): under the vendor's (servo) Lab 3's arm loses
+    # its reference (1.8 rad tracking error, joint speeds 33 times the limit), so two runs
+    # whose commands differ by 1e-8 rad part by centimetres and no tolerance follows from the
+    # export rate; with gains that track, the replay gives the lab's figures back.
+    servo = _Profile("servo_stiff")
     path = tmp_path / "lab3.json"
     ExportCommanded(lab3_original["commanded"], trajectory_json=path)
     live = lab3_trajectory.RunLab3(scenario=servo)
@@ -392,8 +392,11 @@ def test_an_export_replayed_under_servo_gives_the_servo_figures(tmp_path, lab3_o
         scenario=servo, source=lambda q_points: MakeReplay(path, "trajectory"))
     tolerance = _Lever(lab3_original["q"]) * np.sqrt(6) * _StreamBound(
         lab3_original["commanded"])
-    for one, other in zip(live["waypoints"], again["waypoints"]):
-        assert other["error"] == pytest.approx(one["error"], abs=tolerance)
+    errors = np.array([[entry["error"] for entry in run["waypoints"]]
+                       for run in (lab3_original, live, again)])
+    # The servos are not ideal: the replay is told from the ideal run at this tolerance.
+    assert np.abs(errors[1] - errors[0]).max() > 3 * tolerance
+    np.testing.assert_allclose(errors[2], errors[1], rtol=0, atol=tolerance)
 
 
 def test_a_replay_and_a_replacement_of_the_same_role_are_refused(tmp_path, capsys):
