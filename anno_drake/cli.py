@@ -313,6 +313,28 @@ def WholeNumber(minimum: int):
     return parse
 
 
+def AddSweepEngineOptions(parser: argparse.ArgumentParser, *, time_limit_default=None,
+                          memory_limit_default=None, defaults_from: str = "") -> None:
+    """The options of the engine a sweep runs on (the sweep and grade scripts): --scheduler,
+    --workers, --time-limit and --memory-limit. Defaults given are shown in the help; else
+    `defaults_from` says where the default comes from (e.g. "the file's")."""
+    from anno_drake.sweep.case import MIN_MEMORY_LIMIT_MB
+
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
+    parser.add_argument("--workers", type=WholeNumber(1), metavar="N",
+                        help="worker processes of the embedded cluster (default: one a core)")
+    parser.add_argument("--time-limit", type=PositiveSeconds, default=time_limit_default,
+                        metavar="S", help="each case's wall-time limit (default" + (
+                            " %(default)g)" if time_limit_default is not None
+                            else f": {defaults_from} time_limit_s)"))
+    parser.add_argument("--memory-limit", type=WholeNumber(MIN_MEMORY_LIMIT_MB),
+                        default=memory_limit_default, metavar="MB",
+                        help="each case's memory limit (default" + (
+                            " %(default)d)" if memory_limit_default is not None
+                            else f": {defaults_from} memory_limit_mb)"))
+
+
 def RealismOverride(name_or_file: str) -> str:
     """The YAML layer `--realism NAME|FILE` lays on the scenario: the profile's fields under
     `realism`, its `profile` named after the file when the file does not name it.

@@ -28,19 +28,14 @@ from pathlib import Path
 from anno_drake.cli import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
-    PositiveSeconds,
+    AddSweepEngineOptions,
     RunScript,
     ScriptArgumentParser,
-    WholeNumber,
 )
 from anno_drake.common.yaml_config import ScenarioError
 from anno_drake.grade.grader import GradeSubmissions
 from anno_drake.grade.rubric import LoadRubric
-from anno_drake.sweep.case import (
-    DEFAULT_MEMORY_LIMIT_MB,
-    DEFAULT_TIME_LIMIT_S,
-    MIN_MEMORY_LIMIT_MB,
-)
+from anno_drake.sweep.case import DEFAULT_MEMORY_LIMIT_MB, DEFAULT_TIME_LIMIT_S
 from anno_drake.sweep.engine import SweepError
 
 
@@ -57,15 +52,8 @@ def MakeArgumentParser(prog: str | None = None) -> argparse.ArgumentParser:
                         help="the rubric (examples/grading/rubric.yaml is one)")
     parser.add_argument("--out", type=Path, required=True, metavar="DIR",
                         help="where results.json, report.md (and class.csv) go")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
-    parser.add_argument("--workers", type=WholeNumber(1), metavar="N",
-                        help="worker processes of the embedded cluster (default: one a core)")
-    parser.add_argument("--time-limit", type=PositiveSeconds, default=DEFAULT_TIME_LIMIT_S,
-                        metavar="S", help="each case's wall-time limit (default %(default)g)")
-    parser.add_argument("--memory-limit", type=WholeNumber(MIN_MEMORY_LIMIT_MB),
-                        default=DEFAULT_MEMORY_LIMIT_MB, metavar="MB",
-                        help="each case's memory limit (default %(default)d)")
+    AddSweepEngineOptions(parser, time_limit_default=DEFAULT_TIME_LIMIT_S,
+                          memory_limit_default=DEFAULT_MEMORY_LIMIT_MB)
     parser.add_argument("--quiet", action="store_true",
                         help="print nothing but errors (no progress line, no totals)")
     return parser

@@ -29,13 +29,11 @@ from pathlib import Path
 from anno_drake.cli import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
-    PositiveSeconds,
+    AddSweepEngineOptions,
     RunScript,
     ScriptArgumentParser,
-    WholeNumber,
 )
 from anno_drake.common.yaml_config import ScenarioError
-from anno_drake.sweep.case import MIN_MEMORY_LIMIT_MB
 from anno_drake.sweep.config import LoadSweepFile, SweepCases
 from anno_drake.sweep.engine import RunSweep, SweepError
 from anno_drake.sweep.summary import TextTable, WriteSummary
@@ -52,14 +50,7 @@ def MakeArgumentParser(prog: str | None = None) -> argparse.ArgumentParser:
                         help="the sweep file (models/sweeps/ has examples)")
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help="the output folder (default: results/sweeps/<sweep file's name>)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
-    parser.add_argument("--workers", type=WholeNumber(1), metavar="N",
-                        help="worker processes of the embedded cluster (default: one a core)")
-    parser.add_argument("--time-limit", type=PositiveSeconds, metavar="S",
-                        help="each case's wall-time limit (default: the file's time_limit_s)")
-    parser.add_argument("--memory-limit", type=WholeNumber(MIN_MEMORY_LIMIT_MB), metavar="MB",
-                        help="each case's memory limit (default: the file's memory_limit_mb)")
+    AddSweepEngineOptions(parser, defaults_from="the file's")
     parser.add_argument("--force", action="store_true",
                         help="run every case again, records or not")
     parser.add_argument("--print-cases", action="store_true",
