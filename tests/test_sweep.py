@@ -232,3 +232,21 @@ def test_a_scheduler_that_is_not_there_is_one_clean_error(tmp_path, monkeypatch)
     with pytest.raises(SweepError, match="cannot reach the Dask scheduler at 'nonsense://x'"):
         RunSweep([SweepCase("lab1")], tmp_path / "out", scheduler="nonsense://x",
                  progress=False)
+
+
+def test_the_embedded_clusters_workers_run_with_dasks_periodic_work_slowed():
+    # The quiet settings must reach the worker processes (they read them from their nannies),
+    # not only this process: each worker reports its own configuration.
+    import dask
+
+    client, cluster = engine._StartCluster(1)
+    try:
+        keys = list(engine.QUIET_DASK_CONFIG)
+        reported = client.run(lambda: {key: dask.config.get(key) for key in keys})
+    finally:
+        client.close()
+        cluster.close()
+    assert len(reported) == 1
+    assert list(reported.values())[0] == engine.QUIET_DASK_CONFIG
+    # And the setting does not outlive the cluster in the process that started it.
+    assert dask.config.get("distributed.worker.profile.enabled") is True

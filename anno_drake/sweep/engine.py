@@ -43,16 +43,34 @@ class SweepError(RuntimeError):
     """The sweep cannot run: a bad scheduler address, bad arguments. One line."""
 
 
+# Dask's own periodic work, slowed for the embedded cluster. By default every worker samples
+# its threads for the profiler every 10 ms and each server ticks its event loop every 20 ms;
+# idle, that costs the scheduler and two workers about 0.15 of a core together (measured), which
+# on a 2-core machine comes straight out of the two cases running there. A case is one long task
+# and nothing here reads Dask's profiles, so these slower settings lose nothing (about 0.03 of a
+# core measured). An existing cluster (`scheduler`) keeps its own configuration.
+QUIET_DASK_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing": False,
+}
+
+
 def _StartCluster(workers: int):
+    import dask
     from distributed import Client, LocalCluster
 
     # One process per worker, one thread each: a case is a child process that takes a core,
     # and a worker runs one at a time. The scheduler's web server on a free port (its usual
     # 8787 may be taken by another sweep, which would print a warning); no log lines (a case's
     # failure is in its record, and a worker cut off by Ctrl-C logs tracebacks that are noise).
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.CRITICAL)
-    return Client(cluster), cluster
+    # The worker processes take the configuration from their nannies, which read it here.
+    with dask.config.set(QUIET_DASK_CONFIG):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.CRITICAL)
+        return Client(cluster), cluster
 
 
 def _Connect(address: str):
