@@ -9,7 +9,10 @@
   once wired straight to the arm station and once in Lab 2's diagram in the controller's place
   (the reference, the safety stop, the loggers and the watch around it); the difference of
   their process CPU time per plant step is what the harness adds around a student's controller.
-  Each is simulated `HARNESS_SECONDS`, interleaved, and the medians are compared.
+  On a loaded machine a process's CPU time per step changes by several times from minute to
+  minute, so the two are timed in many short interleaved rounds with the bare station beside
+  them (`MeasureHarness`): the median of the rounds' differences, its quartiles, and the same
+  scaled to an idle machine by the bare station's speed in each round.
 - With --rates, what the built-in controller's period does to the labs' figures (1, 2, 5 and
   10 ms, the plant at 1 ms): the reason it runs at every plant step.
 """
@@ -28,6 +31,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from anno_drake.arm.limits import NUM_JOINTS
 from anno_drake.arm.station import MakeArmStation, SetArmPositions, StationConfig
 from anno_drake.harness.progress import SimulationProgress
+from anno_drake.harness.watch import AdvanceWatched
 from anno_drake.labs import velocity
 from anno_drake.labs.lab2_velocity import HOME, MakeLab2Diagram, RunLab2
 from anno_drake.labs.lab4_fixed_point import RunLab4
@@ -38,7 +42,15 @@ from anno_drake.systems.jacobian_controller import (
 from anno_drake.viz.table import FormatTable
 
 DEFAULT_RUNS = 3
-HARNESS_SECONDS = 5.0
+# The harness figure: rounds of short runs, many of them, so that each round's load is nearly
+# the same on both sides of its difference.
+HARNESS_SECONDS = 0.5
+HARNESS_REPEATS_PER_RUN = 7
+# The bare station's step (us) on an idle machine: the README's Speed table, the station alone
+# at a real-time factor of 33.4 in the faster hour, when nothing else ran.
+IDLE_STATION_US = 1e3 / 33.4
+# The station alone for MeasureStationCpuRtf (s simulated a run).
+STATION_SECONDS = 5.0
 RATE_PERIODS = (1e-3, 2e-3, 5e-3, 1e-2)
 LABS = {"lab2": RunLab2, "lab4": RunLab4}
 
@@ -82,6 +94,15 @@ class TrivialController(LeafSystem):
         output.SetFromVector(self._zero)
 
 
+def _StationAloneDiagram():
+    """The bare station, commanded zero: the machine's speed, for scaling the figures."""
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", MakeArmStation(StationConfig(interface="velocity")))
+    zero = builder.AddNamedSystem("zero", ConstantVectorSource(np.zeros(NUM_JOINTS)))
+    builder.Connect(zero.get_output_port(), station.GetInputPort("arm.velocity"))
+    return builder.Build(), station
+
+
 def _Direct():
     """The trivial controller wired straight to the station (its V_WE_desired a constant)."""
     builder = DiagramBuilder()
@@ -96,59 +117,97 @@ def _Direct():
     return builder.Build(), station
 
 
-def _InLab2():
-    """The trivial controller in Lab 2's diagram."""
-    lab = MakeLab2Diagram(controller=TrivialController)
-    return lab.diagram, lab.station
+class _Timed:
+    """One diagram, simulated afresh from home for each timing; `advance(simulator, end)`
+    advances it as its caller does (the lab's own chunked, watched advance for a lab)."""
+
+    def __init__(self, diagram, station, advance=None):
+        self._diagram, self._station = diagram, station
+        self._advance = advance or (lambda simulator, end: simulator.AdvanceTo(end))
+        self._step = station.GetSubsystemByName("plant").time_step()
+
+    def CpuPerStep(self, seconds: float) -> float:
+        """Process CPU seconds per plant step of `seconds` simulated from rest at home
+        (building the context and initializing are not counted)."""
+        context = self._diagram.CreateDefaultContext()
+        SetArmPositions(self._station, self._station.GetMyMutableContextFromRoot(context), HOME)
+        simulator = Simulator(self._diagram, context)
+        simulator.Initialize()
+        start = time.process_time()
+        self._advance(simulator, seconds)
+        return (time.process_time() - start) / (seconds / self._step)
 
 
-def _BuiltInLab2():
-    """Lab 2's own diagram (the built-in controller, closed loop)."""
-    lab = MakeLab2Diagram()
-    return lab.diagram, lab.station
+def _Lab2Timed(controller=None) -> _Timed:
+    """Lab 2's diagram (with `controller` in the controller's place, or the built-in),
+    advanced as the lab advances it: in chunks, its watch checking between them."""
+    lab = MakeLab2Diagram(controller=controller)
+
+    def advance(simulator, end):
+        AdvanceWatched(simulator, end, lab.watches, SimulationProgress(enabled=False),
+                       total_time=end)
+
+    return _Timed(lab.diagram, lab.station, advance)
 
 
-def _CpuPerStep(make, seconds: float) -> float:
-    diagram, station = make()
-    simulator = Simulator(diagram)
-    SetArmPositions(station, station.GetMyMutableContextFromRoot(simulator.get_mutable_context()),
-                    HOME)
-    simulator.Initialize()
-    start = time.process_time()
-    simulator.AdvanceTo(seconds)
-    step = station.GetSubsystemByName("plant").time_step()
-    return (time.process_time() - start) / (seconds / step)
+def _Quartiles(values) -> tuple[float, float, float]:
+    """(first quartile, median, third quartile)."""
+    first, median, third = statistics.quantiles(values, n=4, method="inclusive")
+    return first, median, third
 
 
-def MeasureHarness(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS) -> dict:
-    """{"direct_us", "in_lab_us", "harness_us", "built_in_us"}: process CPU microseconds per
-    plant step of the trivial controller wired straight to the station and in Lab 2's diagram,
-    their difference, and of Lab 2 with its built-in controller (medians of `runs` interleaved
-    runs of `seconds` each)."""
-    samples = {"direct_us": [], "in_lab_us": [], "built_in_us": []}
-    for _ in range(runs):
-        for key, make in (("direct_us", _Direct), ("in_lab_us", _InLab2),
-                          ("built_in_us", _BuiltInLab2)):
-            samples[key].append(1e6 * _CpuPerStep(make, seconds))
+def MeasureHarness(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS,
+                   repeats_per_run: int = HARNESS_REPEATS_PER_RUN,
+                   idle_station_us: float = IDLE_STATION_US) -> dict:
+    """What Lab 2's harness adds per plant step around a trivial Python controller, by process
+    CPU, made to hold on a loaded machine.
+
+    The bare station, the trivial controller wired straight to it, the same controller in
+    Lab 2's diagram (advanced as the lab advances it, its watch included) and Lab 2 with its
+    built-in controller are each simulated `seconds` from rest, one after the other, and that
+    round is repeated `runs * repeats_per_run` times, every other round in the reverse order
+    (so that a load rising or falling through a round weighs on both sides alike). Each
+    round gives one difference, in Lab 2's harness minus wired straight; the machine's speed in
+    that round is the bare station's, and the difference over the bare station's step in the
+    same round, times the bare station's step on an idle machine (`idle_station_us`), is the
+    figure scaled to an idle machine.
+
+    Returns:
+        {"station_us", "direct_us", "in_lab_us", "built_in_us"}: the medians (us of process
+        CPU a plant step); "harness_us": the median difference, "harness_quartiles_us" its
+        first and third quartiles; "harness_idle_us" and "harness_idle_quartiles_us": the same
+        scaled to an idle machine; "idle_station_us"; "rounds"; "seconds".
+    """
+    timed = {"station_us": _Timed(*_StationAloneDiagram()), "direct_us": _Timed(*_Direct()),
+             "in_lab_us": _Lab2Timed(TrivialController), "built_in_us": _Lab2Timed()}
+    order = list(timed)
+    for one in timed.values():
+        one.CpuPerStep(min(seconds, 0.1))  # (untimed: the first run of each warms caches)
+    samples = {key: [] for key in order}
+    rounds = runs * repeats_per_run
+    for index in range(rounds):
+        for key in (order if index % 2 == 0 else order[::-1]):
+            samples[key].append(1e6 * timed[key].CpuPerStep(seconds))
+    differences = [lab - direct for lab, direct in zip(samples["in_lab_us"],
+                                                        samples["direct_us"])]
+    idle = [idle_station_us * difference / station
+            for difference, station in zip(differences, samples["station_us"])]
     figures = {key: statistics.median(values) for key, values in samples.items()}
-    figures["harness_us"] = figures["in_lab_us"] - figures["direct_us"]
+    first, figures["harness_us"], third = _Quartiles(differences)
+    figures["harness_quartiles_us"] = [first, third]
+    first, figures["harness_idle_us"], third = _Quartiles(idle)
+    figures["harness_idle_quartiles_us"] = [first, third]
+    figures.update(idle_station_us=idle_station_us, rounds=rounds, seconds=seconds)
     return figures
 
 
-def MeasureStationCpuRtf(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS) -> float:
+def MeasureStationCpuRtf(runs: int = DEFAULT_RUNS, seconds: float = STATION_SECONDS) -> float:
     """The station alone (computed-torque servos, 1 ms, commanded zero) as bench_simulation's
     reference times it, but by process CPU: its CPU real-time factor, the median of `runs`,
     to set beside the labs' CPU figures measured in the same minutes."""
-    def station():
-        builder = DiagramBuilder()
-        station = builder.AddNamedSystem(
-            "station", MakeArmStation(StationConfig(interface="velocity")))
-        zero = builder.AddNamedSystem("zero", ConstantVectorSource(np.zeros(NUM_JOINTS)))
-        builder.Connect(zero.get_output_port(), station.GetInputPort("arm.velocity"))
-        return builder.Build(), station
-
+    station = _Timed(*_StationAloneDiagram())
     step = MakeArmStation(StationConfig()).GetSubsystemByName("plant").time_step()
-    return statistics.median(step / _CpuPerStep(station, seconds) for _ in range(runs))
+    return statistics.median(step / station.CpuPerStep(seconds) for _ in range(runs))
 
 
 def MeasureRates(periods=RATE_PERIODS) -> list[dict]:
@@ -181,15 +240,32 @@ def Rows(figures: dict) -> list[list[str]]:
              f"{lab['cpu_s']:.2f}", f"{lab['cpu_rtf']:.1f}"] for name, lab in figures.items()]
 
 
-HARNESS_HEADER = ["trivial Python controller", "CPU per plant step (us)"]
+HARNESS_HEADER = ["process CPU per plant step (us), medians", "measured", "on an idle machine"]
 
 
 def HarnessRows(harness: dict) -> list[list[str]]:
-    """Table rows: the trivial controller straight on the station, in Lab 2, the difference."""
-    return [["wired straight to the station", f"{harness['direct_us']:.1f}"],
-            ["in Lab 2's harness", f"{harness['in_lab_us']:.1f}"],
-            ["the harness adds", f"{harness['harness_us']:.1f}"],
-            ["Lab 2's built-in controller in its place", f"{harness['built_in_us']:.1f}"]]
+    """Table rows: the bare station, the trivial controller straight on it and in Lab 2, the
+    difference (with its quartiles), and Lab 2's built-in controller; each as measured and
+    scaled to an idle machine by the bare station's speed."""
+    scale = harness["idle_station_us"] / harness["station_us"]
+
+    def row(label, key):
+        return [label, f"{harness[key]:.1f}", f"{scale * harness[key]:.1f}"]
+
+    def spread(key):
+        low, high = harness[key]
+        return f"{low:.1f} to {high:.1f}"
+
+    return [row("the bare station (commanded zero)", "station_us"),
+            row("a trivial controller wired straight to the station", "direct_us"),
+            row("the same in Lab 2's harness", "in_lab_us"),
+            ["the harness adds (median of the rounds' differences)",
+             f"{harness['harness_us']:.1f}", f"{harness['harness_idle_us']:.1f}"],
+            ["  its quartiles", spread("harness_quartiles_us"),
+             spread("harness_idle_quartiles_us")],
+            row("Lab 2's built-in controller in its place", "built_in_us"),
+            [f"({harness['rounds']} interleaved rounds of {harness['seconds']:g} s each)", "",
+             ""]]
 
 
 RATE_HEADER = ["controller period (ms)", "Lab 2 stop (m)", "open loop (m)",
