@@ -266,7 +266,8 @@ def test_effort_limits_come_from_the_sdf_and_the_actuators_saturate():
         EffortLimits(station.plant(), station.plant().GetModelInstanceByName("anno")),
         SDF_EFFORT_LIMITS)
     for realism in (RealismConfig(), LoadRealism("servo")):
-        # The reference far from the arm: the servo asks for far more than the joints have.
+        # The reference far from the arm at rest: the servo asks for far more than the joints
+        # have.
         station = MakeArmStation(StationConfig(interface="velocity"), realism=realism)
         context = station.CreateDefaultContext()
         SetArmPositions(station, context, np.zeros(6))
@@ -277,17 +278,20 @@ def test_effort_limits_come_from_the_sdf_and_the_actuators_saturate():
         applied = station.GetOutputPort("arm.torque_measured").Eval(context)
         assert np.all(np.abs(applied) <= SDF_EFFORT_LIMITS * (1 + 1e-12)), realism.profile
         beyond = np.abs(demanded) > SDF_EFFORT_LIMITS
-        if realism.servo == "pid":
-            # The plant's PD acts at the end of the step: joint 6's 1e-5 kg m^2 gets to its
-            # target within the step on less than its limit; the heavier joints do not.
-            beyond[4:] = False
         assert np.sum(beyond) >= 4, realism.profile
-        np.testing.assert_allclose(np.abs(applied[beyond]), SDF_EFFORT_LIMITS[beyond],
-                                   rtol=1e-12)
         np.testing.assert_array_equal(np.sign(applied[beyond]), np.sign(demanded[beyond]))
         if realism.servo == "computed_torque":
+            np.testing.assert_allclose(np.abs(applied[beyond]), SDF_EFFORT_LIMITS[beyond],
+                                       rtol=1e-12)
             # Within the limits a torque passes unchanged, to the bit.
             np.testing.assert_array_equal(applied[~beyond], demanded[~beyond])
+        else:
+            # The pid servo clips its actuation to +-L (the arm at rest); the joint gets that
+            # less its implicit damping on the step's end velocity, which the saturated torque
+            # itself raises: L - D |v+|, short of L by most on the light wrist joints (the
+            # clip and the torque delivered are checked exactly in test_servo_pid.py).
+            assert np.all(np.abs(applied[beyond]) < SDF_EFFORT_LIMITS[beyond])
+            assert np.all(np.abs(applied[beyond][:3]) > 0.9 * SDF_EFFORT_LIMITS[beyond][:3])
 
 
 def _SagAtRest(realism: RealismConfig, duration: float):

@@ -44,6 +44,11 @@ solves a constrained problem at every step, while the same tracking comes from t
 outside the plant, and the plant's step stays unconstrained and cheap. The PD term runs on the
 state at the start of the step, so its gains are kept well inside the discrete stability limit
 (omega h = 0.15 at 1 ms).
+
+The realism profiles' `pid` servo is a PID on the state at the end of each step, built the same
+way outside the plant's constraints: an explicit actuation plus joint damping kd + h kp, which
+the plant applies implicitly (`_AddPid`); `arm.torque_measured` is then the actuation less that
+damping's torque on the step's end velocity.
 """
 
 import re
@@ -66,7 +71,6 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import (
     JointActuatorIndex,
     ModelInstanceIndex,
-    PdControllerGains,
     SpatialInertia,
 )
 from pydrake.planning import RobotDiagram, RobotDiagramBuilder
@@ -416,12 +420,12 @@ PAYLOAD_RADIUS = 0.02
 def _AddRealArmParts(plant: MultibodyPlant, arm: ModelInstanceIndex,
                      realism: RealismConfig) -> None:
     """The profile's changes to the arm before the plant is finalized: the payload (welded
-    at the ee frame), viscous friction as joint damping, and for the `pid` servo its P and D
-    terms as the actuators' own PD gains.
+    at the ee frame), and joint damping: the viscous friction, and for the `pid` servo the
+    damping its implicit PD adds (`PidJointDamping`).
 
-    The plant treats joint damping and its actuators' PD terms implicitly (at the end of the
-    step), which the light wrist joints need: an explicit D gain of 1 N m s/rad on joint 6's
-    1e-5 kg m^2 would diverge within a step.
+    The plant treats joint damping implicitly (at the end of the step), which the light wrist
+    joints need: an explicit D gain of 1 N m s/rad on joint 6's 1e-5 kg m^2 would diverge
+    within a step.
     """
     if realism.payload_mass > 0.0:
         payload = plant.AddRigidBody(
@@ -432,13 +436,32 @@ def _AddRealArmParts(plant: MultibodyPlant, arm: ModelInstanceIndex,
     actuators = [plant.get_mutable_joint_actuator(JointActuatorIndex(index))
                  for index in range(plant.num_actuators())]
     actuators = [actuator for actuator in actuators if actuator.model_instance() == arm]
-    if any(realism.viscous_friction):
-        for joint, actuator in enumerate(actuators):
-            actuator.joint().set_default_damping(float(realism.viscous_friction[joint]))
+    damping = np.asarray(realism.viscous_friction, dtype=float)
     if realism.servo == "pid":
+        damping = damping + PidJointDamping(realism, plant.time_step())
+    if np.any(damping):
         for joint, actuator in enumerate(actuators):
-            actuator.set_controller_gains(PdControllerGains(
-                p=float(realism.pid.kp[joint]), d=float(realism.pid.kd[joint])))
+            actuator.joint().set_default_damping(float(damping[joint]))
+
+
+def PidJointDamping(realism: RealismConfig, time_step: float) -> np.ndarray:
+    """The joint damping (N m s/rad) that the `pid` servo's implicit PD adds, kd + h kp.
+
+    The PD on the state at the end of the step, with the plant's q+ = q + h v+, is
+    kp (q_ref + h u - q+) + kd (u - v+) = [kp (q_ref + h u - q) + kd u] - (kd + h kp) v+:
+    an explicit torque, which the servo sends as actuation, and this damping on v+, which the
+    plant applies implicitly.
+
+    Args:
+        realism: the profile, its `pid` gains.
+        time_step: the plant's step h (s).
+
+    Returns:
+        kd + h kp, one per joint.
+    """
+    kp = np.asarray(realism.pid.kp, dtype=float)
+    kd = np.asarray(realism.pid.kd, dtype=float)
+    return kd + time_step * kp
 
 
 def EffortLimits(plant: MultibodyPlant, arm: ModelInstanceIndex) -> np.ndarray:
@@ -449,19 +472,25 @@ def EffortLimits(plant: MultibodyPlant, arm: ModelInstanceIndex) -> np.ndarray:
 
 def _AddServo(robot_builder: RobotDiagramBuilder, arm, config: StationConfig,
               time_step: float, realism: RealismConfig) -> Diagram:
-    """Adds the servo sub-diagram and closes its loop on the plant; returns it."""
+    """Adds the servo sub-diagram and closes its loop on the plant; returns it.
+
+    The servo holds the torque within the SDF's effort limits. The plant would clip its
+    actuation input to them too, which the `pid` servo's actuation must pass: it carries the
+    implicit damping's share as well (`_AddPid`), so for it the plant's limits are cleared.
+    """
     builder, plant = robot_builder.builder(), robot_builder.plant()
+    effort_limits = EffortLimits(plant, arm)
+    if realism.servo == "pid":
+        for index in plant.GetJointActuatorIndices(arm):
+            plant.get_mutable_joint_actuator(index).set_effort_limit(np.inf)
     # With model error the servos keep the nominal arm: the station's plant with the nominal
     # parameters in the context they compute with.
     servo = builder.AddNamedSystem(SERVO_NAME, _MakeServo(
-        plant, config, time_step, realism, EffortLimits(plant, arm),
+        plant, config, time_step, realism, effort_limits,
         _NominalContext(plant, arm) if realism.has_model_error() else None))
     builder.Connect(plant.get_state_output_port(arm), servo.GetInputPort("state_estimated"))
     builder.Connect(servo.GetOutputPort("generalized_force"),
                     plant.get_actuation_input_port(arm))
-    if realism.servo == "pid":
-        builder.Connect(servo.GetOutputPort("actuator_desired_state"),
-                        plant.get_desired_state_input_port(arm))
     return servo
 
 
@@ -500,13 +529,14 @@ def _AddCoulombFriction(robot_builder: RobotDiagramBuilder, arm,
     c = np.asarray(realism.coulomb_friction, dtype=float)
     ramp = float(realism.coulomb_velocity)
     # The ramp's slope c / v_c is an explicit damping: against the joint's own inertia (the
-    # mass matrix's diagonal at the start pose) and the implicit damping, it must stay within
-    # the explicit step's stability, with a margin of 2.
+    # mass matrix's diagonal at the start pose) and the implicit damping (the joints' own: the
+    # viscous friction and the `pid` servo's kd + h kp), it must stay within the explicit
+    # step's stability, with a margin of 2.
     context = plant.CreateDefaultContext()
     inertia = np.diag(plant.CalcMassMatrix(context))
-    damping = np.asarray(realism.viscous_friction, dtype=float)
-    if realism.servo == "pid":
-        damping = damping + np.asarray(realism.pid.kd, dtype=float)
+    joints = [plant.get_joint(index) for index in plant.GetJointIndices(arm)]
+    damping = np.concatenate([joint.GetDampingVector(context) for joint in joints
+                              if joint.num_velocities() > 0])
     h = plant.time_step()
     allowed = inertia + h * damping
     if np.any(h * c / ramp > allowed):
@@ -524,6 +554,33 @@ def _AddCoulombFriction(robot_builder: RobotDiagramBuilder, arm,
     torque = builder.AddNamedSystem("coulomb_friction", MatrixGain(-np.diag(c)))
     builder.Connect(ramp_clip.get_output_port(), torque.get_input_port())
     builder.Connect(torque.get_output_port(), plant.get_applied_generalized_force_input_port())
+
+
+def _AddActuatorTorque(robot_builder: RobotDiagramBuilder, arm, realism: RealismConfig,
+                       time_step: float):
+    """The torque the actuators deliver in the step about to be taken; returns its port.
+
+    The plant's net actuation, less for the `pid` servo its implicit damping on the step's
+    end velocity, (kd + h kp) v+ with v+ = v + h vdot (the plant's acceleration output, like
+    its other unsampled outputs, is that of the step from the current state).
+    """
+    builder, plant = robot_builder.builder(), robot_builder.plant()
+    actuation = plant.get_net_actuation_output_port(arm)
+    if realism.servo != "pid":
+        return actuation
+    h = time_step
+    damping = np.diag(PidJointDamping(realism, h))
+    inputs = builder.AddNamedSystem("actuator_torque_mux", Multiplexer(
+        [NUM_JOINTS, 2 * NUM_JOINTS, NUM_JOINTS]))
+    builder.Connect(actuation, inputs.get_input_port(0))
+    builder.Connect(plant.get_state_output_port(arm), inputs.get_input_port(1))
+    builder.Connect(plant.get_generalized_acceleration_output_port(arm),
+                    inputs.get_input_port(2))
+    # [a; q; v; vdot] -> a - D (v + h vdot)
+    torque = builder.AddNamedSystem("actuator_torque", MatrixGain(np.hstack([
+        np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS)), -damping, -h * damping])))
+    builder.Connect(inputs.get_output_port(), torque.get_input_port())
+    return torque.get_output_port()
 
 
 def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
@@ -567,7 +624,8 @@ def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
     builder.ExportOutput(servo.GetOutputPort("velocity_commanded"), "arm.velocity_commanded")
     builder.ExportOutput(desired_state, "arm.desired_state")
     builder.ExportOutput(servo.GetOutputPort("torque_commanded"), "arm.torque_commanded")
-    builder.ExportOutput(plant.get_net_actuation_output_port(arm), "arm.torque_measured")
+    builder.ExportOutput(_AddActuatorTorque(robot_builder, arm, realism, time_step),
+                         "arm.torque_measured")
     builder.ExportOutput(true_state, "arm.state_true")
 
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
@@ -593,15 +651,14 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     (12: the plant's [q; v]); outputs `generalized_force` (6, the plant's actuation),
     `desired_state` (12: the reference [q_ref; u_prev]), `velocity_commanded` (6: the command
     the reference moves at this step, after the interface's limits) and `torque_commanded`
-    (6: the torques asked for, before the effort limits); the `pid` servo adds
-    `actuator_desired_state` (12: the reference at the end of the step, for the actuators' PD).
+    (6: the torques asked for, before the effort limits).
 
     Inside: the command stream of the realism profile (when it has one), the command interface
     (the velocity interface's clip and rate limit, or the position interface's slew), the
     reference integrator, then either the computed torque (the acceleration gain and Drake's
     InverseDynamics on `plant`, which the station or the caller owns, with the parameters of
     `nominal_context` when given; the scene is welded, so the arm has all the plant's dofs)
-    clipped to the effort limits, or the PID's integral term.
+    clipped to the effort limits, or the PID's explicit part (`_AddPid`).
     """
     builder = DiagramBuilder()
     limit = np.asarray(config.velocity_limit, dtype=float)
@@ -637,7 +694,8 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     builder.Connect(desired_state, acceleration_input.get_input_port(1))
     builder.ExportInput(acceleration_input.get_input_port(2), "state_estimated")
     if realism.servo == "pid":
-        force, demanded = _AddPid(builder, realism, time_step, acceleration_input)
+        force, demanded = _AddPid(builder, realism, time_step, effort_limits,
+                                  acceleration_input)
     else:
         inverse_dynamics = builder.AddNamedSystem(
             "inverse_dynamics",
@@ -661,35 +719,39 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     builder.ExportOutput(desired_state, "desired_state")
     builder.ExportOutput(command, "velocity_commanded")
     builder.ExportOutput(demanded, "torque_commanded")
-    if realism.servo == "pid":
-        h = time_step
-        identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
-        # The reference at the end of the step, [q_ref + h u; u]: the actuators' PD acts
-        # implicitly, on the state at the end of the step.
-        target = builder.AddNamedSystem("actuator_target", MatrixGain(np.block([
-            [h * identity, identity, zeros, zeros, zeros],
-            [identity, zeros, zeros, zeros, zeros],
-        ])))
-        builder.Connect(acceleration_input.get_output_port(), target.get_input_port())
-        builder.ExportOutput(target.get_output_port(), "actuator_desired_state")
     servo = builder.Build()
     servo.set_name(SERVO_NAME)
     return servo
 
 
 def _AddPid(builder: DiagramBuilder, realism: RealismConfig, time_step: float,
-            acceleration_input):
-    """The `pid` servo's parts outside the plant; returns (actuation, demanded torque) ports.
+            effort_limits: np.ndarray, acceleration_input):
+    """The `pid` servo's actuation and its demanded torque; returns their ports.
 
-    The P and D terms are the plant's actuator PD gains (`_AddRealArmParts`); the actuation
-    input carries the integral term, z[n+1] = clip(z[n] + ki h (q_ref - q), +-integral_clamp)
-    (the clamp bounds the term's effort, as ROS's i_clamp, and stops it winding up). The plant
-    adds the three and limits the sum to the effort limits. The demanded torque reported is
-    kp (q_ref - q) + kd (u_prev - v) + z, on the state at the start of the step.
+    The PID acts on the state at the end of the step, as a joint's own servo loop running
+    much faster than the plant's step would: with q+ = q + h v+ (the plant's step),
+
+        tau = kp (q_ref + h u - q+) + kd (u - v+) + z
+            = [kp (q_ref + h u - q) + kd u + z] - D v+,    D = kd + h kp,
+
+    u the step's command. The bracket is explicit, on the state at the start of the step:
+    it is the actuation. -D v+ is joint damping the plant applies implicitly
+    (`PidJointDamping`, set in `_AddRealArmParts`), stable on the wrist's 1e-5 kg m^2 joints
+    where an explicit D diverges. The integral term is z[n+1] = clip(z[n] + ki h (q_ref - q),
+    +-integral_clamp) (the clamp bounds the term's effort, as ROS's i_clamp, and stops it
+    winding up).
+
+    The effort limit L bounds the total the joint gets, actuation - D v+: the actuation is
+    clipped to [-L + D v, L + D v], with the start of the step's v standing in for v+ (the
+    total then exceeds L by at most D (v - v+) in a step where the clip acts). The demanded
+    torque reported is kp (q_ref - q) + kd (u_prev - v) + z, on the state at the start of the
+    step, before the limits.
     """
     h = time_step
     kp, ki, kd, clamp = (np.asarray(getattr(realism.pid, key), dtype=float)
                          for key in ("kp", "ki", "kd", "integral_clamp"))
+    damping = PidJointDamping(realism, h)
+    limits = np.asarray(effort_limits, dtype=float)
     identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
     integral = builder.AddNamedSystem(SERVO_INTEGRAL_NAME, LinearSystem(
         A=zeros, B=identity, C=identity, D=zeros, time_period=h))
@@ -704,10 +766,21 @@ def _AddPid(builder: DiagramBuilder, realism: RealismConfig, time_step: float,
     bounded = builder.AddNamedSystem("integral_clamp", Saturation(-clamp, clamp))
     builder.Connect(step.get_output_port(), bounded.get_input_port())
     builder.Connect(bounded.get_output_port(), integral.get_input_port())
+    state = integral_input.get_output_port()
     demand = builder.AddNamedSystem("pid_torque", MatrixGain(np.hstack([
         identity, zeros, np.diag(kp), np.diag(kd), -np.diag(kp), -np.diag(kd)])))
-    builder.Connect(integral_input.get_output_port(), demand.get_input_port())
-    return integral.get_output_port(), demand.get_output_port()
+    builder.Connect(state, demand.get_input_port())
+    # [z; u; q_ref; u_prev; q; v] -> kp (q_ref + h u - q) + kd u + z
+    explicit_gain = np.hstack([identity, np.diag(h * kp + kd), np.diag(kp), zeros,
+                               -np.diag(kp), zeros])
+    explicit = builder.AddNamedSystem("pid_actuation", MatrixGain(explicit_gain))
+    builder.Connect(state, explicit.get_input_port())
+    # The clip's slack: r = L + D v - a >= 0 and s = -L + D v - a <= 0 within the limits.
+    on_velocity = np.hstack([np.zeros((NUM_JOINTS, 5 * NUM_JOINTS)), np.diag(damping)])
+    slack = on_velocity - explicit_gain
+    actuation = _AddExactClip(builder, "effort_limit", explicit.get_output_port(), state,
+                              np.vstack([slack, slack]), np.concatenate([limits, -limits]))
+    return actuation, demand.get_output_port()
 
 
 def _AddPositionSlew(builder: DiagramBuilder, config: StationConfig, time_step: float,
