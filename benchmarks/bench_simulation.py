@@ -7,10 +7,11 @@ and computing the figures are not counted), and the real-time factor, their rati
 also the planning time, measured on its own: `PlanBellRinging` of the default scene with the
 geometry it plans in, wall and process CPU seconds (the CPU figure is the one that carries over
 on a shared machine). The median of several runs.
-Lab 5 is measured at its own plant step (2 ms) and, as "lab5_1ms", at the other labs' 1 ms;
-and Labs 2, 4 and 5, as "lab2_course", ..., "lab5_noisy", under the realism profiles course,
-servo and noisy (models/realism/), each real-time factor also given as a fraction of the same
-lab's under the ideal profile. Beside the wall seconds, the process CPU seconds of the same
+Lab 5 is measured at its own plant step (2 ms) and, as "lab5_1ms", at the other labs' 1 ms
+(for its 100 s, or `--lab5-duration S`); and Labs 2, 4 and 5, as "lab2_course", ...,
+"lab5_noisy", under the realism profiles course, servo, servo_stiff and noisy
+(models/realism/), each real-time factor also given as a fraction of the same lab's under the
+ideal profile. Beside the wall seconds, the process CPU seconds of the same
 stretches ("cpu_s") and the real-time factor they give ("rtf_cpu"): on a shared machine the CPU
 figures are the ones to compare, and the fractions are taken from them.
 
@@ -99,17 +100,19 @@ class SimulationTimer(SimulationObserver):
         return self.cpu
 
 
-# name: (run it with a progress, its plant step in s)
+# name: (run it with a progress and Lab 5's duration in s (None: its own), its plant step in s)
 LABS = {
-    "lab1": (lambda progress: RunLab1(progress=progress), 1e-3),
-    "lab2": (lambda progress: RunLab2(progress=progress), 1e-3),
-    "lab3": (lambda progress: RunLab3(progress=progress), 1e-3),
-    "lab4": (lambda progress: RunLab4(progress=progress), 1e-3),
-    "lab5": (lambda progress: RunLab5(LoadLab5Scenario(), progress=progress), LAB5_TIME_STEP),
-    "lab5_1ms": (lambda progress: RunLab5(LoadLab5Scenario(SCENARIOS_DIR / "lab5_one_ms.yaml"),
-                                          progress=progress), 1e-3),
+    "lab1": (lambda progress, duration: RunLab1(progress=progress), 1e-3),
+    "lab2": (lambda progress, duration: RunLab2(progress=progress), 1e-3),
+    "lab3": (lambda progress, duration: RunLab3(progress=progress), 1e-3),
+    "lab4": (lambda progress, duration: RunLab4(progress=progress), 1e-3),
+    "lab5": (lambda progress, duration: RunLab5(LoadLab5Scenario(), duration,
+                                                progress=progress), LAB5_TIME_STEP),
+    "lab5_1ms": (lambda progress, duration: RunLab5(
+        LoadLab5Scenario(SCENARIOS_DIR / "lab5_one_ms.yaml"), duration, progress=progress),
+        1e-3),
 }
-REALISM_PROFILES = ("course", "servo", "noisy")
+REALISM_PROFILES = ("course", "servo", "servo_stiff", "noisy")
 # The labs measured under each realism profile beside their ideal runs.
 REALISM_LABS = ("lab2", "lab4", "lab5")
 
@@ -123,24 +126,25 @@ def _Under(lab: str, profile: str):
     """Runs `lab` (2, 4 or 5) under a realism profile, as `--realism profile` does."""
     overrides = _ProfileOverrides(profile)
     if lab == "lab5":
-        return lambda progress: RunLab5(LoadLab5Scenario(overrides=overrides),
-                                        progress=progress)
+        return lambda progress, duration: RunLab5(LoadLab5Scenario(overrides=overrides),
+                                                  duration, progress=progress)
     if lab == "lab4":
-        return lambda progress: RunLab4(progress=progress,
-                                        scenario=LoadLab4Scenario(overrides=overrides))
-    return lambda progress: RunLab2(progress=progress,
-                                    scenario=LoadLabScenario(overrides=overrides))
+        return lambda progress, duration: RunLab4(
+            progress=progress, scenario=LoadLab4Scenario(overrides=overrides))
+    return lambda progress, duration: RunLab2(progress=progress,
+                                              scenario=LoadLabScenario(overrides=overrides))
 
 
 LABS.update({f"{lab}_{profile}": (_Under(lab, profile), LABS[lab][1])
              for lab in REALISM_LABS for profile in REALISM_PROFILES})
 
 
-def MeasureLab(name: str) -> dict:
-    """One run of a lab: {"sim_s", "wall_s", "rtf", "cpu_s", "rtf_cpu", "step_s"}."""
+def MeasureLab(name: str, lab5_duration: float | None = None) -> dict:
+    """One run of a lab: {"sim_s", "wall_s", "rtf", "cpu_s", "rtf_cpu", "step_s"} (Lab 5's
+    runs for `lab5_duration` s, or their own 100 s)."""
     timer = SimulationTimer()
     run, step = LABS[name]
-    run(SimulationProgress(enabled=False, observers=[timer]))
+    run(SimulationProgress(enabled=False, observers=[timer]), lab5_duration)
     simulated, wall = timer.Totals()
     cpu = timer.CpuTotal()
     return {"sim_s": simulated, "wall_s": wall, "rtf": simulated / wall, "cpu_s": cpu,
@@ -160,13 +164,22 @@ def MeasurePlanning(runs: int = DEFAULT_RUNS) -> dict:
     return {"planning_s": statistics.median(walls), "planning_cpu_s": statistics.median(cpus)}
 
 
-def Measure(runs: int = DEFAULT_RUNS, labs=tuple(LABS)) -> dict:
+def Measure(runs: int = DEFAULT_RUNS, labs=tuple(LABS), lab5_duration: float | None = None,
+            interleave: bool = False) -> dict:
     """{"lab1": {"sim_s", "wall_s", "rtf", "step_s"}, ..., "lab5": {..., "planning_s",
     "planning_cpu_s"}}, each figure the median of `runs` runs (the real-time factor from the
-    median wall time; the planning from `MeasurePlanning`)."""
+    median wall time; the planning from `MeasurePlanning`). Lab 5's runs last `lab5_duration`
+    s (None: their own 100 s). `interleave` runs the labs in turn, once each per round, instead
+    of each lab's runs back to back: on a machine whose load drifts, the labs compared then
+    meet the same load."""
+    order = ([name for _ in range(runs) for name in labs] if interleave
+             else [name for name in labs for _ in range(runs)])
+    measured = {name: [] for name in labs}
+    for name in order:
+        measured[name].append(MeasureLab(name, lab5_duration))
     figures = {}
     for name in labs:
-        samples = [MeasureLab(name) for _ in range(runs)]
+        samples = measured[name]
         wall = statistics.median(sample["wall_s"] for sample in samples)
         cpu = statistics.median(sample["cpu_s"] for sample in samples)
         simulated = samples[0]["sim_s"]
@@ -290,14 +303,25 @@ def main() -> None:
                         help="runs per lab, the median is reported (default %(default)s)")
     parser.add_argument("--labs", nargs="+", choices=tuple(LABS), default=tuple(LABS),
                         help="which labs (default all)")
+    parser.add_argument("--lab5-duration", type=float, default=None, metavar="S",
+                        help="Lab 5's simulated seconds (default its own 100)")
+    parser.add_argument("--interleave", action="store_true",
+                        help="run the labs in turn, one run of each per round (default: each "
+                             "lab's runs back to back)")
+    parser.add_argument("--no-references", action="store_true",
+                        help="leave out the two references without a lab")
     args = parser.parse_args()
     if args.runs < 1:
         parser.error("--runs must be at least 1")
-    figures = Measure(args.runs, args.labs)
+    if args.lab5_duration is not None and not args.lab5_duration > 0:
+        parser.error(f"--lab5-duration must be a positive number of seconds, got "
+                     f"{args.lab5_duration:g}")
+    figures = Measure(args.runs, args.labs, args.lab5_duration, args.interleave)
     print(FormatTable(HEADER, Rows(figures)))
     for line in RealismCostLines(figures):
         print(line)
-    print(FormatTable(REFERENCE_HEADER, ReferenceRows(MeasureReferences(args.runs))))
+    if not args.no_references:
+        print(FormatTable(REFERENCE_HEADER, ReferenceRows(MeasureReferences(args.runs))))
 
 
 if __name__ == "__main__":
