@@ -31,15 +31,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.math import BsplineBasis
 from pydrake.systems.framework import (
-    BasicVector,
     Context,
     Diagram,
     DiagramBuilder,
     EventStatus,
     LeafSystem,
 )
-from pydrake.systems.primitives import LinearSystem
+from pydrake.systems.primitives import (
+    Adder,
+    Gain,
+    LinearSystem,
+    TrajectorySource,
+    WrapToSystem,
+)
+from pydrake.trajectories import BsplineTrajectory
 
 from anno_drake.arm.faults import CheckFaults, FaultConfig
 from anno_drake.arm.limits import NUM_JOINTS
@@ -488,29 +495,118 @@ def MakeCommandStream(config: RealismConfig, time_step: float, initial_command):
     return CommandStream(config, time_step, initial_command)
 
 
-class Encoder(LeafSystem):
-    """The measured state: the plant's [q; v] with q rounded to the encoder's resolution and
-    Gaussian noise on both, drawn for each plant step from the seed.
+# The encoder's noise is played from a table of this many draw blocks at a time (a few MB),
+# moved along the run by one Python event per block.
+_WINDOW_BLOCKS = 4
 
-    Input `state` (12), output `state_measured` (12).
+
+def _NoiseTable(seed: int, sigma: np.ndarray, first_block: int, blocks: int) -> np.ndarray:
+    """sigma times the encoder's standard normal draws of steps first_block _BLOCK on, for
+    `blocks` blocks: (blocks _BLOCK, 2 NUM_JOINTS), the same draws as step by step."""
+    draws = [_Gaussian(seed, 2, block) for block in range(first_block, first_block + blocks)]
+    return sigma * np.concatenate(draws)
+
+
+def _HeldSamples(first_step: int, samples: np.ndarray, time_step: float) -> BsplineTrajectory:
+    """A piecewise-constant trajectory whose value at the time of step first_step + i is
+    samples[i] (each held from half a step before its step to half a step after, so that a
+    time a rounding away from a step's still finds it), NaN for the step before and after."""
+    guard = np.full((1, samples.shape[1]), np.nan)
+    rows = np.concatenate([guard, samples, guard])
+    steps = np.arange(first_step - 1, first_step + len(samples) + 2, dtype=float)
+    # Order 1: the basis function of knot i is 1 on [knot i, knot i+1), so control point i
+    # is the value between them.
+    basis = BsplineBasis(1, (steps - 0.5) * time_step)
+    return BsplineTrajectory(basis, list(rows[:, :, np.newaxis]))
+
+
+class _NoiseWindow(LeafSystem):
+    """Keeps the encoder's noise source loaded with the draws around the context's time.
+
+    Its only work is an event at initialization and at the start of every block of draws
+    (_BLOCK steps: a power of two, so that each event's time is a plant step's to the bit):
+    when the source's table does not hold this block and the next, it is reloaded with
+    _WINDOW_BLOCKS blocks from this one. The table is a pure function of the seed, so a
+    reload changes no value the source already gave. Outside its table the source gives NaN.
+    The table is the system's, not a context's: a context simulated by a `Simulator` finds its
+    own draws (it is reloaded at `Initialize` for the context's time); one evaluated at a time
+    far from the last one simulated, without the events, reads NaN.
+    """
+
+    def __init__(self, source: TrajectorySource, seed: int, sigma: np.ndarray,
+                 time_step: float):
+        super().__init__()
+        self._source, self._seed, self._sigma = source, int(seed), sigma
+        self._h = float(time_step)
+        self._first_block = None
+        self.Load(0)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._Follow)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            period_sec=_BLOCK * self._h, offset_sec=0.0, update=self._Follow)
+
+    def Load(self, block: int) -> None:
+        """Loads the source with _WINDOW_BLOCKS blocks of draws from `block` on."""
+        table = _NoiseTable(self._seed, self._sigma, block, _WINDOW_BLOCKS)
+        self._source.UpdateTrajectory(_HeldSamples(block * _BLOCK, table, self._h))
+        self._first_block = block
+
+    def _Follow(self, context: Context, state) -> EventStatus:
+        block = max(0, int(round(context.get_time() / self._h))) // _BLOCK
+        if not self._first_block <= block < self._first_block + _WINDOW_BLOCKS - 1:
+            self.Load(block)
+        return EventStatus.DidNothing()
+
+
+class Encoder(Diagram):
+    """The measured state: the plant's [q; v] with q rounded to the encoder's resolution and
+    Gaussian noise on both, drawn for each plant step from the seed. Input `state` (12),
+    output `state_measured` (12).
+
+    Built of Drake's C++ systems, so that no Python runs at a plant step. The rounding: -q
+    wrapped into [-r/2, r/2) (`WrapToSystem`, r the resolution) is -q + k r for the whole
+    number k nearest q / r, so q plus it is k r, exactly (a difference of two numbers within
+    r/2 of each other). The noise, sigma times the standard normal draws of the step (blocks
+    of `_BLOCK` steps, each from its own Philox generator of the seed), is played by a
+    `TrajectorySource` of a piecewise-constant trajectory. The sum is [q; v] + [-q + k r; 0]
+    + noise, added in that order. It equals numpy's round(q / r) r plus the noise to the bit,
+    but where q / r is within a rounding of a half (a tie rounds down here, to even in numpy)
+    and for the sign of a zero velocity without velocity noise.
     """
 
     def __init__(self, config: RealismConfig, time_step: float):
         super().__init__()
-        self._h = float(time_step)
-        self._resolution = float(config.encoder_resolution)
-        self._sigma = np.concatenate([np.full(NUM_JOINTS, float(config.position_noise)),
-                                      np.full(NUM_JOINTS, float(config.velocity_noise))])
-        self._noise = _Draws(_Gaussian, config.seed, 2)
-        self._state_port = self.DeclareVectorInputPort("state", 2 * NUM_JOINTS)
-        self.DeclareVectorOutputPort("state_measured", 2 * NUM_JOINTS, self._CalcMeasured)
-
-    def _CalcMeasured(self, context: Context, output: BasicVector) -> None:
-        x = self._state_port.Eval(context).copy()
-        if self._resolution:
-            x[:NUM_JOINTS] = np.round(x[:NUM_JOINTS] / self._resolution) * self._resolution
-        step = int(round(context.get_time() / self._h))
-        output.SetFromVector(x + self._sigma * self._noise[step])
+        n = NUM_JOINTS
+        resolution = float(config.encoder_resolution)
+        sigma = np.concatenate([np.full(n, float(config.position_noise)),
+                                np.full(n, float(config.velocity_noise))])
+        if not (resolution or np.any(sigma)):
+            raise ValueError("Encoder needs an encoder_resolution or a noise (the profile has "
+                             "neither: its measured state is the plant's)")
+        builder = DiagramBuilder()
+        terms = []  # output ports, added in this order after the state
+        if resolution:
+            # [-q; 0], then -q wrapped: [-q + k r; 0].
+            negate = builder.AddNamedSystem("negate_q", Gain(
+                np.concatenate([np.full(n, -1.0), np.zeros(n)])))
+            wrap = builder.AddNamedSystem("wrap_q", WrapToSystem(2 * n))
+            for joint in range(n):
+                wrap.set_interval(joint, -0.5 * resolution, 0.5 * resolution)
+            builder.Connect(negate.get_output_port(), wrap.get_input_port())
+            terms.append(wrap.get_output_port())
+        if np.any(sigma):
+            source = builder.AddNamedSystem("noise", TrajectorySource(
+                _HeldSamples(0, np.zeros((1, 2 * n)), time_step)))
+            builder.AddNamedSystem("noise_window", _NoiseWindow(
+                source, config.seed, sigma, time_step))
+            terms.append(source.get_output_port())
+        add = builder.AddNamedSystem("add", Adder(1 + len(terms), 2 * n))
+        builder.ExportInput(add.get_input_port(0), "state")
+        if resolution:
+            builder.ConnectInput("state", negate.get_input_port())
+        for index, term in enumerate(terms):
+            builder.Connect(term, add.get_input_port(1 + index))
+        builder.ExportOutput(add.get_output_port(), "state_measured")
+        builder.BuildInto(self)
 
 
 def RealismResults(scenario) -> dict:
