@@ -23,9 +23,14 @@ class CommandWatch(SimulationObserver):
     Attributes:
         role: the role's name.
         port_name: the output port watched.
-        logger: a VectorLogSink on that port (it must log at every step).
+        logger: a VectorLogSink on that port (it must log at every step), or on a vector that
+            holds the port's values in `rows`.
         lower, upper: the allowed range per entry (None: only finiteness is checked).
         what: what the range is, for the message (e.g. "the velocity limit").
+        rows: where the port's values are in the logged vector (None: the whole vector). A
+            watch given `rows` shares its log with others (one logger at every step instead of
+            two): it leaves the log as it is and reads only the samples after those it has
+            checked.
     """
 
     role: str
@@ -34,6 +39,12 @@ class CommandWatch(SimulationObserver):
     lower: np.ndarray | None = None
     upper: np.ndarray | None = None
     what: str = "its limits"
+    rows: slice | None = None
+
+    def __post_init__(self):
+        # A shared log's root context and how many of its samples are checked (another
+        # context is read from its first sample).
+        self._checked_context, self._checked = None, 0
 
     def Sample(self, context, time_offset: float) -> None:
         self.Check(context)
@@ -41,13 +52,19 @@ class CommandWatch(SimulationObserver):
     def Check(self, context) -> None:
         """Raises RoleFailure for the first bad sample logged since the last check.
 
-        The watch owns its logger: checked samples are cleared, so each check reads only the
-        new ones and the log does not grow over a long run.
+        A watch that owns its logger clears the checked samples, so each check reads only the
+        new ones and the log does not grow over a long run; one that shares its log (`rows`)
+        skips the samples it has checked.
         """
         log = self.logger.FindLog(context)
-        if log.num_samples() == 0:
+        count = log.num_samples()
+        start = self._checked if context is self._checked_context else 0
+        if count <= start:
             return
-        new, times = log.data(), log.sample_times()
+        # (views of the log: no copy of what was checked before)
+        new, times = log.data()[:, start:], log.sample_times()[start:]
+        if self.rows is not None:
+            new = new[self.rows]
         bad_value = ~np.isfinite(new)
         bad_range = np.zeros_like(bad_value)
         if self.lower is not None:
@@ -69,7 +86,10 @@ class CommandWatch(SimulationObserver):
                 f"the {self.role} stopped the run at t = {float(times[column]):.3f} s: its "
                 f"'{self.port_name}'[{index}] {reason}"
             )
-        log.Clear()
+        if self.rows is None:
+            log.Clear()
+        else:
+            self._checked_context, self._checked = context, count
 
 
 def WatchRoleOutput(builder, system, role: str, port_name: str, lower=None, upper=None,

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import Multiplexer
 
 from anno_drake.arm.faults import (
     AddFaults,
@@ -36,13 +37,19 @@ from anno_drake.harness.logs import LogPeriodically
 from anno_drake.harness.progress import SimulationProgress
 from anno_drake.harness.roles import BuildReplacement, ReplacementLabel
 from anno_drake.harness.watch import AdvanceWatched, CommandWatch
-from anno_drake.labs.export import CommandedFromLog, CommandedMotion, LogCommanded
+from anno_drake.labs.export import CommandedFromLog, CommandedMotion
 from anno_drake.systems.cartesian_reference import CartesianReference
 from anno_drake.systems.cartesian_reference_source import MakeSampledReferenceSource
 from anno_drake.systems.jacobian_controller import DEFAULT_GAIN, JacobianVelocityController
 
 # Loggers sample every 5 ms: the figures (stops, drifts, peaks) change slowly on that scale.
 LOG_PERIOD = 5e-3
+# The rows of the 5 ms log ("state"), in order: the arm's true [q; v], the velocity the station
+# was commanded (after clipping), the reference pose.
+MOTION_LOG_ROWS = {"state": 2 * NUM_JOINTS, "velocity_commanded": NUM_JOINTS,
+                   "reference_pose": 6}
+# The rows of the log at every step ("commanded") that hold the command reaching the arm.
+COMMAND_LOG_ROWS = slice(2 * NUM_JOINTS, 3 * NUM_JOINTS)
 
 
 @dataclass
@@ -53,8 +60,10 @@ class VelocityLabDiagram:
         diagram: the whole diagram.
         station: the arm station inside it.
         reference: the Cartesian reference it follows.
-        loggers: "state", "velocity_commanded", "reference_pose", "commanded" ->
-            VectorLogSink.
+        loggers: "state" -> the VectorLogSink every `LOG_PERIOD` (rows `MOTION_LOG_ROWS`:
+            the true [q; v], the velocity commanded, the reference pose), "commanded" -> the
+            one at every plant step (the station's desired state, then the command reaching
+            the arm).
     """
 
     diagram: Diagram
@@ -125,26 +134,30 @@ def MakeVelocityControlDiagram(
                                 station.GetOutputPort("arm.desired_state"))
     builder.Connect(controller.GetOutputPort("velocity_command"), safety_stop.command)
     builder.Connect(safety_stop.output, fault_ports.command)
-    # The ee path is not logged: it is fk of the logged joint positions (the plant's ee pose
-    # equals fk to 1e-15 m, tests/test_arm.py), computed after the run instead of a sensor read
-    # at every step.
+    # Two loggers, one at the loggers' period and one at every plant step, each of a C++
+    # Multiplexer of the signals it needs: a logger's event costs more than the copy into one
+    # vector. The ee path is not logged: it is fk of the logged joint positions (the plant's ee
+    # pose equals fk to 1e-15 m, tests/test_arm.py), computed after the run instead of a sensor
+    # read at every step.
+    motion = builder.AddNamedSystem("motion", Multiplexer(list(MOTION_LOG_ROWS.values())))
+    builder.Connect(station.GetOutputPort("arm.state_true"), motion.get_input_port(0))
+    builder.Connect(station.GetOutputPort("arm.velocity_commanded"), motion.get_input_port(1))
+    builder.Connect(source.GetOutputPort("X_WE"), motion.get_input_port(2))
+    # At every step: what the arm was commanded (the station's `arm.desired_state`, the rows
+    # `anno_drake.labs.export.CommandedFromLog` reads, for the exports to the real arm), then the
+    # command that reaches the arm, which the watch reads: the controller's, until a safety stop
+    # makes it irrelevant.
+    commanded = builder.AddNamedSystem("commanded",
+                                       Multiplexer([2 * NUM_JOINTS, NUM_JOINTS]))
+    builder.Connect(station.GetOutputPort("arm.desired_state"), commanded.get_input_port(0))
+    builder.Connect(safety_stop.output, commanded.get_input_port(1))
     loggers = {
-        "state": LogPeriodically(station.GetOutputPort("arm.state_true"), builder,
-                                 LOG_PERIOD),
-        "velocity_commanded": LogPeriodically(
-            station.GetOutputPort("arm.velocity_commanded"), builder, LOG_PERIOD
-        ),
-        "reference_pose": LogPeriodically(source.GetOutputPort("X_WE"), builder, LOG_PERIOD),
-        # What the arm was commanded, at every step, for the exports to the real arm.
-        "commanded": LogCommanded(builder, station, plant_step),
+        "state": LogPeriodically(motion.get_output_port(), builder, LOG_PERIOD),
+        "commanded": LogPeriodically(commanded.get_output_port(), builder, plant_step),
     }
     limit = np.asarray(config.velocity_limit, dtype=float)
-    # The watch reads the command that reaches the arm: the controller's, until a safety stop
-    # makes it irrelevant.
-    command_logger = LogPeriodically(safety_stop.output, builder, plant_step)
-    command_logger.set_name("log_controller_velocity_command")
-    watches = [CommandWatch("controller", "velocity_command", command_logger, -limit, limit,
-                            "the arm's velocity limit")]
+    watches = [CommandWatch("controller", "velocity_command", loggers["commanded"], -limit,
+                            limit, "the arm's velocity limit", rows=COMMAND_LOG_ROWS)]
     for key, logger in loggers.items():
         logger.set_name(f"log_{key}")
     diagram = builder.Build()
@@ -188,18 +201,22 @@ def SimulateVelocityLab(lab: VelocityLabDiagram, q_start, duration: float,
         lambda end: AdvanceWatched(simulator, end, lab.watches, progress, total_time=duration),
         lab.station, context, lab.fault_ports.joint_locks, duration)
     logs = {key: logger.FindLog(context) for key, logger in lab.loggers.items()}
+    motion, start = {}, 0
+    for key, size in MOTION_LOG_ROWS.items():
+        motion[key] = logs["state"].data()[start:start + size].T
+        start += size
     events = FaultEvents(lab.fault_ports.faults, duration)
     status = lab.safety.Status(lab.safety.GetMyContextFromRoot(context))
     events = sorted(events + [event.AsDict() for event in status.events],
                     key=lambda event: event["time"])
-    q = logs["state"].data()[:NUM_JOINTS].T
+    q = motion["state"][:, :NUM_JOINTS]
     return VelocityLabRun(
         times=logs["state"].sample_times(),
         X_WE=fk_batch(q),
         q=q,
-        v=logs["state"].data()[NUM_JOINTS:].T,
-        velocity_commanded=logs["velocity_commanded"].data().T,
-        reference_pose=logs["reference_pose"].data().T,
+        v=motion["state"][:, NUM_JOINTS:],
+        velocity_commanded=motion["velocity_commanded"],
+        reference_pose=motion["reference_pose"],
         commanded=CommandedFromLog(logs["commanded"]),
         events=events,
     )
