@@ -563,14 +563,15 @@ class Encoder(Diagram):
     output `state_measured` (12).
 
     Built of Drake's C++ systems, so that no Python runs at a plant step. The rounding: -q
-    wrapped into [-r/2, r/2) (`WrapToSystem`, r the resolution) is -q + k r for the whole
-    number k nearest q / r, so q plus it is k r, exactly (a difference of two numbers within
-    r/2 of each other). The noise, sigma times the standard normal draws of the step (blocks
-    of `_BLOCK` steps, each from its own Philox generator of the seed), is played by a
-    `TrajectorySource` of a piecewise-constant trajectory. The sum is [q; v] + [-q + k r; 0]
-    + noise, added in that order. It equals numpy's round(q / r) r plus the noise to the bit,
+    wrapped into [-r/2, r/2) (`WrapToSystem`, r the resolution) is -q minus the product
+    r (-k), k the whole number nearest q / r, and that difference is exact (two numbers within
+    r/2 of each other), so q plus it is the product r k as numpy rounds it. The noise, sigma
+    times the standard normal draws of the step (blocks of `_BLOCK` steps, each from its own
+    Philox generator of the seed), is played by a `TrajectorySource` of a piecewise-constant
+    trajectory (`_NoiseWindow`). The sum is [q; v] + [-q + k r; 0] + noise, added in that
+    order. It equals numpy's round(q / r) r plus the noise to the bit (tests/test_encoder.py),
     but where q / r is within a rounding of a half (a tie rounds down here, to even in numpy)
-    and for the sign of a zero velocity without velocity noise.
+    and for the sign of a zero (a position rounded to 0, a velocity of 0) without noise on it.
     """
 
     def __init__(self, config: RealismConfig, time_step: float):
