@@ -5,6 +5,7 @@ The browser is Debian's Chromium (`.ci/run` installs it when it is missing). Wit
 replay test fails under CI and is skipped elsewhere.
 """
 
+import contextlib
 import io
 import json
 import os
@@ -19,6 +20,7 @@ import pytest
 from lab_scripts import LoadScript
 from pydrake.systems.analysis import Simulator
 
+from anno_drake.arm.kinematics import fk
 from anno_drake.arm.station import SetArmPositions
 from anno_drake.cli import LabSession
 from anno_drake.harness import progress as progress_module
@@ -282,25 +284,45 @@ def _run_script(name: str, folder: Path, extra=()) -> tuple[dict, Path]:
     return data, folder
 
 
-def test_lab2_script(tmp_path, monkeypatch):
+@contextlib.contextmanager
+def _shortened(module, cached_reference, **constants):
+    """`module`'s constants set to `constants` inside the block. The lab makes its reference
+    from them once per process (`cached_reference`, a functools cache), so the cache is emptied
+    on entry, for this run to use them, and on exit, for no later run to see them."""
+    cached_reference.cache_clear()
+    try:
+        with pytest.MonkeyPatch.context() as patch:
+            for name, value in constants.items():
+                patch.setattr(module, name, value)
+            yield
+    finally:
+        cached_reference.cache_clear()
+
+
+def test_lab2_script(tmp_path):
     # The line is shortened to 1.5 s (same shape): this checks the script's outputs; the lab's
     # figures are checked on the full run in test_lab2.py.
-    monkeypatch.setattr(lab2_velocity, "SPEED_PROFILE", lab2_velocity.PiecewiseLinearSpeed(
-        times=[0.0, 0.5, 1.0, 1.5], speeds=[0.0, 0.02, 0.02, 0.0]))
-    monkeypatch.setattr(lab2_velocity, "SETTLE_TIME", 0.2)
-    data, folder = _run_script("lab2_velocity", tmp_path)
+    speed = lab2_velocity.PiecewiseLinearSpeed(times=[0.0, 0.5, 1.0, 1.5],
+                                               speeds=[0.0, 0.02, 0.02, 0.0])
+    with _shortened(lab2_velocity, lab2_velocity.MakeLab2Reference, SPEED_PROFILE=speed,
+                    SETTLE_TIME=0.2):
+        data, folder = _run_script("lab2_velocity", tmp_path)
     assert len(data["simulated_stop"]) == 3
+    # The shortened line ran: the arm stopped its 0.02 m along from home (the full line's
+    # 0.15 m would be 0.13 m off).
+    shortened_stop = fk(HOME)[:3, 3] + speed.distance * lab2_velocity.DIRECTION
+    np.testing.assert_allclose(data["simulated_stop"], shortened_stop, rtol=0, atol=1e-6)
     for name in ("lab2_joints", "lab2_ee_path", "lab2_errors"):
         _check_png(folder / f"{name}.png")
 
 
-def test_lab4_script(tmp_path, monkeypatch):
+def test_lab4_script(tmp_path):
     # Each turn shortened to 0.8 s and the cone to 4 s (joint speeds stay under 2 rad/s), for
     # the same reason as Lab 2's.
-    monkeypatch.setattr(lab4_fixed_point, "TILT_DURATION", 0.8)
-    monkeypatch.setattr(lab4_fixed_point, "CONE_DURATION", 4.0)
-    monkeypatch.setattr(lab4_fixed_point, "SETTLE_TIME", 0.2)
-    data, folder = _run_script("lab4_fixed_point", tmp_path)
+    with _shortened(lab4_fixed_point, lab4_fixed_point._Lab4Reference, TILT_DURATION=0.8,
+                    CONE_DURATION=4.0, SETTLE_TIME=0.2):
+        assert lab4_fixed_point.MakeLab4Reference().end_time == pytest.approx(6 * 0.8 + 4.0)
+        data, folder = _run_script("lab4_fixed_point", tmp_path)
     assert data["rotation_deg"] > 40.0
     for name in ("lab4_joints", "lab4_ee_path", "lab4_tool_path", "lab4_errors"):
         _check_png(folder / f"{name}.png")
