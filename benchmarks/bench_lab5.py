@@ -8,10 +8,14 @@
   only imports what the script imports. The median of several runs.
 - "lab5_shares": the simulation's process CPU seconds ("sim_cpu_s", its real-time factor
   "rtf_cpu") and the fractions of them spent in the Python systems that run during it, each
-  timed around its own callback: the collision monitor's samples, the safety stop's checks and
-  the ringer's state machine; "drake" is the rest, Drake's own: the plant's step, the servo's
-  computed torque, the loggers, the nominal command's C++ systems and the event dispatch.
-  From one in-process run of `RunLab5` (the timers add about a microsecond a call).
+  timed around its own callback: the safety stop's checks, the ringer's state machine and the
+  station's ee pose sensor (Python, evaluated when the state machine reads the ee pose; its
+  time is not counted in the state machine's); "drake" is the rest, Drake's own: the plant's
+  step, the servo's computed torque, the loggers (the collision monitor's among them), the
+  nominal command's C++ systems and the event dispatch. "monitor_after_run_cpu_s": the CPU
+  seconds of measuring the collision monitor's log after the run (`LoggedCollisionMonitor`'s
+  `Status`), which was a Python sample every 10 ms of the simulation before. From one
+  in-process run of `RunLab5` (the timers add about a microsecond a call).
 
 On a shared machine the CPU seconds are the figures to compare, beside the references of
 bench_simulation.py measured in the same hour.
@@ -35,10 +39,13 @@ IMPORTS = ("import anno_drake.bell.scenario, anno_drake.cli, anno_drake.labs.lab
            "anno_drake.viz.table")
 # The Python callbacks timed in the simulation: (share name, module, class, method).
 CALLBACKS = (
-    ("collision_monitor", "anno_drake.bell.monitor", "CollisionMonitor", "_Sample"),
     ("safety_stop", "anno_drake.bell.safety", "SafetySupervisor", "_Update"),
     ("ringer_state_machine", "anno_drake.bell.ringer", "BellRinger", "_Update"),
+    ("ee_pose_sensor", "anno_drake.arm.sensors", "EePoseSensor", "_CalcEePose"),
 )
+# The collision monitor's measurement, after the run.
+AFTER_RUN = (("monitor_after_run", "anno_drake.bell.monitor", "LoggedCollisionMonitor",
+              "Status"),)
 
 
 def _Process(arguments: list[str]) -> tuple[float, float]:
@@ -69,12 +76,16 @@ def MeasureProcess(runs: int = DEFAULT_RUNS) -> dict:
 
 
 class _CallbackTimer:
-    """Adds up the process CPU seconds spent in some methods while installed."""
+    """Adds up the process CPU seconds spent in some methods while installed; a timed method
+    called from inside another (the ee pose sensor, evaluated by the ringer's update) counts
+    for itself only, not for its caller."""
 
     def __init__(self, callbacks=CALLBACKS):
         self.seconds = {name: 0.0 for name, *_ in callbacks}
         self._callbacks = callbacks
         self._originals = []
+        # Per timed call in progress, the seconds of the timed calls nested in it.
+        self._nested = []
 
     def __enter__(self):
         import importlib
@@ -87,14 +98,18 @@ class _CallbackTimer:
         return self
 
     def _Timed(self, name: str, original):
-        seconds, clock = self.seconds, time.process_time
+        seconds, clock, nested = self.seconds, time.process_time, self._nested
 
         def timed(*arguments):
+            nested.append(0.0)
             start = clock()
             try:
                 return original(*arguments)
             finally:
-                seconds[name] += clock() - start
+                elapsed = clock() - start
+                seconds[name] += elapsed - nested.pop()
+                if nested:
+                    nested[-1] += elapsed
 
         return timed
 
@@ -119,21 +134,22 @@ class _SimulationCpu:
 
 def MeasureShares(duration: float | None = None) -> dict:
     """{"sim_s", "sim_cpu_s", "rtf_cpu", "shares": {callback: fraction, ..., "drake": the
-    rest}} of one run of the default Lab 5 (at 2 ms, `ideal`), `duration` simulated seconds
-    (default the scenario's 100)."""
+    rest}, "monitor_after_run_cpu_s"} of one run of the default Lab 5 (at 2 ms, `ideal`),
+    `duration` simulated seconds (default the scenario's 100)."""
     from anno_drake.bell.scenario import LoadLab5Scenario
     from anno_drake.harness.progress import SimulationProgress
     from anno_drake.labs.lab5_bell import RunLab5
 
     observer = _SimulationCpu()
-    with _CallbackTimer() as timer:
+    with _CallbackTimer() as timer, _CallbackTimer(AFTER_RUN) as after:
         results = RunLab5(LoadLab5Scenario(), duration,
                           progress=SimulationProgress(enabled=False, observers=[observer]))
     total = observer.end - observer.start
     shares = {name: seconds / total for name, seconds in timer.seconds.items()}
     shares["drake"] = 1.0 - sum(shares.values())
     return {"sim_s": results["duration"], "sim_cpu_s": total,
-            "rtf_cpu": results["duration"] / total, "shares": shares}
+            "rtf_cpu": results["duration"] / total, "shares": shares,
+            "monitor_after_run_cpu_s": after.seconds["monitor_after_run"]}
 
 
 def Measure(runs: int = DEFAULT_RUNS) -> dict:
@@ -153,6 +169,9 @@ def Rows(figures: dict) -> list[list[str]]:
     ]
     rows += [[f"  share: {name.replace('_', ' ')}", f"{100 * share:.1f} %"]
              for name, share in shares["shares"].items()]
+    if "monitor_after_run_cpu_s" in shares:
+        rows.append(["the collision monitor's log measured after the run, CPU s",
+                     f"{shares['monitor_after_run_cpu_s']:.3f}"])
     return rows
 
 

@@ -257,18 +257,23 @@ class BellRinger(LeafSystem):
     def _Update(self, context: Context, state: State):
         status = self.Status(context)
         now = context.get_time()
-        p = self._ee_pose_port.Eval(context)[:3].tolist()
-        distance_to_bell = _distance(p, self._bell)
+        # (plain floats, and the distances only where the mode needs them: this runs every
+        # period)
+        p = self._ee_pose_port.Eval(context).tolist()[:3]
         mode, segment, segment_start = status.mode, status.segment, status.segment_start
         armed = status.armed or _distance(p, self._b) <= self._tolerance
         strikes, on_schedule, resyncs = status.strikes, status.on_schedule, status.resyncs
-        if mode == Mode.TO_BELL and armed and distance_to_bell <= self._tolerance:
-            mode, armed = Mode.STRIKE, False
-            strikes = (*strikes, (now, distance_to_bell))
-        elif mode == Mode.STRIKE and distance_to_bell < strikes[-1][1]:
-            # Within tolerance (the strike's distance is): a closer approach to this strike.
-            strikes = (*strikes[:-1], (strikes[-1][0], distance_to_bell))
-        if mode != Mode.DONE and now - segment_start < self._segment(segment).duration:
+        if mode == Mode.TO_BELL or mode == Mode.STRIKE:
+            distance_to_bell = _distance(p, self._bell)
+            if mode == Mode.TO_BELL and armed and distance_to_bell <= self._tolerance:
+                mode, armed = Mode.STRIKE, False
+                strikes = (*strikes, (now, distance_to_bell))
+            elif mode == Mode.STRIKE and distance_to_bell < strikes[-1][1]:
+                # Within tolerance (the strike's distance is): a closer approach to this strike.
+                strikes = (*strikes[:-1], (strikes[-1][0], distance_to_bell))
+        duration = self._segment(segment).duration
+        if (mode != Mode.DONE and now - segment_start < duration
+                and not self._OnPlan(segment, now - segment_start, context)):
             retimed = self._Resync(segment, segment_start, now,
                                    self._state_port.Eval(context)[:NUM_JOINTS])
             if retimed is not None:
@@ -276,7 +281,7 @@ class BellRinger(LeafSystem):
                 on_schedule = False
                 resyncs = (*resyncs, (now, what))
         if mode != Mode.DONE:
-            planned_end = segment_start + self._segment(segment).duration
+            planned_end = segment_start + duration
             if now >= planned_end and _distance(p, self._goal(segment)) <= self._tolerance:
                 # On time (the goal reached at the first update after the planned end, at most
                 # one period late): keep to the schedule; after a delay, restart from now.
@@ -289,13 +294,26 @@ class BellRinger(LeafSystem):
                 on_schedule = False  # the goal was not reached in time: waiting for it
         if now >= self._end_time:
             mode = Mode.DONE  # no segment starts any more
-        new = RingerStatus(mode, segment, segment_start, armed, strikes, on_schedule, resyncs)
-        if new == status:
+        if (mode == status.mode and segment == status.segment and armed == status.armed
+                and segment_start == status.segment_start and strikes is status.strikes
+                and on_schedule == status.on_schedule and resyncs is status.resyncs):
             # Most updates change nothing: say so, and Drake keeps the context (and the cached
             # velocity command) as it is.
             return EventStatus.DidNothing()
+        new = RingerStatus(mode, segment, segment_start, armed, strikes, on_schedule, resyncs)
         state.get_mutable_abstract_state(self._status_index).set_value(new)
         return EventStatus.Succeeded()
+
+    def _OnPlan(self, index: int, elapsed: float, context: Context) -> bool:
+        """Whether the arm is certainly within the resync threshold of its plan (a quick check
+        in plain floats; False when not certain, and `_Resync` then measures exactly)."""
+        if math.isinf(self._config.resync_threshold):
+            return True
+        # (under the threshold by far more than the quick check's rounding: where it says
+        # "within", the exact lag is too)
+        return self._segment(index).FollowedWithin(
+            elapsed, self._state_port.Eval(context).tolist()[:NUM_JOINTS],
+            self._config.resync_threshold - 1e-9)
 
     def _Resync(self, index: int, segment_start: float, now: float, q: np.ndarray):
         """(the segment's new start, what was done) when the arm is behind its plan by more than

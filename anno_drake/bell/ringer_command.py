@@ -38,12 +38,14 @@ class SegmentCommand:
         self._step, self._gain = float(step), float(gain)
         # After its end the segment holds its last point at rest.
         self.held = (gain * segment.value(segment.duration)).tolist()
-        self._breaks, self._coefficients = self._Cubics()
+        self._breaks, self._coefficients, positions = self._Cubics()
         if self._coefficients is not None:
             # Per piece, per joint (c0, c1, c2, c3) as floats: Horner's rule on six joints in
             # plain Python avoids numpy's per-call overhead on 6-vectors.
             self._pieces = [[tuple(joint) for joint in piece.tolist()]
                             for piece in self._coefficients]
+            self._position_pieces = [[tuple(joint) for joint in piece.tolist()]
+                                     for piece in positions]
 
     @property
     def is_piecewise_cubic(self) -> bool:
@@ -63,12 +65,13 @@ class SegmentCommand:
 
     def _Cubics(self):
         """(the breaks, the command's coefficients per piece (pieces, 6, 4), lowest power
-        first) or (None, None) where the segment is not such a polynomial."""
+        first, and the planned positions' likewise) or (None, None, None) where the segment is
+        not such a polynomial."""
         breaks, degree = self.segment.pieces()
         if degree > 3 or len(breaks) < 2:
-            return None, None
+            return None, None, None
         h, K = self._step, self._gain
-        coefficients = []
+        coefficients, positions = [], []
         for t0, t1 in zip(breaks[:-1], breaks[1:]):
             span = t1 - t0
             p0, p1 = self.segment.value(t0), self.segment.value(t1)
@@ -84,12 +87,13 @@ class SegmentCommand:
                 rebuilt = a0 + s * (a1 + s * (a2 + s * a3))
                 expected = self.segment.value(t0 + s)
                 if np.abs(rebuilt - expected).max() > 1e-12 * (1.0 + np.abs(expected).max()):
-                    return None, None
+                    return None, None, None
+            positions.append(np.column_stack([a0, a1, a2, a3]))
             coefficients.append(np.column_stack([
                 a1 + h * a2 + h * h * a3 + K * a0, 2.0 * a2 + 3.0 * h * a3 + K * a1,
                 3.0 * a3 + K * a2, K * a3,
             ]))
-        return breaks, np.array(coefficients)
+        return breaks, np.array(coefficients), np.array(positions)
 
     def Polynomials(self, start: float) -> tuple[list, list] | None:
         """The command's pieces shifted to start at `start`.
@@ -106,6 +110,20 @@ class SegmentCommand:
         pieces = [np.array([[Polynomial(row)] for row in coefficients])
                   for coefficients in self._coefficients]
         return [start + t for t in self._breaks], pieces
+
+    def FollowedWithin(self, t: float, q: list, tolerance: float) -> bool:
+        """Whether every joint of `q` is within `tolerance` (rad) of the planned position at t
+        (0 <= t <= duration), by the rebuilt cubics in plain floats: a quick check that
+        answers only "yes" with certainty. False means "not known": the rebuilt positions differ
+        from the segment's own by rounding (checked to 1e-12 when built), so a caller that needs
+        the exact lag asks the segment itself, and one that must agree with it to the bit asks
+        with a tolerance a little under its own."""
+        if self._breaks is None or not 0.0 <= t <= self.duration:
+            return False
+        index = min(bisect.bisect_right(self._breaks, t), len(self._breaks) - 1) - 1
+        s = t - self._breaks[index]
+        return all(abs(((a3 * s + a2) * s + a1) * s + a0 - measured) <= tolerance
+                   for (a0, a1, a2, a3), measured in zip(self._position_pieces[index], q))
 
     def __call__(self, t: float) -> list:
         """The command's planned part at t (s since the segment's start), six floats."""

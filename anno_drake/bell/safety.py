@@ -9,7 +9,9 @@ fault brings the arm to a controlled stop, and the event is recorded.
   the arm is stopped. The joints' accelerations are small next to their velocities over so
   short a horizon, so the straight-line prediction is where the arm will be, and a stop at the
   arm's deceleration takes less than the horizon: the arm comes to rest before it reaches the
-  pose that was predicted too close.
+  pose that was predicted too close. A check whose predicted pose is so close to one measured
+  clear that no distance can be under the margin (`anno_drake.bell.monitor.MotionBound`)
+  asks SceneGraph for nothing: its answer is known.
 - a joint fault: a joint's measured velocity falls short of the velocity its servo is
   commanded (`desired_state`'s) by more than `fault_velocity_threshold`, realising less than
   half of it, at every check for `fault_time`. A servo that tracks its reference moves at its
@@ -26,6 +28,7 @@ step while nothing has happened).
 """
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,7 +52,13 @@ from anno_drake.arm.station import (
     DEFAULT_SERVO_FREQUENCY,
     MakeArmControlPlant,
 )
-from anno_drake.bell.monitor import ArmFirst, GeometryLabel
+from anno_drake.bell.monitor import (
+    CERTIFYING_RANGE,
+    DISTANCE_SLACK,
+    ArmFirst,
+    GeometryLabel,
+    MotionBound,
+)
 
 # Checks every 20 ms: a stop from the arm's top speed (3 rad/s) at its deceleration takes 50 ms,
 # and the check's period adds to it.
@@ -74,6 +83,8 @@ EVENT_KINDS = {
 }
 # The kinds that mean the arm was stopped.
 STOP_KINDS = ("safety_stop", "joint_fault")
+# No joint off its commanded speed.
+_ALL_AGREE = (None,) * NUM_JOINTS
 
 
 @dataclass(frozen=True)
@@ -179,7 +190,7 @@ class SafetyStatus:
     stop_time: float = 0.0
     stop_from: tuple = (0.0,) * NUM_JOINTS
     stop_duration: float = 0.0
-    disagreeing: tuple = (None,) * NUM_JOINTS
+    disagreeing: tuple = _ALL_AGREE
     events: tuple = ()
 
     def __deepcopy__(self, memo):
@@ -217,6 +228,16 @@ class SafetySupervisor(LeafSystem):
         if geometry is not None and not (math.isfinite(self._margin) and self._margin > 0):
             raise ValueError(f"clearance_margin must be a positive number (m), got "
                              f"{clearance_margin!r}")
+        if geometry is not None:
+            query_port = geometry.plant.get_geometry_query_input_port()
+            self._copy = (geometry.plant, geometry.plant_context, query_port)
+            self._bound = MotionBound(geometry.plant,
+                                      query_port.Eval(geometry.plant_context).inspector())
+            self._certifying_range = self._margin + CERTIFYING_RANGE
+            # The last predicted pose measured and its least clearance (up to the certifying
+            # range): a pure function of the pose, so it holds for every context.
+            self._measured = None
+        self._threshold = float(config.fault_velocity_threshold)
         self._state_port = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
         self._desired_port = self.DeclareVectorInputPort("desired_state", 2 * NUM_JOINTS)
         self._status_index = self.DeclareAbstractState(AbstractValue.Make(SafetyStatus()))
@@ -244,19 +265,22 @@ class SafetySupervisor(LeafSystem):
         status = self.Status(context)
         if status.stopped:
             return EventStatus.DidNothing()
-        now = context.get_time()
-        # (plain floats: numpy's overhead on 6-vectors would dominate this update)
+        # (plain floats, and as few Python operations as can be: this runs every period, and
+        # numpy's overhead on 6-vectors would dominate it)
         measured = self._state_port.Eval(context).tolist()
-        desired = self._desired_port.Eval(context).tolist()
-        q, v = measured[:NUM_JOINTS], measured[NUM_JOINTS:]
-        commanded = desired[NUM_JOINTS:]
-        disagreeing = self._Disagreeing(status.disagreeing, now, v, commanded)
-        event = self._JointFault(disagreeing, now, v, commanded)
+        commanded = self._desired_port.Eval(context).tolist()[NUM_JOINTS:]
+        v = measured[NUM_JOINTS:]
+        if max(map(abs, map(operator.sub, v, commanded))) <= self._threshold:
+            disagreeing, event = _ALL_AGREE, None  # every joint at its speed: as nearly always
+        else:
+            now = context.get_time()
+            disagreeing = self._Disagreeing(status.disagreeing, now, v, commanded)
+            event = self._JointFault(disagreeing, now, v, commanded)
         if event is None and self._geometry is not None:
-            event = self._PredictedContact(now, q, v)
+            event = self._PredictedContact(context, measured[:NUM_JOINTS], v)
         if event is not None:
-            new = self._Stop(status, now, np.asarray(commanded), event)
-        elif disagreeing == status.disagreeing:
+            new = self._Stop(status, event.time, np.asarray(commanded), event)
+        elif disagreeing is status.disagreeing or disagreeing == status.disagreeing:
             return EventStatus.DidNothing()
         else:
             new = SafetyStatus(disagreeing=disagreeing, events=status.events)
@@ -268,10 +292,12 @@ class SafetySupervisor(LeafSystem):
         # Off its commanded speed and realising less than half of it (or going the other way):
         # a joint that does not follow. One that goes faster (an arm sagging under gravity on
         # soft servos) is not stuck.
-        return tuple((start if start is not None else now)
-                     if abs(speed - command) > threshold and speed * command < 0.5 * command**2
-                     else None
-                     for start, speed, command in zip(since, v, commanded))
+        off = [abs(speed - command) > threshold and speed * command < 0.5 * command**2
+               for speed, command in zip(v, commanded)]
+        if not any(off):
+            return _ALL_AGREE  # as nearly always: one tuple, compared by identity
+        return tuple((start if start is not None else now) if joint_off else None
+                     for start, joint_off in zip(since, off))
 
     def _JointFault(self, disagreeing: tuple, now: float, v: list, commanded: list):
         lasting = [joint for joint, start in enumerate(disagreeing)
@@ -288,24 +314,31 @@ class SafetySupervisor(LeafSystem):
             f"{self._config.fault_velocity_threshold:g} rad/s for "
             f"{now - disagreeing[joint]:.2f} s: a locked joint or a frozen encoder"))
 
-    def _PredictedContact(self, now: float, q: list, v: list):
-        geometry, horizon = self._geometry, self._config.horizon
-        geometry.plant.SetPositions(geometry.plant_context,
-                                    [position + horizon * speed for position, speed in zip(q, v)])
-        query = geometry.plant.get_geometry_query_input_port().Eval(geometry.plant_context)
-        closest = None
-        for pair in query.ComputeSignedDistancePairwiseClosestPoints(self._margin):
-            if pair.id_A in geometry.base_ids or pair.id_B in geometry.base_ids:
-                continue  # the base does not move: not the arm's motion
-            if pair.distance < self._margin and (closest is None
-                                                  or pair.distance < closest.distance):
-                closest = pair
-        if closest is None:
+    def _PredictedContact(self, context: Context, q: list, v: list):
+        horizon = self._config.horizon
+        predicted = list(map(operator.add, q, map(horizon.__mul__, v)))
+        measured = self._measured
+        if measured is not None and self._bound.Moved(predicted, measured[0]) <= measured[1]:
+            # So close to a pose measured clear that no distance can be under the margin (see
+            # `anno_drake.bell.monitor.MotionBound`): the query would find nothing.
+            return None
+        plant, plant_context, query_port = self._copy
+        plant.SetPositions(plant_context, predicted)
+        query = query_port.Eval(plant_context)
+        base_ids = self._geometry.base_ids
+        closest, least = None, self._certifying_range
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(self._certifying_range):
+            # (the distance first: a pair's ids cost Python more)
+            if pair.distance < least and not (pair.id_A in base_ids or pair.id_B in base_ids):
+                closest, least = pair, pair.distance  # (the base does not move: not counted)
+        # (how far the arm may move from here and still be certain to keep the margin)
+        self._measured = (predicted, least - self._margin - DISTANCE_SLACK)
+        if least >= self._margin:
             return None
         inspector = query.inspector()
         names = ArmFirst(GeometryLabel(inspector, closest.id_A),
                          GeometryLabel(inspector, closest.id_B))
-        return SafetyEvent(now, "safety_stop", (
+        return SafetyEvent(context.get_time(), "safety_stop", (
             f"{names[0]} - {names[1]}: clearance {closest.distance:.4f} m predicted "
             f"{horizon:g} s ahead at the current velocity, under the margin "
             f"{self._margin:g} m"))

@@ -2,13 +2,15 @@
 
     planner (before the simulation) -> BellRinger --velocity_command--> station (arm.velocity)
                                     ^-- arm.ee_pose_measured, arm.state_estimated --'
-    station.state_true -> CollisionMonitor (on a query-only copy of the arm and the scene)
+    station.state_true -> LoggedCollisionMonitor (logged in C++ at its period; measured after
+                          the run on a query-only copy of the arm and the scene)
 
 The simulated arm keeps its collision geometry, so a run that does hit something (the stop
 turned off, a ringer of one's own) is held by contact as the real arm would be; in a nominal run
 nothing touches. The monitor and the safety stop measure their own query-only copy of the
 geometry (`MakeLab5Geometry`) at the arm's joints, so their samples ask the plant's SceneGraph
-for nothing.
+for nothing; the monitor only observes, so its samples are logged by Drake's C++ logger during
+the run and measured when its record is read, after it.
 
 With faults (`anno_drake.arm.faults`) their systems sit around the station; the safety stop
 (`anno_drake.bell.safety`) sits between the ringer and the arm in every run, silent unless the
@@ -41,7 +43,7 @@ from anno_drake.arm.station import (
     StationConfig,
 )
 from anno_drake.bell.config import Lab5Scenario
-from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
+from anno_drake.bell.monitor import CollisionMonitorConfig, LoggedCollisionMonitor
 from anno_drake.bell.planner import AlignPlanToSteps, BellPlan, PlanBellRinging
 from anno_drake.bell.ringer import (
     DEFAULT_POSITION_GAIN,
@@ -80,7 +82,7 @@ class Lab5Diagram:
     diagram: Diagram
     station: Diagram
     ringer: BellRinger
-    monitor: CollisionMonitor
+    monitor: LoggedCollisionMonitor
     plan: BellPlan
     scenario: Lab5Scenario
     state_logger: object
@@ -166,8 +168,8 @@ def MakeLab5Diagram(scenario: Lab5Scenario, plan: BellPlan | None = None, meshca
     # The monitor sees the arm as it is (the plant's own state), not as it is measured.
     monitor = builder.AddNamedSystem(
         "collision_monitor",
-        CollisionMonitor(geometry.obstacle_id, CollisionMonitorConfig(
-            max_distance=MonitorRange(scenario), period=monitor_period), geometry=geometry),
+        LoggedCollisionMonitor(geometry, CollisionMonitorConfig(
+            max_distance=MonitorRange(scenario), period=monitor_period)),
     )
     builder.Connect(station.GetOutputPort("arm.state_true"), monitor.GetInputPort("arm_state"))
     # The state is logged at every plant step.
