@@ -9,12 +9,14 @@ from pydrake.systems.analysis import Simulator
 
 from anno_drake.arm.kinematics import fk, jacobian, transform_to_pose
 from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT
+from anno_drake.arm.station import MakeArmControlPlant
 from anno_drake.systems.jacobian_controller import (
     MAX_DAMPING,
     SINGULAR_THRESHOLD,
     JacobianControllerConfig,
     JacobianVelocityController,
     damped_pseudoinverse_solve,
+    pose_and_jacobian,
     rotation_error_vector,
     scale_to_limits,
 )
@@ -181,9 +183,9 @@ def test_open_loop_has_no_pose_input():
     assert JacobianVelocityController(gain=1.0).HasInputPort("X_WE_desired")
 
 
-def _drake_jacobian(controller, q):
-    """Drake's own ee Jacobian [w; v] in the world, from the controller's plant."""
-    plant = controller._plant
+def _drake_jacobian(q):
+    """Drake's own ee Jacobian [w; v] in the world, from the arm's plant."""
+    plant = MakeArmControlPlant()
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q)
     frame = plant.GetFrameByName("ee")
@@ -200,7 +202,7 @@ def test_damped_band_is_the_damped_least_squares_closed_form(offset):
     q = WRIST_SINGULAR_Q.copy()
     q[4] += offset
     J = jacobian(q)
-    np.testing.assert_allclose(_drake_jacobian(controller, q), J, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(_drake_jacobian(q), J, rtol=0, atol=1e-14)
     sigma_min = np.linalg.svd(J, compute_uv=False)[-1]
     assert 0.0 < sigma_min < SINGULAR_THRESHOLD
     # The documented damping: lambda^2 = MAX_DAMPING^2 (1 - (sigma_min / threshold)^2), and
@@ -289,3 +291,39 @@ def test_exactly_singular_jacobian_takes_the_svd_without_a_warning():
         np.testing.assert_array_equal(_command(controller, np.zeros(6), np.zeros(6)),
                                       np.zeros(6))
     assert [str(warning.message) for warning in caught] == []
+
+
+def test_closed_form_pose_and_jacobian_are_the_plants():
+    # The controller's default kinematics (the arm's closed form, one set of cosines and
+    # sines) against Drake's own on the arm's plant: the ee pose and the Jacobian to 1e-14.
+    plant = MakeArmControlPlant()
+    context = plant.CreateDefaultContext()
+    frame = plant.GetFrameByName("ee")
+    rng = np.random.default_rng(5)
+    for q in [np.zeros(6), WRIST_SINGULAR_Q, ELBOW_SINGULAR_Q, *rng.uniform(-3, 3, (20, 6))]:
+        R, p, columns = pose_and_jacobian(q.tolist())
+        plant.SetPositions(context, q)
+        X_WE = plant.CalcRelativeTransform(context, plant.world_frame(), frame)
+        np.testing.assert_allclose(R, X_WE.rotation().matrix(), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(p, X_WE.translation(), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(np.array(columns).T, _drake_jacobian(q), rtol=0, atol=1e-14)
+
+
+def test_closed_form_and_plant_kinematics_give_the_same_command():
+    # Closed loop (the pose error too) and open loop, on poses across the workspace: the
+    # default controller and one given the arm's plant command the same to rounding, J's
+    # condition times 1e-16 relative.
+    rng = np.random.default_rng(9)
+    for gain in (10.0, 0.0):
+        closed_form = JacobianVelocityController(gain=gain)
+        with_plant = JacobianVelocityController(gain=gain, plant=MakeArmControlPlant())
+        for q in rng.uniform(-2.5, 2.5, (20, 6)):
+            V = rng.uniform(-0.05, 0.05, 6)
+            pose = transform_to_pose(fk(q + rng.uniform(-1e-3, 1e-3, 6)))
+            expected = with_plant.CalcVelocityCommand(q, V, pose)
+            actual = closed_form.CalcVelocityCommand(q, V, pose)
+            sigma = np.linalg.svd(jacobian(q), compute_uv=False)
+            tolerance = 1e-15 * (sigma[0] / sigma[-1]) * np.linalg.norm(expected)
+            assert np.linalg.norm(actual - expected) <= 10 * tolerance, q
+            # (the command is not trivially zero: the pose error and V both move the arm)
+            assert np.linalg.norm(expected) > 1e-3

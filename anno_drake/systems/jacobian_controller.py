@@ -1,9 +1,9 @@
 """JacobianVelocityController: resolved-rate control of the ee (the role "controller").
 
-qdot = J^+ (V_des + K * error), with J the ee Jacobian from the plant, J^+ a damped least-squares
-inverse whose damping rises as the smallest singular value falls (an LU solve where J is provably
-too far from singular to be damped, the SVD elsewhere), and the whole vector scaled down
-together when a joint would exceed its velocity limit.
+qdot = J^+ (V_des + K * error), with J the ee Jacobian (the arm's closed form, or a given
+plant's), J^+ a damped least-squares inverse whose damping rises as the smallest singular value
+falls (an LU solve where J is provably too far from singular to be damped, the SVD elsewhere),
+and the whole vector scaled down together when a joint would exceed its velocity limit.
 """
 
 import math
@@ -16,9 +16,22 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-from anno_drake.arm.kinematics import rotation_rows
+from anno_drake.arm.kinematics import (
+    SHOULDER_HEIGHT,
+    UPPER_ARM_LENGTH,
+    rotation_rows,
+)
+
+# (the closed form's own per-step pieces, on plain floats: the ee rotation's rows and origin from
+# the joints' cosines and sines, and the arm's cosines and sines with its wrist centre)
+from anno_drake.arm.kinematics import _arm_terms as _ArmTerms
+from anno_drake.arm.kinematics import _fk_from_cos_sin as _PoseFromCosSin
 from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
-from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant
+from anno_drake.arm.station import EE_FRAME_NAME
+
+# (plain floats: numpy scalars would make every product a numpy call)
+_SHOULDER_HEIGHT = float(SHOULDER_HEIGHT)
+_UPPER_ARM_LENGTH = float(UPPER_ARM_LENGTH)
 
 # numpy's LU solve itself (LAPACK's gesv), what np.linalg.solve calls after checks that cost
 # more than the solve on a 6 x 6.
@@ -116,10 +129,51 @@ def damped_pseudoinverse_solve(J: np.ndarray, V: np.ndarray,
     return Vt.T @ (gains * (U.T @ V)), sigma_min
 
 
-def scale_to_limits(qdot: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """Scales the whole vector down so that no joint exceeds its limit (direction kept)."""
-    ratio = max(map(truediv, map(abs, qdot.tolist()), limit.tolist()))
+def scale_to_limits(qdot: np.ndarray, limit) -> np.ndarray:
+    """Scales the whole vector down so that no joint exceeds its limit (direction kept).
+
+    Args:
+        qdot: the joint velocities.
+        limit: the per-joint limits (an array, or a list of floats, which is quicker).
+    """
+    if isinstance(limit, np.ndarray):
+        limit = limit.tolist()
+    ratio = max(map(truediv, map(abs, qdot.tolist()), limit))
     return qdot / ratio if ratio > 1.0 else qdot
+
+
+def pose_and_jacobian(q: list) -> tuple[tuple, tuple, list]:
+    """The ee pose and Jacobian of the arm's closed form (`anno_drake.arm.kinematics`), from
+    one set of cosines and sines, on plain floats (what the controller needs at every sample).
+
+    Args:
+        q: six joint positions (rad), a list of floats.
+
+    Returns:
+        (R, p, columns): the rows of R_WE, p_WE, and J's six columns, each `(w; v)` of
+        `anno_drake.arm.kinematics.jacobian` (J = the transpose of `columns`).
+    """
+    cos_sin = [(math.cos(angle), math.sin(angle)) for angle in q]
+    R, p = _PoseFromCosSin(cos_sin)
+    c1, s1, c23, s23, c2, s2, wrist = _ArmTerms(cos_sin[0], cos_sin[1], cos_sin[2])
+    c4, s4 = cos_sin[3]
+    shoulder = (0.0, 0.0, _SHOULDER_HEIGHT)
+    elbow = (_UPPER_ARM_LENGTH * c1 * c2, _UPPER_ARM_LENGTH * s1 * c2,
+             _SHOULDER_HEIGHT + _UPPER_ARM_LENGTH * s2)
+    joints = (  # (axis, a point on it) of joints 1 ... 6
+        ((0.0, 0.0, 1.0), shoulder),
+        ((s1, -c1, 0.0), shoulder),
+        ((s1, -c1, 0.0), elbow),
+        ((c1 * s23, s1 * s23, -c23), wrist),
+        ((c4 * s1 - s4 * c1 * c23, -c4 * c1 - s4 * s1 * c23, -s4 * s23), wrist),
+        ((-R[0][1], -R[1][1], -R[2][1]), p),  # DH z6 is the ee's -y
+    )
+    x, y, z = p
+    columns = []
+    for (zx, zy, zz), (px, py, pz) in joints:
+        rx, ry, rz = x - px, y - py, z - pz
+        columns.append((zx, zy, zz, zy * rz - zz * ry, zz * rx - zx * rz, zx * ry - zy * rx))
+    return R, p, columns
 
 
 class JacobianVelocityController(LeafSystem):
@@ -141,8 +195,9 @@ class JacobianVelocityController(LeafSystem):
         gain: K (1/s), the feedback on the pose error; 0 is the course's open-loop method.
         velocity_limit: per-joint speed limits (rad/s) the command is scaled into.
         config: the sampling period and the damping near singularities.
-        plant: a plant of the arm for the Jacobian (default: a new arm-only plant); the system
-            keeps its own context of it.
+        plant: a plant of the arm whose Jacobian and ee pose the controller uses, in a context
+            of its own (default: none, the arm's closed form, `pose_and_jacobian`, which equals
+            the arm's plant to 1e-15 and takes fewer calls from Python at every sample).
 
     Raises:
         ValueError: naming the argument, for a gain that is not a finite number >= 0, a
@@ -167,10 +222,15 @@ class JacobianVelocityController(LeafSystem):
         if self._velocity_limit.shape != (NUM_JOINTS,) or np.any(self._velocity_limit <= 0):
             raise ValueError(f"velocity_limit must be 6 positive numbers, got {velocity_limit}")
         self._gain = float(gain)
-        self._plant = plant or MakeArmControlPlant()
-        self._plant_context = self._plant.CreateDefaultContext()
-        self._ee_frame = self._plant.GetFrameByName(EE_FRAME_NAME)
-        self._world_frame = self._plant.world_frame()
+        self._plant = plant
+        if plant is not None:
+            self._plant_context = plant.CreateDefaultContext()
+            self._ee_frame = plant.GetFrameByName(EE_FRAME_NAME)
+            self._world_frame = plant.world_frame()
+            self._Kinematics = self._PlantKinematics
+        else:
+            self._Kinematics = self._ClosedFormKinematics
+        self._limit = self._velocity_limit.tolist()
 
         self._V_desired_port = self.DeclareVectorInputPort("V_WE_desired", 6)
         self._X_desired_port = (
@@ -204,46 +264,70 @@ class JacobianVelocityController(LeafSystem):
             pose_desired = None
         return self._Command(q, V_desired, pose_desired)
 
-    def _Command(self, q: np.ndarray, V_desired: np.ndarray, pose_desired) -> np.ndarray:
-        # (runs at every sample: plain floats and numpy's own gufuncs, no wrappers)
+    def _PlantKinematics(self, q: np.ndarray, with_pose: bool):
+        """(R_WE's rows, p_WE, J) from the given plant (R and p None unless `with_pose`)."""
         self._plant.SetPositions(self._plant_context, q)
         J = self._plant.CalcJacobianSpatialVelocity(
             self._plant_context, JacobianWrtVariable.kV, self._ee_frame, self._zero,
             self._world_frame, self._world_frame,
         )
-        V = V_desired
-        if pose_desired is not None:
-            X_WE = self._plant.CalcRelativeTransform(
-                self._plant_context, self._world_frame, self._ee_frame
-            ).GetAsMatrix34().tolist()
+        if not with_pose:
+            return None, None, J
+        X_WE = self._plant.CalcRelativeTransform(
+            self._plant_context, self._world_frame, self._ee_frame
+        ).GetAsMatrix34().tolist()
+        return [row[:3] for row in X_WE], (X_WE[0][3], X_WE[1][3], X_WE[2][3]), J
+
+    @staticmethod
+    def _ClosedFormKinematics(q: np.ndarray, with_pose: bool):
+        """(R_WE's rows, p_WE, J) from the arm's closed form."""
+        R, p, columns = pose_and_jacobian(q.tolist())
+        # (J's transpose, a view: the LU solve reads any layout)
+        return R, p, np.array(columns).T
+
+    def _Command(self, q: np.ndarray, V_desired: np.ndarray, pose_desired) -> np.ndarray:
+        # (runs at every sample: plain floats and numpy's own gufuncs, no wrappers)
+        R, p, J = self._Kinematics(q, pose_desired is not None)
+        # The right-hand side V is written straight into the solve's first column.
+        right = self._right_hand_sides
+        if pose_desired is None:
+            right[:, 0] = V_desired
+        else:
             x, y, z, roll, pitch, yaw = pose_desired.tolist()
             K = self._gain
-            w = _rotation_error([row[:3] for row in X_WE], rotation_rows(roll, pitch, yaw))
-            V = V + (K * w[0], K * w[1], K * w[2],
-                     K * (x - X_WE[0][3]), K * (y - X_WE[1][3]), K * (z - X_WE[2][3]))
-        qdot = self._UndampedSolve(J, V)
+            w = _rotation_error(R, rotation_rows(roll, pitch, yaw))
+            wx, wy, wz, vx, vy, vz = V_desired.tolist()
+            right[:, 0] = (wx + K * w[0], wy + K * w[1], wz + K * w[2],
+                           vx + K * (x - p[0]), vy + K * (y - p[1]), vz + K * (z - p[2]))
+        qdot = self._UndampedSolve(J)
         if qdot is None:
-            qdot, _ = damped_pseudoinverse_solve(J, V, self._config.singular_threshold,
+            qdot, _ = damped_pseudoinverse_solve(J, right[:, 0].copy(),
+                                                 self._config.singular_threshold,
                                                  self._config.max_damping)
-        return scale_to_limits(qdot, self._velocity_limit)
+        return scale_to_limits(qdot, self._limit)
 
-    def _UndampedSolve(self, J: np.ndarray, V: np.ndarray) -> np.ndarray | None:
+    def _UndampedSolve(self, J: np.ndarray, V: np.ndarray | None = None) -> np.ndarray | None:
         """J^-1 V where J is certainly conditioned well enough for no damping, else None.
 
         One LU solve gives J^-1 V and J^-1 together: sigma_min(J) = 1 / |J^-1|_2 >=
         1 / |J^-1|_F, so a Frobenius norm of J^-1 within 1 / singular_threshold means the
         damped least squares has no damping here, and its answer is J^-1 V. (The LU solve
         costs a sixth of the SVD, and rounds as well: tests/test_jacobian_controller.py.)
+
+        Args:
+            J: the Jacobian.
+            V: the right-hand side (default: the one `_Command` wrote into the solve's first
+                column).
         """
         right = self._right_hand_sides
-        right[:, 0] = V
+        if V is not None:
+            right[:, 0] = V
         # (an exactly singular J makes the solve answer NaN, taken below as "use the SVD",
         # without a floating-point warning)
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            solution = _LU_SOLVE(J, right, signature="dd->d")
-            # (|[J^-1 V, J^-1]|_F bounds |J^-1|_F from above: one contiguous dot product)
-            flat = solution.ravel()
-            norm_squared = float(flat @ flat)
+            solution = _LU_SOLVE(J, right)
+            # (|[J^-1 V, J^-1]|_F bounds |J^-1|_F from above)
+            norm_squared = np.vdot(solution, solution)
         if not norm_squared <= self._largest_inverse_norm_squared:
             return None  # (NaN too: an exactly singular J)
         return solution[:, 0]
