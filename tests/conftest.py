@@ -4,9 +4,12 @@ the grouping that keeps the tests of one expensive fixture on one pytest-xdist w
 The nominal runs are the labs' own (`RunLab1()` ... `RunLab4()`, every setting at its default),
 with the servo's demanded torque read at every step on the side: the modules that check the
 labs' figures and the effort-limit test read the same simulation instead of each running it
-again. A test must not change what it is handed (the dicts and logs are shared).
+again. Likewise Lab 3's script and Lab 5's (10 s of it) are run once with every output it
+writes, for the tests of those outputs and the tests that compare another run's figures with
+the script's own. A test must not change what it is handed (the dicts and logs are shared).
 """
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -94,6 +97,41 @@ def lab4_nominal() -> NominalRun:
     from anno_drake.labs import lab4_fixed_point, velocity
 
     return _RunMeasuringTorques(velocity, lab4_fixed_point.RunLab4)
+
+
+@dataclass(frozen=True)
+class ScriptRun:
+    """A lab script of `diagrams/` run in-process with --json, --plots and --record: its exit
+    status, its JSON read back (None if it wrote none), and the folder it wrote into (the JSON
+    `<script>.json`, the plots and the replay `<script>.html`)."""
+
+    status: int
+    data: dict | None
+    folder: Path
+
+
+def _RunScript(tmp_path_factory, name: str, *extra: str) -> ScriptRun:
+    from lab_scripts import LoadScript
+
+    folder = tmp_path_factory.mktemp(name)
+    json_path = folder / f"{name}.json"
+    status = LoadScript(name).main(["--quiet", "--json", str(json_path), "--plots", str(folder),
+                                    "--record", str(folder / f"{name}.html"), *extra])
+    data = json.loads(json_path.read_text()) if json_path.exists() else None
+    return ScriptRun(status, data, folder)
+
+
+@pytest.fixture(scope="session")
+def lab3_script_run(tmp_path_factory) -> ScriptRun:
+    """`diagrams/lab3_trajectory.py`, every setting at its default."""
+    return _RunScript(tmp_path_factory, "lab3_trajectory")
+
+
+@pytest.fixture(scope="session")
+def lab5_script_run(tmp_path_factory) -> ScriptRun:
+    """`diagrams/lab5_bell.py --duration 10`: 10 s of the 100, the approach and the first
+    strike, which is all that the tests reading it need (the 100 s run is test_lab5.py's)."""
+    return _RunScript(tmp_path_factory, "lab5_bell", "--duration", "10")
 
 
 # --- grouping for pytest-xdist -----------------------------------------------------------------

@@ -21,18 +21,9 @@ def _run_json(script, tmp_path, *arguments):
     return json.loads(out.read_text())
 
 
-@pytest.mark.parametrize("script, role, spec, extra", [
-    ("lab3_trajectory.py", "trajectory",
-     "anno_drake.systems.quintic_source:QuinticTrajectorySource", []),
-    # Shortened to 10 s (one strike): identical figures show the same system ran.
-    ("lab5_bell.py", "bell_ringer", "anno_drake.bell.ringer:MakeBellRinger",
-     ["--duration", "10"]),
-    # Lab 1 with its settling cut to 1.5 s: the figures, not the accuracy, are compared.
-    ("lab1_kinematics.py", "ik", "anno_drake.systems.ik:IkSystem", ["--settle-time", "1.5"]),
-])
-def test_built_in_through_use_gives_identical_figures(tmp_path, script, role, spec, extra):
-    default = _run_json(script, tmp_path, *extra)
-    replaced = _run_json(script, tmp_path, "--use", f"{role}={spec}", *extra)
+def _check_identical(default: dict, replaced: dict) -> None:
+    """`replaced` (a run through --use) against `default` (the script's own, left unchanged)."""
+    default, replaced = dict(default), dict(replaced)
     default.pop("planning_time", None)
     replaced.pop("planning_time", None)
     # The report names what ran: the built-in by name, the same system through --use as the
@@ -45,10 +36,39 @@ def test_built_in_through_use_gives_identical_figures(tmp_path, script, role, sp
     assert replaced == default
 
 
-def test_the_python_state_machine_alone_rings_the_same(tmp_path):
+def test_built_in_ik_through_use_gives_identical_figures(tmp_path):
+    # Lab 1 with its settling cut to 1.5 s: the figures, not the accuracy, are compared.
+    extra = ["--settle-time", "1.5"]
+    default = _run_json("lab1_kinematics.py", tmp_path, *extra)
+    replaced = _run_json("lab1_kinematics.py", tmp_path, "--use",
+                         "ik=anno_drake.systems.ik:IkSystem", *extra)
+    _check_identical(default, replaced)
+
+
+def test_built_in_trajectory_through_use_gives_identical_figures(tmp_path, lab3_script_run):
+    # Against the script's default run (conftest.py, which also wrote its plots and replay:
+    # what is drawn must not change the figures).
+    assert lab3_script_run.status == 0
+    replaced = _run_json("lab3_trajectory.py", tmp_path, "--use",
+                         "trajectory=anno_drake.systems.quintic_source:QuinticTrajectorySource")
+    _check_identical(lab3_script_run.data, replaced)
+
+
+def test_built_in_bell_ringer_through_use_gives_identical_figures(tmp_path, lab5_script_run):
+    # 10 s of Lab 5 (one strike), against the script's default run of the same 10 s
+    # (conftest.py): identical figures show the same system ran.
+    assert lab5_script_run.status == 0
+    replaced = _run_json("lab5_bell.py", tmp_path, "--duration", "10", "--use",
+                         "bell_ringer=anno_drake.bell.ringer:MakeBellRinger")
+    _check_identical(lab5_script_run.data, replaced)
+
+
+def test_the_python_state_machine_alone_rings_the_same(tmp_path, lab5_script_run):
     # The BellRinger LeafSystem alone computes its command in Python at every step; the
-    # built-in passes the same command through C++ while on schedule. Shortened to 10 s.
-    default = _run_json("lab5_bell.py", tmp_path, "--duration", "10")
+    # built-in passes the same command through C++ while on schedule. Shortened to 10 s, as is
+    # the script's default run it is compared with (conftest.py).
+    assert lab5_script_run.status == 0
+    default = lab5_script_run.data
     alone = _run_json("lab5_bell.py", tmp_path, "--duration", "10",
                       "--use", "bell_ringer=anno_drake.bell.ringer:BellRinger")
     assert alone["strikes"] == default["strikes"] == 1

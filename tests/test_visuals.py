@@ -270,17 +270,21 @@ def test_lab1_outputs(lab1_outputs):
     assert "meshcat" in html.lower()
 
 
-def _run_script(name: str, folder: Path, extra=()) -> tuple[dict, Path]:
-    module = _script(name)
-    argv = ["--quiet", "--json", str(folder / f"{name}.json"), "--plots", str(folder),
-            "--record", str(folder / f"{name}.html"), *extra]
-    assert module.main(argv) == 0
-    data = json.loads((folder / f"{name}.json").read_text())
+def _check_script_outputs(name: str, status: int, data: dict, folder: Path) -> None:
+    assert status == 0
     # The velocity labs' shared main adds what the safety stop saw to every lab's own keys.
     velocity_lab = name in ("lab2_velocity", "lab4_fixed_point")
     shared = {"events", "safety_stopped"} if velocity_lab else set()
-    assert set(data) == set(module.JSON_KEYS) | shared
+    assert set(data) == set(_script(name).JSON_KEYS) | shared
     assert (folder / f"{name}.html").stat().st_size > 100_000
+
+
+def _run_script(name: str, folder: Path, extra=()) -> tuple[dict, Path]:
+    argv = ["--quiet", "--json", str(folder / f"{name}.json"), "--plots", str(folder),
+            "--record", str(folder / f"{name}.html"), *extra]
+    status = _script(name).main(argv)
+    data = json.loads((folder / f"{name}.json").read_text()) if status == 0 else None
+    _check_script_outputs(name, status, data, folder)
     return data, folder
 
 
@@ -328,8 +332,11 @@ def test_lab4_script(tmp_path):
         _check_png(folder / f"{name}.png")
 
 
-def test_lab3_script(tmp_path):
-    data, folder = _run_script("lab3_trajectory", tmp_path)
+def test_lab3_script(lab3_script_run):
+    # The script's default run with every output (conftest.py, shared with
+    # test_lab_scripts_use.py).
+    data, folder = lab3_script_run.data, lab3_script_run.folder
+    _check_script_outputs("lab3_trajectory", lab3_script_run.status, data, folder)
     assert len(data["waypoints"]) == 3
     assert all(set(entry) >= {"target", "reached", "error", "speed"}
                for entry in data["waypoints"])
@@ -337,10 +344,11 @@ def test_lab3_script(tmp_path):
         _check_png(folder / f"{name}.png")
 
 
-def test_lab5_script(tmp_path):
-    # 10 s instead of 100: one strike is enough to draw every plot; the 100 s run is checked
-    # in test_lab5.py.
-    data, folder = _run_script("lab5_bell", tmp_path, ["--duration", "10"])
+def test_lab5_script(lab5_script_run):
+    # 10 s instead of 100 (conftest.py, shared with test_lab_scripts_use.py and test_sweep.py):
+    # one strike is enough to draw every plot; the 100 s run is checked in test_lab5.py.
+    data, folder = lab5_script_run.data, lab5_script_run.folder
+    _check_script_outputs("lab5_bell", lab5_script_run.status, data, folder)
     assert data["strikes"] == 1 and data["duration"] == 10.0
     for name in ("lab5_joints", "lab5_ee_path", "lab5_errors", "lab5_clearance",
                  "lab5_strikes"):
