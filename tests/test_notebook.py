@@ -1,12 +1,13 @@
 """The Lab 2 workbook runs from top to bottom, headless, and reports its controller truthfully.
 
 `notebooks/lab2_your_controller.ipynb` is executed in a fresh kernel as a student would run
-it (nbclient, the same cells in order, Meshcat started if it can be); then the controller cell
-the student edits (tagged `student-controller`) is run again here, directly through the lab's
-diagram, and the stop error the notebook printed is checked against that run's, computed here
-from its logged joints.
+it (nbclient, the same cells in order, Meshcat started if it can be), with one cell added at
+the end that prints what the run logged: which controller ran and the joints at the end. The
+stop error the notebook printed is checked against the one computed here from those joints,
+by Drake's plant and by the numpy FK.
 """
 
+import json
 import math
 import re
 from pathlib import Path
@@ -19,8 +20,7 @@ nbclient = pytest.importorskip("nbclient")
 
 from anno_drake.arm.kinematics import fk  # noqa: E402
 from anno_drake.arm.station import EE_FRAME_NAME, MakeArmControlPlant  # noqa: E402
-from anno_drake.labs.lab2_velocity import HOME, SETTLE_TIME, MakeLab2Diagram  # noqa: E402
-from anno_drake.labs.velocity import SimulateVelocityLab  # noqa: E402
+from anno_drake.labs.lab2_velocity import HOME  # noqa: E402
 
 NOTEBOOK = Path(__file__).resolve().parent.parent / "notebooks" / "lab2_your_controller.ipynb"
 # Lab 2's line: 0.15 m along (1, 0, -1)/sqrt(2) from the ee at home.
@@ -38,9 +38,20 @@ def _Printed(cell) -> str:
                    if output.output_type == "stream" and output.name == "stdout")
 
 
+# The cell added at the end: the notebook's own run, read from its results and logs (the
+# controller's label and the last logged joints, as JSON, whose floats read back exactly).
+READBACK = """\
+import json
+print(json.dumps({"label": results["controller_label"],
+                  "q_end": [float(value) for value in results["run"].q[-1]]}))
+"""
+
+
 @pytest.fixture(scope="module")
 def executed():
     notebook = nbformat.read(NOTEBOOK, as_version=4)
+    notebook.cells.append(nbformat.v4.new_code_cell(READBACK,
+                                                    metadata={"tags": ["test-readback"]}))
     client = nbclient.NotebookClient(notebook, timeout=300, kernel_name="python3",
                                      resources={"metadata": {"path": str(NOTEBOOK.parent)}})
     client.execute()
@@ -53,13 +64,11 @@ def test_the_notebook_prints_its_controllers_stop_error(executed):
     assert match, text
     printed = float(match.group(1))
 
-    # The student's cell, run directly: one closed-loop run of the lab's diagram.
-    namespace = {}
-    exec(compile(_Cell(executed, "student-controller").source, "student-controller", "exec"),
-         namespace)
-    lab = MakeLab2Diagram(controller=namespace["MyController"]())
-    run = SimulateVelocityLab(lab, HOME, lab.reference.end_time + SETTLE_TIME)
-    q_end = run.q[-1]
+    logged = json.loads(_Printed(_Cell(executed, "test-readback")))
+    # A replacement ran in the controller's place, not the built-in (the stop below tells
+    # the two apart too).
+    assert logged["label"] == "your controller"
+    q_end = np.array(logged["q_end"])
     # Where the ee stopped, by Drake's plant at the last logged joints, and where it must stop.
     plant = MakeArmControlPlant()
     context = plant.CreateDefaultContext()
@@ -72,8 +81,10 @@ def test_the_notebook_prints_its_controllers_stop_error(executed):
     expected = float(np.linalg.norm(fk(q_end)[:3, 3] - exact_stop))
 
     assert printed == pytest.approx(expected, rel=1e-9)
-    # The example pulls the ee back onto the line: its stop is within nanometres.
-    assert expected < 1e-7
+    # The example pulls the ee back onto the line: its stop is within nanometres (measured
+    # 2.7e-9 m), where the built-in controller's is 2.35e-11 m (test_lab2.py) and the open
+    # loop's 1.2e-5 m.
+    assert 1e-9 < expected < 1e-8
     # The lab's table, printed above it, shows the same figure.
     assert text.startswith("Lab 2") and f"{expected:.2e}" in text
 
