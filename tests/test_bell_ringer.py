@@ -1,4 +1,5 @@
-"""BellRinger on hand-made inputs, and CollisionMonitor against the planner's own geometry."""
+"""BellRinger on hand-made inputs, and the collision monitors against the planner's own
+geometry."""
 
 import numpy as np
 import pytest
@@ -7,7 +8,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.trajectories import BsplineTrajectory
 
 from anno_drake.arm.kinematics import fk
-from anno_drake.bell.monitor import CollisionMonitor, CollisionMonitorConfig
+from anno_drake.bell.monitor import (
+    CollisionMonitor,
+    CollisionMonitorConfig,
+    LoggedCollisionMonitor,
+)
 from anno_drake.bell.planner import BellPlan, Segment
 from anno_drake.bell.ringer import BellRinger, BellRingerConfig, MakeBellRinger, Mode
 
@@ -175,6 +180,8 @@ def test_collision_monitor_on_a_query_only_copy_measures_the_same():
     low_b = ik_nearest(pose_to_transform([*scenario.waypoint_b[:2], 0.02, 1.57, 0.0, 0.0]),
                        targets["B"])
     poses = [targets["B"], 0.5 * (targets["B"] + targets["bell"]), targets["bell"], low_b]
+    # Each twice: the copy's monitors need not measure a pose again that they proved clear.
+    poses = [q for q in poses for _ in range(2)]
     ids = []
     station = MakeArmStation(StationConfig(interface="velocity"),
                              add_scene=lambda plant, parser: ids.append(
@@ -184,21 +191,27 @@ def test_collision_monitor_on_a_query_only_copy_measures_the_same():
     config = CollisionMonitorConfig(max_distance=0.05, period=0.01)
     on_scene_graph = CollisionMonitor(ids[0], config)
     on_copy = CollisionMonitor(geometry.obstacle_id, config, geometry=geometry)
+    # (and the one Lab 5 runs: the copy's samples logged, measured when the record is read)
+    logged = LoggedCollisionMonitor(geometry, config)
     assert on_copy.HasInputPort("arm_state") and not on_copy.HasInputPort("query_object")
-    contexts = [on_scene_graph.CreateDefaultContext(), on_copy.CreateDefaultContext()]
-    simulators = [Simulator(on_scene_graph, contexts[0]), Simulator(on_copy, contexts[1])]
+    monitors = [on_scene_graph, on_copy, logged]
+    contexts = [monitor.CreateDefaultContext() for monitor in monitors]
+    simulators = [Simulator(monitor, context) for monitor, context in zip(monitors, contexts)]
     for sample, q in enumerate(poses):
         SetArmPositions(station, station_context, q)
         on_scene_graph.GetInputPort("query_object").FixValue(
             contexts[0], station.GetOutputPort("query_object").Eval(station_context))
-        on_copy.GetInputPort("arm_state").FixValue(contexts[1],
-                                                   np.concatenate([q, np.zeros(6)]))
+        for monitor, context in zip(monitors[1:], contexts[1:]):
+            monitor.GetInputPort("arm_state").FixValue(context, np.concatenate([q, np.zeros(6)]))
         for simulator in simulators:
             simulator.AdvanceTo((sample + 0.5) * config.period)
-    expected, measured = (on_scene_graph.Status(contexts[0]), on_copy.Status(contexts[1]))
+    expected, measured, measured_after = (
+        monitor.Status(context) for monitor, context in zip(monitors, contexts))
     assert measured.samples == expected.samples == len(poses)
     assert expected.min_clearance < 0 < expected.min_table_clearance < 0.05
+    assert len(expected.penetrations) > 1 and expected.collided_pairs
     assert measured == expected
+    assert measured_after == expected
 
 
 def test_lab5_plant_keeps_its_contact_geometry_and_the_copy_has_the_same():
@@ -341,3 +354,26 @@ def test_bad_monitor_settings_are_one_line_errors(field, value, message):
     with pytest.raises(ValueError, match=r"^geometry must be a Lab5Geometry \(anno_drake\.bell\."
                                          r"scene\), got str$"):
         CollisionMonitor(None, CollisionMonitorConfig(), geometry="scene")
+
+
+def test_the_quick_plan_check_says_within_only_where_the_plan_is(default_swing):
+    # The ringer's resync check asks the plan's cubics in plain floats first
+    # (`SegmentCommand.FollowedWithin`); where they say "within" the segment's own positions do
+    # too, and they say it wherever the segment's lag is under the tolerance by their rounding.
+    from anno_drake.bell.ringer_command import SegmentCommand
+
+    _, swing = default_swing
+    command = SegmentCommand(swing, 0.002, 20.0)
+    assert command.is_piecewise_cubic
+    rng = np.random.default_rng(5)
+    tolerance, said = 0.05, {True: 0, False: 0}
+    for t in rng.uniform(0.0, swing.duration, 200):
+        planned = swing.value(t)
+        for size in (0.01, 0.049, 0.0501, 0.2):
+            q = planned + rng.uniform(-size, size, 6)
+            within = command.FollowedWithin(t, q.tolist(), tolerance)
+            lag = np.abs(planned - q).max()
+            assert lag <= tolerance if within else lag > tolerance - 1e-9
+            said[within] += 1
+    assert min(said.values()) > 100
+    assert not command.FollowedWithin(swing.duration + 0.01, swing.value(swing.duration), 1.0)

@@ -232,3 +232,33 @@ def test_the_safety_stop_with_its_memo_answers_as_one_without():
         answers.append(answer)
     assert answers[0] is None and answers[-1] is not None  # clear at B, stopped in the bottle
     assert measurements < 0.9 * len(answers)  # (mostly near the bottle: measured)
+
+
+@pytest.mark.parametrize("jump, measured_again", [(0.02, False), (0.2, True)])
+def test_a_measurement_out_of_line_with_the_one_before_certifies_nothing(copy, jump,
+                                                                         measured_again):
+    # The measured distances stand in for SceneGraph's: 8 cm at q0; at q1, 4 cm of motion
+    # further, 8 cm + `jump`. A jump the motion allows certifies q1 (the same pose again is
+    # not measured); one it does not (SceneGraph slipping) certifies nothing.
+    from anno_drake.bell.monitor import _Meter, _MonitorRecord
+
+    geometry, _, _, bound = copy
+    meter = _Meter(geometry.obstacle_id, 0.05, geometry)
+    values, calls = [(0.08, 0.08), (0.08 + jump, 0.08)], []
+
+    def measure(record, query, now, query_range):
+        obstacle, table = values[len(calls)] if len(calls) < len(values) else values[-1]
+        calls.append(now)
+        record.min_clearance = min(record.min_clearance, obstacle, 0.05)
+        record.min_table_clearance = min(record.min_table_clearance, table, 0.05)
+        return obstacle, table
+
+    meter.Measure = measure
+    record = _MonitorRecord()
+    q0 = [0.0, -1.0, 0.5, 0.0, 1.0, 0.0]
+    q1 = [0.04 / bound.reaches[0], *q0[1:]]
+    assert bound.Moved(q1, q0) == pytest.approx(0.04)
+    for now, q in ((0.0, q0), (0.01, q0), (0.02, q1), (0.03, q1)):
+        meter.SampleCopy(record, now, q)
+    assert record.samples == 4
+    assert calls == ([0.0, 0.02, 0.03] if measured_again else [0.0, 0.02])

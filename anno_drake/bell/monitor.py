@@ -116,9 +116,11 @@ class _MonitorRecord:
     samples: int = 0
     # Per pair of labels: [first time, deepest penetration, samples].
     collided: dict = field(default_factory=dict)
-    # On a copy: the pose last measured, and how far (m, `MotionBound.Moved`) the arm may move
-    # from it before a distance could come down to the least recorded, or to contact.
+    # On a copy: the pose last measured, its least distances to the obstacle and to the table
+    # (up to the certifying range), and how far (m, `MotionBound.Moved`) the arm may move from
+    # it before a distance could come down to the least recorded, or to contact.
     measured_q: list | None = None
+    measured: tuple = (0.0, 0.0)
     certified: float = -math.inf
 
 
@@ -257,6 +259,16 @@ class MotionBound:
         return sum(map(operator.mul, self.reaches, map(abs, map(operator.sub, q, q0))))
 
 
+def DistancesConsistent(distances: tuple, before: tuple, moved: float) -> bool:
+    """Whether least distances measured at two poses differ by no more than the motion between
+    them allows (`moved`, from `MotionBound.Moved`), with the slack. A measurement that does not
+    is not certified from: SceneGraph's iterative distance can slip by centimetres at a rare
+    pose (tests/test_monitor_bound.py), and a distance measured too large would otherwise
+    certify the poses after it."""
+    allowed = moved + DISTANCE_SLACK
+    return all(abs(now - then) <= allowed for now, then in zip(distances, before))
+
+
 def _CheckSettings(config, geometry) -> None:
     if not isinstance(config, CollisionMonitorConfig):
         raise ValueError(f"config must be a CollisionMonitorConfig, got {type(config).__name__}")
@@ -283,7 +295,9 @@ class _Meter:
     `CERTIFYING_RANGE` beyond the range, and while the joints have moved so little since
     (`MotionBound`) that every distance is still provably at least the least one recorded, and
     positive, the sample only counts. The record is the one every sample measured would give,
-    to the bit (tests/test_monitor_bound.py).
+    to the bit (tests/test_monitor_bound.py), as long as SceneGraph's distances are right to the
+    slack; a measurement that disagrees with the one before by more than the motion allows is
+    not certified from (`DistancesConsistent`).
     """
 
     def __init__(self, obstacle_id: GeometryId, max_distance: float, geometry=None):
@@ -309,9 +323,13 @@ class _Meter:
         obstacle, table = self.Measure(record, query_port.Eval(plant_context), now,
                                        self._certifying_range)
         # (the record changes only here, so neither does how far the arm may go)
-        record.measured_q = q
-        record.certified = min(obstacle - max(record.min_clearance, 0.0),
-                               table - max(record.min_table_clearance, 0.0)) - DISTANCE_SLACK
+        if record.measured_q is None or DistancesConsistent(
+                (obstacle, table), record.measured, self._bound.Moved(q, record.measured_q)):
+            record.certified = min(obstacle - max(record.min_clearance, 0.0),
+                                   table - max(record.min_table_clearance, 0.0)) - DISTANCE_SLACK
+        else:
+            record.certified = -math.inf
+        record.measured_q, record.measured = q, (obstacle, table)
 
     def Measure(self, record: _MonitorRecord, query: QueryObject, now: float,
                 query_range: float) -> tuple[float, float]:

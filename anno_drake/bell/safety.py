@@ -56,6 +56,7 @@ from anno_drake.bell.monitor import (
     CERTIFYING_RANGE,
     DISTANCE_SLACK,
     ArmFirst,
+    DistancesConsistent,
     GeometryLabel,
     MotionBound,
 )
@@ -234,8 +235,9 @@ class SafetySupervisor(LeafSystem):
             self._bound = MotionBound(geometry.plant,
                                       query_port.Eval(geometry.plant_context).inspector())
             self._certifying_range = self._margin + CERTIFYING_RANGE
-            # The last predicted pose measured and its least clearance (up to the certifying
-            # range): a pure function of the pose, so it holds for every context.
+            # The last predicted pose measured, how far from it the arm is certain to keep the
+            # margin, and its least clearance (up to the certifying range): functions of the
+            # pose alone, so they hold for every context.
             self._measured = None
         self._threshold = float(config.fault_velocity_threshold)
         self._state_port = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
@@ -331,8 +333,13 @@ class SafetySupervisor(LeafSystem):
             # (the distance first: a pair's ids cost Python more)
             if pair.distance < least and not (pair.id_A in base_ids or pair.id_B in base_ids):
                 closest, least = pair, pair.distance  # (the base does not move: not counted)
-        # (how far the arm may move from here and still be certain to keep the margin)
-        self._measured = (predicted, least - self._margin - DISTANCE_SLACK)
+        # How far the arm may move from here and still be certain to keep the margin; nothing
+        # where this least clearance disagrees with the last one by more than the motion allows
+        # (SceneGraph's iterative distance can slip, see `anno_drake.bell.monitor`).
+        certain = measured is None or DistancesConsistent(
+            (least,), (measured[2],), self._bound.Moved(predicted, measured[0]))
+        self._measured = (predicted,
+                          least - self._margin - DISTANCE_SLACK if certain else -math.inf, least)
         if least >= self._margin:
             return None
         inspector = query.inspector()
