@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from anno_drake.sweep import engine
-from anno_drake.sweep.case import REPOSITORY_ROOT, CasePath, SweepCase
+from anno_drake.sweep.case import CasePath, SweepCase
 from anno_drake.sweep.engine import RunSweep, SweepError
 from anno_drake.sweep.summary import CsvText
 
@@ -36,20 +36,19 @@ def _Record(out_dir: Path, result) -> dict:
     return json.loads(CasePath(out_dir, result.case_id).read_text())
 
 
-def test_three_cases_on_the_embedded_cluster_give_the_labs_own_figures(tmp_path):
-    # The lab run directly, as a user would, beside the sweep.
-    direct_json = tmp_path / "direct.json"
-    direct = subprocess.Popen(
-        [sys.executable, "diagrams/lab5_bell.py", "--quiet", "--json", str(direct_json),
-         "--scenario-text", LAB5_SHORT[0]], cwd=REPOSITORY_ROOT)
+def test_three_cases_on_the_embedded_cluster_give_the_labs_own_figures(tmp_path,
+                                                                        lab5_script_run):
+    # The lab's script run directly, in this process: its 10 s with --duration 10 (conftest.py,
+    # shared with test_visuals.py), the same scenario as the case's --scenario-text.
+    assert lab5_script_run.status == 0
+    expected = lab5_script_run.data
+    assert expected["duration"] == 10.0
     cases = [SweepCase("lab5", scenario_text=LAB5_SHORT, label="lab5 10 s"),
              SweepCase("lab1", scenario_text=["{plant_config: {time_stp: 0.001}}"],
                        label="typo"),
              SweepCase("lab1", use=_Faulty("Raises"), label="raises")]
     out_dir = tmp_path / "sweep"
     results = RunSweep(cases, out_dir, workers=2, time_limit_s=300, progress=False)
-    assert direct.wait(timeout=300) == 0
-    expected = json.loads(direct_json.read_text())
 
     assert [result.case for result in results] == cases
     lab5, typo, raises = results
