@@ -1,6 +1,6 @@
-"""The Lab 5 obstacle watch (`CollisionMonitor`) and what it reports, and the bound on how far
-the arm's collision geometry moves with its joints that lets it skip what cannot matter
-(`MotionBound`)."""
+"""The Lab 5 obstacle watch (`CollisionMonitor`, and `LoggedCollisionMonitor`, which Lab 5 runs)
+and what it reports, and the bound on how far the arm's collision geometry moves with its joints
+that lets it, and the safety stop, skip what cannot matter (`MotionBound`)."""
 
 import math
 import operator
@@ -30,9 +30,10 @@ DEFAULT_MONITOR_PERIOD = 0.01
 DEFAULT_MONITOR_RANGE = 0.05
 # The arm's links as `CollidedPair` names them.
 _ARM_LINK_LABELS = frozenset({"base"} | {f"link{i}" for i in range(1, 7)})
-# On a query-only copy the monitor asks SceneGraph for distances this much (m) beyond its range,
-# so that one query also shows how far the arm may move before a pair could matter (further
-# would certify a few more samples, but each pair found costs Python a few microseconds).
+# On a query-only copy the monitor asks SceneGraph for distances this much (m) beyond its range
+# (the safety stop beyond its margin), so that one query also shows how far the arm may move
+# before a pair could matter (further would certify a few more samples, but each pair found
+# costs Python a few microseconds).
 CERTIFYING_RANGE = 0.03
 # SceneGraph's distance between a box and a cylinder comes from an iterative solver and is
 # exact only to some 5e-5 m (tests/test_monitor_bound.py); a sample is skipped only with this
