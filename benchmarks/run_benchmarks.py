@@ -10,8 +10,9 @@ bench_sweep.py, bench_velocity.py) in one run, as `make bench` runs them: one ta
      "sweep": {"cases", "wall_s_1_worker", "wall_s_2_workers", "speedup",
      "overhead_per_case_s"}, "lab5_process_s", "lab5_process_cpu_s", "lab5_import_s",
      "lab5_shares": {"sim_s", "sim_cpu_s", "rtf_cpu", "shares": {"safety_stop",
-     "ringer_state_machine", "ee_pose_sensor", "drake"}, "monitor_after_run_cpu_s"}, "velocity_labs": {"lab2": {"sim_s",
-     "wall_s", "cpu_s", "rtf", "cpu_rtf"}, "lab4": {...}, "station_cpu_rtf"},
+     "ringer_state_machine", "ee_pose_sensor", "drake"}, "monitor_after_run_cpu_s"},
+     "velocity_labs": {"lab2": {"sim_s", "wall_s", "cpu_s", "rtf", "cpu_rtf"}, "lab4": {...},
+     "station_cpu_rtf"},
      "velocity_harness": {"direct_us", "in_lab_us", "harness_us", "built_in_us"}}
 
 (microseconds, milliseconds and seconds as the names say; successes as fractions;

@@ -754,7 +754,22 @@ def jacobian(q) -> np.ndarray:
         in the base frame: angular velocity, then the linear velocity of the ee origin (Drake's
         order).
     """
-    cos_sin = [(math.cos(v), math.sin(v)) for v in _as_vector(q, "q")]
+    _, _, columns = pose_and_jacobian([float(angle) for angle in _as_vector(q, "q")])
+    return np.array(columns).T
+
+
+def pose_and_jacobian(q: list) -> tuple[tuple, tuple, list]:
+    """The ee pose and the Jacobian's columns from one set of cosines and sines, on plain
+    floats: what a controller needs at every sample, without numpy's per-call cost.
+
+    Args:
+        q: six joint positions (rad), a list of Python floats (not checked).
+
+    Returns:
+        (R, p, columns): the rows of R_WE, p_WE, and the Jacobian's six columns, each `(w; v)`
+        as in `jacobian` (J is the transpose of `columns`).
+    """
+    cos_sin = [(math.cos(angle), math.sin(angle)) for angle in q]
     R, p = _fk_from_cos_sin(cos_sin)
     c1, s1, c23, s23, c2, s2, wrist = _arm_terms(cos_sin[0], cos_sin[1], cos_sin[2])
     c4, s4 = cos_sin[3]
@@ -768,11 +783,12 @@ def jacobian(q) -> np.ndarray:
         ((c4 * s1 - s4 * c1 * c23, -c4 * c1 - s4 * s1 * c23, -s4 * s23), wrist),
         ((-R[0][1], -R[1][1], -R[2][1]), p),  # DH z6 is the ee's -y
     )
-    J = np.empty((6, NUM_JOINTS))
-    for i, ((zx, zy, zz), (px, py, pz)) in enumerate(joints):
-        rx, ry, rz = p[0] - px, p[1] - py, p[2] - pz
-        J[:, i] = (zx, zy, zz, zy * rz - zz * ry, zz * rx - zx * rz, zx * ry - zy * rx)
-    return J
+    x, y, z = p
+    columns = []
+    for (zx, zy, zz), (px, py, pz) in joints:
+        rx, ry, rz = x - px, y - py, z - pz
+        columns.append((zx, zy, zz, zy * rz - zz * ry, zz * rx - zx * rz, zx * ry - zy * rx))
+    return R, p, columns
 
 
 # ---------------------------------------------------------------------------------------------

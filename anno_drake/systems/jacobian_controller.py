@@ -16,22 +16,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-from anno_drake.arm.kinematics import (
-    SHOULDER_HEIGHT,
-    UPPER_ARM_LENGTH,
-    rotation_rows,
-)
-
-# (the closed form's own per-step pieces, on plain floats: the ee rotation's rows and origin from
-# the joints' cosines and sines, and the arm's cosines and sines with its wrist centre)
-from anno_drake.arm.kinematics import _arm_terms as _ArmTerms
-from anno_drake.arm.kinematics import _fk_from_cos_sin as _PoseFromCosSin
+from anno_drake.arm.kinematics import pose_and_jacobian, rotation_rows
 from anno_drake.arm.limits import HARDWARE_VELOCITY_LIMIT, NUM_JOINTS
 from anno_drake.arm.station import EE_FRAME_NAME
-
-# (plain floats: numpy scalars would make every product a numpy call)
-_SHOULDER_HEIGHT = float(SHOULDER_HEIGHT)
-_UPPER_ARM_LENGTH = float(UPPER_ARM_LENGTH)
 
 # numpy's LU solve itself (LAPACK's gesv), what np.linalg.solve calls after checks that cost
 # more than the solve on a 6 x 6.
@@ -140,40 +127,6 @@ def scale_to_limits(qdot: np.ndarray, limit) -> np.ndarray:
         limit = limit.tolist()
     ratio = max(map(truediv, map(abs, qdot.tolist()), limit))
     return qdot / ratio if ratio > 1.0 else qdot
-
-
-def pose_and_jacobian(q: list) -> tuple[tuple, tuple, list]:
-    """The ee pose and Jacobian of the arm's closed form (`anno_drake.arm.kinematics`), from
-    one set of cosines and sines, on plain floats (what the controller needs at every sample).
-
-    Args:
-        q: six joint positions (rad), a list of floats.
-
-    Returns:
-        (R, p, columns): the rows of R_WE, p_WE, and J's six columns, each `(w; v)` of
-        `anno_drake.arm.kinematics.jacobian` (J = the transpose of `columns`).
-    """
-    cos_sin = [(math.cos(angle), math.sin(angle)) for angle in q]
-    R, p = _PoseFromCosSin(cos_sin)
-    c1, s1, c23, s23, c2, s2, wrist = _ArmTerms(cos_sin[0], cos_sin[1], cos_sin[2])
-    c4, s4 = cos_sin[3]
-    shoulder = (0.0, 0.0, _SHOULDER_HEIGHT)
-    elbow = (_UPPER_ARM_LENGTH * c1 * c2, _UPPER_ARM_LENGTH * s1 * c2,
-             _SHOULDER_HEIGHT + _UPPER_ARM_LENGTH * s2)
-    joints = (  # (axis, a point on it) of joints 1 ... 6
-        ((0.0, 0.0, 1.0), shoulder),
-        ((s1, -c1, 0.0), shoulder),
-        ((s1, -c1, 0.0), elbow),
-        ((c1 * s23, s1 * s23, -c23), wrist),
-        ((c4 * s1 - s4 * c1 * c23, -c4 * c1 - s4 * s1 * c23, -s4 * s23), wrist),
-        ((-R[0][1], -R[1][1], -R[2][1]), p),  # DH z6 is the ee's -y
-    )
-    x, y, z = p
-    columns = []
-    for (zx, zy, zz), (px, py, pz) in joints:
-        rx, ry, rz = x - px, y - py, z - pz
-        columns.append((zx, zy, zz, zy * rz - zz * ry, zz * rx - zx * rz, zx * ry - zy * rx))
-    return R, p, columns
 
 
 class JacobianVelocityController(LeafSystem):
