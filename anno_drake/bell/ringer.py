@@ -38,6 +38,10 @@ DEFAULT_COMMAND_HOLD = 1e-3
 DEFAULT_RESYNC_THRESHOLD = 0.05
 # Where on the segment the arm is: the planned positions sampled this many times, then refined.
 _RESYNC_SAMPLES = 64
+# What an update returns, made once: most updates change nothing, and a new EventStatus per
+# update is one more call into Drake.
+_DID_NOTHING = EventStatus.DidNothing()
+_SUCCEEDED = EventStatus.Succeeded()
 
 
 @dataclass(frozen=True)
@@ -211,6 +215,10 @@ class BellRinger(LeafSystem):
         self._end_time = _CheckNumber("end_time", end_time, positive=False)
         self._command = PlannedCommand(
             plan, _CheckNumber("command_hold", command_hold, positive=True), self._gain)
+        # The quick resync check's tolerance, under the threshold by far more than its
+        # rounding (where it says "within", the exact lag is too); None: never re-timed.
+        self._on_plan_tolerance = (None if math.isinf(config.resync_threshold)
+                                   else config.resync_threshold - 1e-9)
         self._ee_pose_port = self.DeclareVectorInputPort("ee_pose", 6)
         self._state_port = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
         self._status_index = self.DeclareAbstractState(AbstractValue.Make(RingerStatus()))
@@ -255,11 +263,11 @@ class BellRinger(LeafSystem):
         return context.get_abstract_state(self._status_index).get_value()
 
     def _Update(self, context: Context, state: State):
-        status = self.Status(context)
+        # (plain floats, as few calls into Drake as can be, and the distances only where the
+        # mode needs them: this runs every period, nearly always to change nothing)
+        status = context.get_abstract_state(self._status_index).get_value()
         now = context.get_time()
-        # (plain floats, and the distances only where the mode needs them: this runs every
-        # period)
-        p = self._ee_pose_port.Eval(context).tolist()[:3]
+        p = self._ee_pose_port.Eval(context).tolist()  # (_distance reads the position)
         mode, segment, segment_start = status.mode, status.segment, status.segment_start
         armed = status.armed or _distance(p, self._b) <= self._tolerance
         strikes, on_schedule, resyncs = status.strikes, status.on_schedule, status.resyncs
@@ -271,9 +279,15 @@ class BellRinger(LeafSystem):
             elif mode == Mode.STRIKE and distance_to_bell < strikes[-1][1]:
                 # Within tolerance (the strike's distance is): a closer approach to this strike.
                 strikes = (*strikes[:-1], (strikes[-1][0], distance_to_bell))
-        duration = self._segment(segment).duration
-        if (mode != Mode.DONE and now - segment_start < duration
-                and not self._OnPlan(segment, now - segment_start, context)):
+        command = self._command.Segment(segment)
+        duration = command.duration
+        tolerance = self._on_plan_tolerance
+        if (mode != Mode.DONE and now - segment_start < duration and tolerance is not None
+                and not command.FollowedWithin(
+                    now - segment_start, self._state_port.Eval(context).tolist()[:NUM_JOINTS],
+                    tolerance)):
+            # (not certainly within the threshold of the plan by the quick check in plain
+            # floats: `_Resync` measures the lag exactly)
             retimed = self._Resync(segment, segment_start, now,
                                    self._state_port.Eval(context)[:NUM_JOINTS])
             if retimed is not None:
@@ -299,21 +313,10 @@ class BellRinger(LeafSystem):
                 and on_schedule == status.on_schedule and resyncs is status.resyncs):
             # Most updates change nothing: say so, and Drake keeps the context (and the cached
             # velocity command) as it is.
-            return EventStatus.DidNothing()
+            return _DID_NOTHING
         new = RingerStatus(mode, segment, segment_start, armed, strikes, on_schedule, resyncs)
         state.get_mutable_abstract_state(self._status_index).set_value(new)
-        return EventStatus.Succeeded()
-
-    def _OnPlan(self, index: int, elapsed: float, context: Context) -> bool:
-        """Whether the arm is certainly within the resync threshold of its plan (a quick check
-        in plain floats; False when not certain, and `_Resync` then measures exactly)."""
-        if math.isinf(self._config.resync_threshold):
-            return True
-        # (under the threshold by far more than the quick check's rounding: where it says
-        # "within", the exact lag is too)
-        return self._segment(index).FollowedWithin(
-            elapsed, self._state_port.Eval(context).tolist()[:NUM_JOINTS],
-            self._config.resync_threshold - 1e-9)
+        return _SUCCEEDED
 
     def _Resync(self, index: int, segment_start: float, now: float, q: np.ndarray):
         """(the segment's new start, what was done) when the arm is behind its plan by more than

@@ -86,6 +86,10 @@ EVENT_KINDS = {
 STOP_KINDS = ("safety_stop", "joint_fault")
 # No joint off its commanded speed.
 _ALL_AGREE = (None,) * NUM_JOINTS
+# What a check returns, made once: most checks find nothing, and a new EventStatus per check
+# is one more call into Drake.
+_DID_NOTHING = EventStatus.DidNothing()
+_SUCCEEDED = EventStatus.Succeeded()
 
 
 @dataclass(frozen=True)
@@ -239,7 +243,12 @@ class SafetySupervisor(LeafSystem):
             # margin, and its least clearance (up to the certifying range): functions of the
             # pose alone, so they hold for every context.
             self._measured = None
+            # MotionBound's reaches, for the check that runs at every period (inf where the
+            # bound does not cover the plant: inf * |dq| is then never <= a radius, nor is the
+            # nan of inf * 0, so nothing is certified).
+            self._reaches = self._bound.reaches
         self._threshold = float(config.fault_velocity_threshold)
+        self._horizon = float(config.horizon)
         self._state_port = self.DeclareVectorInputPort("arm_state", 2 * NUM_JOINTS)
         self._desired_port = self.DeclareVectorInputPort("desired_state", 2 * NUM_JOINTS)
         self._status_index = self.DeclareAbstractState(AbstractValue.Make(SafetyStatus()))
@@ -264,14 +273,15 @@ class SafetySupervisor(LeafSystem):
         return context.get_abstract_state(self._status_index).get_value()
 
     def _Update(self, context: Context, state: State):
-        status = self.Status(context)
+        # (plain floats, as few calls into Drake and Python operations as can be: this runs
+        # every period, nearly always to find nothing; numpy's overhead on 6-vectors would
+        # dominate it)
+        status = context.get_abstract_state(self._status_index).get_value()
         if status.stopped:
-            return EventStatus.DidNothing()
-        # (plain floats, and as few Python operations as can be: this runs every period, and
-        # numpy's overhead on 6-vectors would dominate it)
+            return _DID_NOTHING
         measured = self._state_port.Eval(context).tolist()
         commanded = self._desired_port.Eval(context).tolist()[NUM_JOINTS:]
-        v = measured[NUM_JOINTS:]
+        q, v = measured[:NUM_JOINTS], measured[NUM_JOINTS:]
         if max(map(abs, map(operator.sub, v, commanded))) <= self._threshold:
             disagreeing, event = _ALL_AGREE, None  # every joint at its speed: as nearly always
         else:
@@ -279,15 +289,21 @@ class SafetySupervisor(LeafSystem):
             disagreeing = self._Disagreeing(status.disagreeing, now, v, commanded)
             event = self._JointFault(disagreeing, now, v, commanded)
         if event is None and self._geometry is not None:
-            event = self._PredictedContact(context, measured[:NUM_JOINTS], v)
+            # `_PredictedContact` inline: the memo's check, then a measurement only where it
+            # does not certify the predicted pose.
+            predicted = list(map(operator.add, q, map(self._horizon.__mul__, v)))
+            memo = self._measured
+            if memo is None or not sum(map(operator.mul, self._reaches, map(
+                    abs, map(operator.sub, predicted, memo[0])))) <= memo[1]:
+                event = self._MeasureClearance(context, predicted)
         if event is not None:
             new = self._Stop(status, event.time, np.asarray(commanded), event)
         elif disagreeing is status.disagreeing or disagreeing == status.disagreeing:
-            return EventStatus.DidNothing()
+            return _DID_NOTHING
         else:
             new = SafetyStatus(disagreeing=disagreeing, events=status.events)
         state.get_mutable_abstract_state(self._status_index).set_value(new)
-        return EventStatus.Succeeded()
+        return _SUCCEEDED
 
     def _Disagreeing(self, since: tuple, now: float, v: list, commanded: list) -> tuple:
         threshold = self._config.fault_velocity_threshold
@@ -317,6 +333,8 @@ class SafetySupervisor(LeafSystem):
             f"{now - disagreeing[joint]:.2f} s: a locked joint or a frozen encoder"))
 
     def _PredictedContact(self, context: Context, q: list, v: list):
+        """The safety_stop event where the clearance predicted `horizon` ahead of (q, v) is under
+        the margin, else None (what `_Update` does inline)."""
         horizon = self._config.horizon
         predicted = list(map(operator.add, q, map(horizon.__mul__, v)))
         measured = self._measured
@@ -324,6 +342,13 @@ class SafetySupervisor(LeafSystem):
             # So close to a pose measured clear that no distance can be under the margin (see
             # `anno_drake.bell.monitor.MotionBound`): the query would find nothing.
             return None
+        return self._MeasureClearance(context, predicted)
+
+    def _MeasureClearance(self, context: Context, predicted: list):
+        """Measures the clearance at the predicted pose, remembers it for the checks after,
+        and returns the safety_stop event where it is under the margin, else None."""
+        horizon = self._config.horizon
+        measured = self._measured
         plant, plant_context, query_port = self._copy
         plant.SetPositions(plant_context, predicted)
         query = query_port.Eval(plant_context)
