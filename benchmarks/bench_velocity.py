@@ -13,6 +13,10 @@
   minute, so the two are timed in many short interleaved rounds with the bare station beside
   them (`MeasureHarness`): the median of the rounds' differences, its quartiles, and the same
   scaled to an idle machine by the bare station's speed in each round.
+- With --cpp-chain, the built-in controller's own cost a step against the same law as a chain
+  of Drake's C++ systems (`anno_drake.systems.jacobian_controller_cpp`), in interleaved rounds
+  as the harness: the chain costs more (README, Speed), which is why the labs keep the Python
+  controller.
 - With --rates, what the built-in controller's period does to the labs' figures (1, 2, 5 and
   10 ms, the plant at 1 ms): the reason it runs at every plant step.
 """
@@ -39,6 +43,7 @@ from anno_drake.systems.jacobian_controller import (
     JacobianControllerConfig,
     JacobianVelocityController,
 )
+from anno_drake.systems.jacobian_controller_cpp import MakeCppJacobianVelocityController
 from anno_drake.viz.table import FormatTable
 
 DEFAULT_RUNS = 3
@@ -156,6 +161,20 @@ def _Quartiles(values) -> tuple[float, float, float]:
     return first, median, third
 
 
+def _InterleavedRounds(timed: dict, rounds: int, seconds: float) -> dict:
+    """{key: [us of process CPU a plant step, one a round]}: each `_Timed` simulated `seconds`
+    from rest in turn, `rounds` times, every other round in the reverse order (so that a load
+    rising or falling through a round weighs on both sides of a difference alike)."""
+    order = list(timed)
+    for one in timed.values():
+        one.CpuPerStep(min(seconds, 0.1))  # (untimed: the first run of each warms caches)
+    samples = {key: [] for key in order}
+    for index in range(rounds):
+        for key in (order if index % 2 == 0 else order[::-1]):
+            samples[key].append(1e6 * timed[key].CpuPerStep(seconds))
+    return samples
+
+
 def MeasureHarness(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS,
                    repeats_per_run: int = HARNESS_REPEATS_PER_RUN,
                    idle_station_us: float = IDLE_STATION_US) -> dict:
@@ -180,14 +199,8 @@ def MeasureHarness(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS,
     """
     timed = {"station_us": _Timed(*_StationAloneDiagram()), "direct_us": _Timed(*_Direct()),
              "in_lab_us": _Lab2Timed(TrivialController), "built_in_us": _Lab2Timed()}
-    order = list(timed)
-    for one in timed.values():
-        one.CpuPerStep(min(seconds, 0.1))  # (untimed: the first run of each warms caches)
-    samples = {key: [] for key in order}
     rounds = runs * repeats_per_run
-    for index in range(rounds):
-        for key in (order if index % 2 == 0 else order[::-1]):
-            samples[key].append(1e6 * timed[key].CpuPerStep(seconds))
+    samples = _InterleavedRounds(timed, rounds, seconds)
     differences = [lab - direct for lab, direct in zip(samples["in_lab_us"],
                                                         samples["direct_us"])]
     idle = [idle_station_us * difference / station
@@ -198,6 +211,42 @@ def MeasureHarness(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS,
     first, figures["harness_idle_us"], third = _Quartiles(idle)
     figures["harness_idle_quartiles_us"] = [first, third]
     figures.update(idle_station_us=idle_station_us, rounds=rounds, seconds=seconds)
+    return figures
+
+
+def MeasureCppChain(runs: int = DEFAULT_RUNS, seconds: float = HARNESS_SECONDS,
+                    repeats_per_run: int = HARNESS_REPEATS_PER_RUN,
+                    idle_station_us: float = IDLE_STATION_US) -> dict:
+    """The built-in controller's own cost a plant step in Lab 2's diagram, the Python
+    `JacobianVelocityController` against the same law as a chain of Drake's C++ systems
+    (`anno_drake.systems.jacobian_controller_cpp`), by process CPU in interleaved rounds.
+
+    Each round simulates the bare station, Lab 2 with the trivial Python controller, Lab 2 with
+    the Python controller and Lab 2 with the chain, `seconds` each from rest; a controller's
+    own cost is its Lab 2 minus the trivial one's in the same round, scaled to an idle machine
+    by that round's bare station step.
+
+    Returns:
+        {"station_us", "trivial_us", "python_us", "chain_us"}: medians (us of process CPU a
+        plant step, as measured); "python_own_idle_us", "chain_own_idle_us": each controller's
+        own cost scaled to an idle machine, [first quartile, median, third quartile];
+        "ratio": the Python controller's own cost over the chain's, round by round, the same
+        quartiles; "rounds"; "seconds".
+    """
+    timed = {"station_us": _Timed(*_StationAloneDiagram()),
+             "trivial_us": _Lab2Timed(TrivialController), "python_us": _Lab2Timed(),
+             "chain_us": _Lab2Timed(MakeCppJacobianVelocityController)}
+    rounds = runs * repeats_per_run
+    samples = _InterleavedRounds(timed, rounds, seconds)
+    figures = {key: statistics.median(values) for key, values in samples.items()}
+    own = {}
+    for key in ("python", "chain"):
+        own[key] = [idle_station_us * (lab - trivial) / station for lab, trivial, station
+                    in zip(samples[f"{key}_us"], samples["trivial_us"], samples["station_us"])]
+        figures[f"{key}_own_idle_us"] = list(_Quartiles(own[key]))
+    figures["ratio"] = list(_Quartiles([python / chain for python, chain
+                                        in zip(own["python"], own["chain"])]))
+    figures.update(rounds=rounds, seconds=seconds)
     return figures
 
 
@@ -268,6 +317,26 @@ def HarnessRows(harness: dict) -> list[list[str]]:
              ""]]
 
 
+CHAIN_HEADER = ["Lab 2's built-in controller", "process CPU a plant step (us), median",
+                "its own, on an idle machine (us): quartiles"]
+
+
+def ChainRows(chain: dict) -> list[list[str]]:
+    """Table rows of `MeasureCppChain`."""
+
+    def spread(key):
+        return " / ".join(f"{value:.1f}" for value in chain[key])
+
+    return [["the bare station (commanded zero)", f"{chain['station_us']:.1f}", ""],
+            ["a trivial Python controller in Lab 2", f"{chain['trivial_us']:.1f}", ""],
+            ["JacobianVelocityController (Python)", f"{chain['python_us']:.1f}",
+             spread("python_own_idle_us")],
+            ["the same law as Drake C++ systems", f"{chain['chain_us']:.1f}",
+             spread("chain_own_idle_us")],
+            ["Python's own over the chain's (per round)", "", spread("ratio")],
+            [f"({chain['rounds']} interleaved rounds of {chain['seconds']:g} s each)", "", ""]]
+
+
 RATE_HEADER = ["controller period (ms)", "Lab 2 stop (m)", "open loop (m)",
                "Lab 4 drift (m)", "open loop (m)"]
 
@@ -287,6 +356,9 @@ def main() -> None:
     parser.add_argument("--labs", nargs="*", choices=tuple(LABS), default=tuple(LABS),
                         help="which labs (default both; none: only the harness)")
     parser.add_argument("--no-harness", action="store_true", help="skip the harness figure")
+    parser.add_argument("--cpp-chain", action="store_true",
+                        help="also the built-in controller's own cost against the same law as "
+                             "a chain of Drake's C++ systems (about a minute)")
     parser.add_argument("--rates", action="store_true",
                         help="also the figures at controller periods of 1, 2, 5 and 10 ms "
                              "(both labs, four times: minutes)")
@@ -299,6 +371,8 @@ def main() -> None:
               f"{MeasureStationCpuRtf(args.runs):.1f}")
     if not args.no_harness:
         print(FormatTable(HARNESS_HEADER, HarnessRows(MeasureHarness(args.runs))))
+    if args.cpp_chain:
+        print(FormatTable(CHAIN_HEADER, ChainRows(MeasureCppChain(args.runs))))
     if args.rates:
         print(FormatTable(RATE_HEADER, RateRows(MeasureRates())))
 
