@@ -184,5 +184,8 @@ def pytest_collection_modifyitems(config, items):
         shared = needs[item.nodeid]
         if shared:
             baseid, name, index = root(shared[0])
-            suffix = f"[{index}]" if index >= 0 else ""
+            # Not "name[index]": xdist reads the group from the test's id after its last "@"
+            # only when that "@" comes after the id's last "]", so a group name ending in "]"
+            # is no group at all (each of its tests was scheduled alone).
+            suffix = f".{index}" if index >= 0 else ""
             item.add_marker(pytest.mark.xdist_group(f"{baseid or 'tests'}::{name}{suffix}"))

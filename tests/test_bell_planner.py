@@ -4,6 +4,7 @@ Every scene is planned for real (about a second each); nothing is simulated here
 runs the plans).
 """
 
+import functools
 import math
 
 import numpy as np
@@ -83,11 +84,19 @@ def _closed_form_bound(q_from, q_to, velocity_limit, acceleration_limit) -> floa
     return max(times)
 
 
+@functools.cache
+def _Planned(name: str):
+    """The scene `name` loaded and planned, once per test process: pytest sets a parametrized
+    module fixture up again whenever another parameter's test runs in between, and the tall
+    obstacle is the slowest scene to plan (about 13 s of CPU)."""
+    scenario = LoadLab5Scenario(data={**SCENES, **OBSTRUCTED}[name])
+    geometry = MakeLab5Geometry(scenario)
+    return name, scenario, geometry, PlanBellRinging(scenario, geometry)
+
+
 @pytest.fixture(scope="module", params=[*SCENES, *OBSTRUCTED])
 def planned(request):
-    scenario = LoadLab5Scenario(data={**SCENES, **OBSTRUCTED}[request.param])
-    geometry = MakeLab5Geometry(scenario)
-    return request.param, scenario, geometry, PlanBellRinging(scenario, geometry)
+    return _Planned(request.param)
 
 
 def test_bounds_are_the_closed_form_bang_bang_times(planned):
