@@ -411,11 +411,21 @@ def test_the_ideal_lab5_stays_within_the_effort_limits(track_peak_torques):
 
 
 def test_a_lab_under_noisy_gives_the_same_figures_from_the_same_seed():
+    from anno_drake.arm.limits import (
+        COURSE_ACCELERATION_LIMIT,
+        COURSE_VELOCITY_LIMIT,
+        MotionLimits,
+    )
     from anno_drake.labs.lab3_trajectory import RunLab3
 
     keys = ("waypoints", "max_joint_tracking_error", "max_velocity_ratio",
             "max_acceleration_ratio", "realism", "seed")
-    first, again = (RunLab3(scenario=_Scenario("noisy", seed=4)) for _ in range(2))
+    # Lab 3 on twice the course's speed limits and four times its acceleration limits: the
+    # same path in half the time (4.5 s instead of 9.0), which is all a repeat needs.
+    faster = MotionLimits(velocity=(2 * COURSE_VELOCITY_LIMIT).tolist(),
+                          acceleration=(4 * COURSE_ACCELERATION_LIMIT).tolist())
+    first, again = (RunLab3(faster, scenario=_Scenario("noisy", seed=4)) for _ in range(2))
+    assert first["via_times"][-1] == pytest.approx(8.975 / 2, abs=1e-3)
     assert (first["realism"], first["seed"]) == ("noisy", 4)
     for key in keys:
         assert repr(first[key]) == repr(again[key]), key
