@@ -1,19 +1,22 @@
-"""The command stream's two implementations deliver the same commands to the bit.
+"""The command stream's implementations of Drake's C++ systems deliver what the Python one does.
 
-A regular stream (no jitter, no control loop, a period of whole plant steps) is built of
-Drake's C++ systems (`RegularCommandStream`); every other one is the Python `CommandStream`,
-which is the reference here: the same station is simulated with each under a command that
-changes at every step, and the commands the servos move at and the arm's own state are compared
-at every step, bit for bit.
+A regular stream (no jitter, no control loop, a period of whole plant steps) is built as
+`RegularCommandStream`, every other one as `ScheduledCommandStream`; the Python
+`CommandStream` is the reference here. Each test runs a reference and a C++ stream side by side
+on the same commands and compares what they deliver at every step, bit for bit (the sign of a
+zero included): alone, on random commands long enough to cross the schedule's table reloads,
+and in the station, where the arm's own states are compared too. One test checks course's kind
+of stream against arrival and tick steps computed here from the seed's draws.
 """
 
 import numpy as np
 import pytest
 import yaml
+from pydrake.math import BsplineBasis
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.primitives import TrajectorySource
-from pydrake.trajectories import PiecewisePolynomial
+from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.trajectories import BsplineTrajectory, PiecewisePolynomial
 
 import anno_drake.arm.realism as realism_module
 import anno_drake.arm.station as station_module
@@ -23,6 +26,7 @@ from anno_drake.arm.realism import (
     MakeCommandStream,
     RealismConfig,
     RegularCommandStream,
+    ScheduledCommandStream,
 )
 from anno_drake.arm.station import (
     COMMAND_STREAM_NAME,
@@ -34,10 +38,141 @@ from anno_drake.arm.station import (
 from anno_drake.common.yaml_config import LoadTypedYaml
 
 Q_START = np.array([0.322, -0.855, -0.021, 0.0, 0.877, 0.322])
+BLOCK = 4096  # plant steps per block of the schedule's table; 4 blocks are loaded at a time
+COURSE = {"command_rate": 100.0, "command_jitter": 0.002, "control_rate": 300.0}
 
 
 def _Realism(**fields) -> RealismConfig:
     return LoadTypedYaml(RealismConfig, text=yaml.safe_dump(fields), what="realism profile")
+
+
+def _Bits(values: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(values, dtype=float).view(np.int64)
+
+
+def _RandomCommands(first_step: int, steps: int, time_step: float, seed: int):
+    """A source whose value at each step's time is a random command of its own, with zeros of
+    both signs among them: rows (steps, 6) from step first_step on."""
+    rng = np.random.default_rng(seed)
+    values = rng.uniform(-2.0, 2.0, (steps, 6))
+    values[rng.random((steps, 6)) < 0.05] = 0.0
+    values[rng.random((steps, 6)) < 0.05] = -0.0
+    # A B-spline of order 1: piecewise constant, each value from half a step before its step to
+    # half a step after, the sign of its zeros kept (a PiecewisePolynomial's would be lost).
+    knots = (first_step + np.arange(steps + 1) - 0.5) * time_step
+    source = TrajectorySource(BsplineTrajectory(BsplineBasis(1, knots),
+                                                list(values[:, :, np.newaxis])))
+    return source, values
+
+
+def _SideBySide(config: RealismConfig, time_step: float, initial, first_step: int, steps: int,
+                seed: int = 0, chunk: float | None = None, set_command=None):
+    """(delivered by CommandStream, by MakeCommandStream's stream, the latter's class, the
+    commands): both fed the same random commands from step first_step on for `steps` steps,
+    logged at every step, from a fresh stream (holding `initial`, or `set_command` after
+    SetCommand)."""
+    builder = DiagramBuilder()
+    source, commands = _RandomCommands(first_step, steps + 1, time_step, seed)
+    builder.AddSystem(source)
+    logs = []
+    streams = [CommandStream(config, time_step, initial),
+               MakeCommandStream(config, time_step, initial)]
+    for stream in streams:
+        builder.AddSystem(stream)
+        builder.Connect(source.get_output_port(), stream.get_input_port())
+        logs.append(LogVectorOutput(stream.get_output_port(), builder, publish_period=time_step))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    context.SetTime(first_step * time_step)
+    if set_command is not None:
+        for stream in streams:
+            stream.SetCommand(stream.GetMyMutableContextFromRoot(context), set_command)
+    simulator = Simulator(diagram, context)
+    end = (first_step + steps) * time_step
+    if chunk:
+        for stop in np.arange(first_step * time_step + chunk, end, chunk):
+            simulator.AdvanceTo(stop)
+    simulator.AdvanceTo(end)
+    delivered = []
+    for log in logs:
+        samples = log.FindLog(context)
+        logged_steps = np.round(samples.sample_times() / time_step).astype(int)
+        np.testing.assert_array_equal(logged_steps, np.arange(first_step, first_step + steps + 1))
+        delivered.append(samples.data().T)
+    return delivered[0], delivered[1], type(streams[1]), commands
+
+
+@pytest.mark.parametrize("fields, time_step, seed", [
+    (COURSE, 2e-3, 0),  # course in Lab 5
+    (COURSE, 1e-3, 11),  # course in the other labs
+    ({**COURSE, "command_delay_steps": 3}, 2e-3, 5),
+    ({"command_rate": 70.0, "command_jitter": 0.004, "control_rate": 450.0,
+      "command_delay_steps": 1}, 1e-3, 2),
+    ({"command_rate": 300.0, "command_delay_steps": 2}, 1e-3, 9),  # no whole number of steps
+    ({"control_rate": 300.0, "command_delay_steps": 4}, 2e-3, 3),  # a loop and no stream
+])
+def test_a_scheduled_stream_delivers_what_the_python_stream_does_across_table_reloads(
+        fields, time_step, seed, monkeypatch):
+    # Blocks of 256 steps instead of 4096 (the draws' blocks too, in both streams), so that 13
+    # blocks, across which the schedule's table is reloaded 3 times (it holds 4), take seconds;
+    # the next test crosses a reload at the real size.
+    monkeypatch.setattr(realism_module, "_BLOCK", 256)
+    steps = 13 * 256
+    realism = _Realism(**fields, seed=seed)
+    reference, delivered, kind, _ = _SideBySide(realism, time_step, np.zeros(6), 0, steps,
+                                                seed)
+    assert kind is ScheduledCommandStream
+    np.testing.assert_array_equal(_Bits(delivered), _Bits(reference))
+    # The delivered command does change, and holds, along the way.
+    changes = np.count_nonzero(np.any(np.diff(reference, axis=0) != 0.0, axis=1))
+    assert steps / 30 < changes < 0.9 * steps
+    assert np.any(np.signbit(reference) & (reference == 0.0))  # some negative zeros delivered
+
+
+def test_course_in_lab_5_across_a_reload_of_the_real_table():
+    # 3 blocks of 4096 steps and 600 more (the table is reloaded at the third block).
+    steps = 3 * BLOCK + 600
+    reference, delivered, _, _ = _SideBySide(_Realism(**COURSE, seed=2), 2e-3, np.zeros(6),
+                                             0, steps, seed=3)
+    np.testing.assert_array_equal(_Bits(delivered), _Bits(reference))
+
+
+@pytest.mark.parametrize("time_step", [1e-3, 2e-3])
+def test_a_run_started_an_hour_in_takes_and_reads_what_is_due_as_the_python_stream_does(
+        time_step):
+    # A fresh stream at an hour in, as CommandStream's: at its first step everything that
+    # has arrived is taken and the loop reads it; then it follows the schedule of its own steps
+    # (a table loaded at initialization for that time).
+    first = int(3600.0 / time_step) - 700
+    for fields, set_command in ((COURSE, None),
+                                ({**COURSE, "command_delay_steps": 2}, np.arange(6.0) - 2.5)):
+        reference, delivered, _, commands = _SideBySide(
+            _Realism(**fields, seed=4), time_step, np.zeros(6), first, 1500, seed=1,
+            set_command=set_command)
+        np.testing.assert_array_equal(_Bits(delivered), _Bits(reference))
+        if "command_delay_steps" not in fields:
+            # The first step's command, taken and read at once, from the next step on.
+            np.testing.assert_array_equal(reference[1], commands[0])
+
+
+def test_chunks_and_an_initial_command_give_the_same_deliveries():
+    # Advanced in uneven chunks that end between steps, from the default state holding a
+    # non-zero command (Drake's state starts at zero: the stream reads its initial command in
+    # place of its stages until its first update), with a delay line.
+    realism = _Realism(**COURSE, command_delay_steps=3, seed=8)
+    initial = Q_START.copy()
+    reference, delivered, _, _ = _SideBySide(realism, 1e-3, initial, 0, 3000, seed=6,
+                                             chunk=0.0777)
+    np.testing.assert_array_equal(_Bits(delivered), _Bits(reference))
+    np.testing.assert_array_equal(reference[0], initial)
+
+
+def test_the_same_seed_gives_the_same_schedule_and_another_seed_another():
+    def delivered(seed):
+        return _SideBySide(_Realism(**COURSE, seed=seed), 2e-3, np.zeros(6), 0, 2000)[1]
+
+    np.testing.assert_array_equal(_Bits(delivered(3)), _Bits(delivered(3)))
+    assert not np.array_equal(delivered(3), delivered(4))
 
 
 def _Command(interface: str, duration: float) -> PiecewisePolynomial:
@@ -84,56 +219,66 @@ def _Run(realism: RealismConfig, interface: str, time_step: float, duration: flo
     return type(stream), np.array(commanded), np.array(states)
 
 
-@pytest.mark.parametrize("fields, interface, time_step", [
-    ({"command_rate": 100.0, "command_delay_steps": 3}, "velocity", 1e-3),  # noisy's stream
-    ({"command_rate": 100.0, "command_delay_steps": 3}, "velocity", 2e-3),  # ... in Lab 5
-    ({"command_rate": 100.0}, "position", 1e-3),
-    ({"command_rate": 250.0, "command_delay_steps": 1}, "position", 2e-3),
-    ({"command_delay_steps": 2}, "velocity", 1e-3),
+@pytest.mark.parametrize("fields, interface, time_step, kind", [
+    ({"command_rate": 100.0, "command_delay_steps": 3}, "velocity", 1e-3,
+     RegularCommandStream),  # noisy's stream
+    ({"command_rate": 100.0, "command_delay_steps": 3}, "velocity", 2e-3,
+     RegularCommandStream),  # ... in Lab 5
+    ({"command_rate": 100.0}, "position", 1e-3, RegularCommandStream),
+    ({"command_rate": 250.0, "command_delay_steps": 1}, "position", 2e-3,
+     RegularCommandStream),
+    ({"command_delay_steps": 2}, "velocity", 1e-3, RegularCommandStream),
+    (COURSE, "velocity", 2e-3, ScheduledCommandStream),  # course in Lab 5
+    (COURSE, "position", 1e-3, ScheduledCommandStream),  # ... in Lab 1
+    ({**COURSE, "command_delay_steps": 2, "seed": 5}, "velocity", 1e-3,
+     ScheduledCommandStream),
 ])
-def test_a_regular_stream_delivers_what_the_python_stream_delivers(fields, interface,
-                                                                    time_step, monkeypatch):
+def test_the_station_moves_the_arm_as_with_the_python_stream(fields, interface, time_step,
+                                                             kind, monkeypatch):
     # 0.3 s: thirty samples of a 100 Hz stream, each delayed and held, from a moved start.
     realism = _Realism(**fields)
-    kind, commanded, states = _Run(realism, interface, time_step, 0.3, monkeypatch,
-                                   python=False)
+    got_kind, commanded, states = _Run(realism, interface, time_step, 0.3, monkeypatch,
+                                       python=False)
     reference_kind, reference_commanded, reference_states = _Run(
         realism, interface, time_step, 0.3, monkeypatch, python=True)
-    assert (kind, reference_kind) == (RegularCommandStream, CommandStream)
+    assert (got_kind, reference_kind) == (kind, CommandStream)
     assert len(commanded) == round(0.3 / time_step) + 1
     # The command does change along the way, in steps of the stream's period.
     assert len(np.unique(commanded[:, 0])) > 10
-    np.testing.assert_array_equal(commanded, reference_commanded)
-    np.testing.assert_array_equal(states, reference_states)
+    np.testing.assert_array_equal(_Bits(commanded), _Bits(reference_commanded))
+    np.testing.assert_array_equal(_Bits(states), _Bits(reference_states))
 
 
 def test_which_streams_are_regular():
     assert isinstance(MakeCommandStream(LoadRealism("noisy"), 2e-3, np.zeros(6)),
                       RegularCommandStream)
-    # Jitter, a control loop, or a period that is no whole number of steps: the Python stream.
+    # Jitter, a control loop, or a period that is no whole number of steps: the scheduled one.
     for fields in ({"command_rate": 100.0, "command_jitter": 0.002},
                    {"control_rate": 300.0}, {"command_rate": 300.0}):
         assert isinstance(MakeCommandStream(_Realism(**fields), 1e-3, np.zeros(6)),
-                          CommandStream), fields
+                          ScheduledCommandStream), fields
     assert isinstance(MakeCommandStream(LoadRealism("course"), 1e-3, np.zeros(6)),
-                      CommandStream)
+                      ScheduledCommandStream)
     with pytest.raises(ValueError, match="RegularCommandStream needs"):
         RegularCommandStream(_Realism(control_rate=300.0), 1e-3, np.zeros(6))
+    with pytest.raises(ValueError, match="ScheduledCommandStream needs a command_rate or a "
+                                         "control_rate"):
+        ScheduledCommandStream(_Realism(command_delay_steps=2), 1e-3, np.zeros(6))
 
 
 def test_a_stream_with_jitter_and_a_control_loop_delivers_the_last_sample_at_each_tick(
         monkeypatch):
-    # course's stream (the Python one): the command is the time, so that what the servos move
-    # at names the step it was sampled at. Sample k arrives at step round((k / r + J w_k) / h)
-    # (w_k the seed's uniform draws); the loop's tick k reads the last arrival at the first
-    # step on or after k / c; the servos move at it from the next step on.
+    # course's stream: the command is the time, so that what the servos move at names the step
+    # it was sampled at. Sample k arrives at step round((k / r + J w_k) / h) (w_k the seed's
+    # uniform draws); the loop's tick k reads the last arrival at the first step on or after
+    # k / c; the servos move at it from the next step on.
     h, rate, jitter, control, seed, duration = 1e-3, 100.0, 0.002, 300.0, 3, 0.25
     realism = _Realism(command_rate=rate, command_jitter=jitter, control_rate=control,
                        seed=seed)
     ramp = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.tile([[0.0, 1.0]], (6, 1)))
     kind, commanded, _ = _Run(realism, "velocity", h, duration, monkeypatch, python=False,
                               command=ramp)
-    assert kind == CommandStream
+    assert kind == ScheduledCommandStream
     draws = realism_module._Uniform(seed, 1, 0)
     arrivals = [max(0, round((k / rate + jitter * draws[k]) / h)) for k in range(40)]
     ticks = sorted({int(np.ceil(k / control / h - 1e-6)) for k in range(100)})

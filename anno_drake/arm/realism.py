@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import BsplineBasis
+from pydrake.symbolic import Expression, MakeVectorVariable, Variable, if_then_else
 from pydrake.systems.framework import (
     Context,
     Diagram,
@@ -43,6 +44,8 @@ from pydrake.systems.primitives import (
     Adder,
     Gain,
     LinearSystem,
+    Multiplexer,
+    SymbolicVectorSystem,
     TrajectorySource,
     WrapToSystem,
 )
@@ -483,20 +486,8 @@ class RegularCommandStream(Diagram):
                 np.tile(command, copies))
 
 
-def MakeCommandStream(config: RealismConfig, time_step: float, initial_command):
-    """The profile's command stream: `RegularCommandStream` (Drake's C++ systems) where the
-    stream is regular, else `CommandStream` (a Python system updated at every plant step).
-
-    Both have input `command` (6), output `command_delivered` (6) and `SetCommand`, and
-    deliver the same commands to the bit.
-    """
-    if _SampleSteps(config, time_step) is not None:
-        return RegularCommandStream(config, time_step, initial_command)
-    return CommandStream(config, time_step, initial_command)
-
-
-# The encoder's noise is played from a table of this many draw blocks at a time (a few MB),
-# moved along the run by one Python event per block.
+# A table of plant steps (the encoder's noise, a stream's schedule) is played this many draw
+# blocks at a time (a few MB at most), moved along the run by one Python event per block.
 _WINDOW_BLOCKS = 4
 
 
@@ -520,23 +511,24 @@ def _HeldSamples(first_step: int, samples: np.ndarray, time_step: float) -> Bspl
     return BsplineTrajectory(basis, list(rows[:, :, np.newaxis]))
 
 
-class _NoiseWindow(LeafSystem):
-    """Keeps the encoder's noise source loaded with the draws around the context's time.
+class _TableWindow(LeafSystem):
+    """Keeps a source loaded with the rows of a table of plant steps around the context's time.
 
-    Its only work is an event at initialization and at the start of every block of draws
+    The table is `rows(first_block, blocks)`: the rows of steps first_block _BLOCK on, for
+    `blocks` blocks, a pure function of its arguments (the seed's draws, a stream's schedule).
+    The window's only work is an event at initialization and at the start of every block
     (_BLOCK steps: a power of two, so that each event's time is a plant step's to the bit):
     when the source's table does not hold this block and the next, it is reloaded with
-    _WINDOW_BLOCKS blocks from this one. The table is a pure function of the seed, so a
-    reload changes no value the source already gave. Outside its table the source gives NaN.
-    The table is the system's, not a context's: a context simulated by a `Simulator` finds its
-    own draws (it is reloaded at `Initialize` for the context's time); one evaluated at a time
-    far from the last one simulated, without the events, reads NaN.
+    _WINDOW_BLOCKS blocks from this one. A reload changes no value the source already gave.
+    Outside its table the source gives NaN. The table is the system's, not a context's: a
+    context simulated by a `Simulator` finds its own rows (it is reloaded at `Initialize` for
+    the context's time); one evaluated at a time far from the last one simulated, without the
+    events, reads NaN.
     """
 
-    def __init__(self, source: TrajectorySource, seed: int, sigma: np.ndarray,
-                 time_step: float):
+    def __init__(self, source: TrajectorySource, rows, time_step: float):
         super().__init__()
-        self._source, self._seed, self._sigma = source, int(seed), sigma
+        self._source, self._rows = source, rows
         self._h = float(time_step)
         self._first_block = None
         self.Load(0)
@@ -545,8 +537,8 @@ class _NoiseWindow(LeafSystem):
             period_sec=_BLOCK * self._h, offset_sec=0.0, update=self._Follow)
 
     def Load(self, block: int) -> None:
-        """Loads the source with _WINDOW_BLOCKS blocks of draws from `block` on."""
-        table = _NoiseTable(self._seed, self._sigma, block, _WINDOW_BLOCKS)
+        """Loads the source with _WINDOW_BLOCKS blocks of rows from `block` on."""
+        table = self._rows(block, _WINDOW_BLOCKS)
         self._source.UpdateTrajectory(_HeldSamples(block * _BLOCK, table, self._h))
         self._first_block = block
 
@@ -555,6 +547,175 @@ class _NoiseWindow(LeafSystem):
         if not self._first_block <= block < self._first_block + _WINDOW_BLOCKS - 1:
             self.Load(block)
         return EventStatus.DidNothing()
+
+
+def _ScheduleTable(rate: float, jitter: float, control_rate: float, seed: int,
+                   time_step: float, first_block: int, blocks: int) -> np.ndarray:
+    """A stream's schedule at the plant steps n from first_block _BLOCK on, for `blocks`
+    blocks: (blocks _BLOCK, columns), with the same arithmetic as `CommandStream`'s.
+
+    Its columns, a count each (whole numbers as floats): with a rate, the samples taken after
+    step n, min {k : arrival(k) > n} (arrival as `CommandStream._Arrival`); with a control
+    loop, the ticks read after step n, the k >= 0 with k / c <= n h (1 + 1e-9). A stream that
+    has taken fewer than these before step n takes (reads) at step n, as `CommandStream`'s
+    `while` loops do.
+    """
+    h = float(time_step)
+    steps = np.arange(first_block * _BLOCK, (first_block + blocks) * _BLOCK)
+    columns = []
+    if rate:
+        # Samples before k0 arrive before the first step, and one before k1 after the last;
+        # only those in between are drawn. A sample's draw is block k // _BLOCK's.
+        spread = jitter + 3.0 / rate
+        k0 = max(0, int(np.floor((steps[0] * h - spread) * rate)))
+        k1 = int(np.ceil((steps[-1] * h + spread) * rate)) + 1
+        first_draw = k0 // _BLOCK
+        draws = np.concatenate([_Uniform(seed, 1, block)
+                                for block in range(first_draw, (k1 - 1) // _BLOCK + 1)])
+        samples = np.arange(k0, k1)
+        times = samples / rate
+        if jitter:
+            times = times + jitter * draws[k0 - first_draw * _BLOCK:k1 - first_draw * _BLOCK]
+        arrivals = np.maximum(0.0, np.round(times / h))
+        # The first sample arriving after n is the first whose running largest arrival is
+        # after n (arrivals are in order unless the jitter is within a rounding of half the
+        # period; CommandStream's loop stops at the first such sample either way).
+        latest = np.maximum.accumulate(arrivals)
+        if not latest[-1] > steps[-1]:
+            raise AssertionError("the schedule's samples end before its last step")
+        columns.append(k0 + np.searchsorted(latest, steps, side="right"))
+    if control_rate:
+        now = steps * h * (1.0 + 1e-9)
+        ticks = np.floor(now * control_rate) + 1.0
+        # Made exact against CommandStream's test, tick / c <= now, whatever the rounding.
+        while np.any(below := ticks / control_rate <= now):
+            ticks += below
+        while np.any(above := (ticks - 1.0) / control_rate > now):
+            ticks -= above
+        columns.append(ticks)
+    return np.stack(columns, axis=1).astype(float)
+
+
+def _AsExpression(value) -> Expression:
+    """A symbolic Expression of a Variable, a number or an Expression."""
+    return value if isinstance(value, Expression) else Expression(value)
+
+
+class ScheduledCommandStream(Diagram):
+    """`CommandStream` for every stream that is not regular (jitter, a control loop, a period
+    of no whole number of plant steps), of Drake's C++ systems: no Python at a plant step.
+
+    What `CommandStream` decides at step n depends on the step and the seed, never on the
+    command: whether the stream takes the command (a sample has arrived since it last took
+    one) and whether the loop reads (a tick has come since its last). Both are counts,
+    precomputed in blocks (`_ScheduleTable`) and played by a `TrajectorySource` that
+    `_TableWindow` reloads once a block. A `SymbolicVectorSystem` at the plant's step holds
+    `CommandStream`'s state, [held stream value (6); delay line (6 d), oldest first; delivered
+    (6); samples taken; ticks read], and updates it as `CommandStream._Update` does: a sample
+    is taken when the schedule's count exceeds the taken one (an `if_then_else`, which picks
+    the command or the held value to the bit, the sign of a zero and an infinity included),
+    the delay line passes on its oldest and takes the new stream value, and a tick reads the
+    oldest (the new stream value without a delay line); the counts then become the
+    schedule's. A stream whose state is `SetCommand`'s at any time therefore does at its
+    first step what `CommandStream` does there (it takes and reads what is due), and a
+    run started far into the schedule finds its own rows (`_TableWindow`).
+
+    Input `command` (6), output `command_delivered` (6). A command with a NaN in it, which
+    `CommandStream` would hold or pass on, stops the simulation with Drake's error ("NaN is
+    detected in the initialization of an environment"), as does a schedule read outside its
+    table (see `_TableWindow`). Its cost grows with the delay line (a variable per joint and
+    step of delay).
+    """
+
+    def __init__(self, config: RealismConfig, time_step: float, initial_command):
+        super().__init__()
+        rate, control_rate = float(config.command_rate), float(config.control_rate)
+        if not (rate or control_rate):
+            raise ValueError(
+                "ScheduledCommandStream needs a command_rate or a control_rate (a stream that "
+                "only delays is a RegularCommandStream)")
+        h, n, delay = float(time_step), NUM_JOINTS, int(config.command_delay_steps)
+        self._delay = delay
+        initial = np.asarray(initial_command, dtype=float)
+        builder = DiagramBuilder()
+        schedule = builder.AddNamedSystem("schedule", TrajectorySource(
+            _HeldSamples(0, np.zeros((1, bool(rate) + bool(control_rate))), h)))
+        builder.AddNamedSystem("schedule_window", _TableWindow(schedule, functools.partial(
+            _ScheduleTable, rate, float(config.command_jitter), control_rate,
+            int(config.seed), h), h))
+        command = MakeVectorVariable(n, "command")
+        due = [Variable("samples_due")] if rate else []
+        due += [Variable("ticks_due")] if control_rate else []
+        held = MakeVectorVariable(n, "held")
+        line = MakeVectorVariable(n * delay, "line") if delay else np.array([], dtype=object)
+        delivered = MakeVectorVariable(n, "delivered")
+        counts = [Variable("samples_taken")] if rate else []
+        counts += [Variable("ticks_read")] if control_rate else []
+        # Drake's discrete state starts at zero: until the first update (or SetCommand), a
+        # stream of another initial command reads that command in place of its stages.
+        primed = [Variable("primed")] if np.any(initial != 0.0) else []
+
+        def Stage(values):
+            if not primed:
+                return list(values)
+            return [if_then_else(primed[0] > 0.5, value, initial[i % n])
+                    for i, value in enumerate(values)]
+
+        held_now, line_now, delivered_now = Stage(held), Stage(line), Stage(delivered)
+        if rate:
+            new_held = [if_then_else(due[0] > counts[0], command[i], held_now[i])
+                        for i in range(n)]
+        else:
+            new_held = list(command)
+        if delay:
+            passed_on = line_now[:n]
+            new_line = line_now[n:] + new_held
+        else:
+            passed_on, new_line = new_held, []
+        if control_rate:
+            new_delivered = [if_then_else(due[-1] > counts[-1], passed_on[i], delivered_now[i])
+                             for i in range(n)]
+        else:
+            new_delivered = list(passed_on)
+        dynamics = (new_held + new_line + new_delivered + list(due) + [1.0] * len(primed))
+        state = np.concatenate([held, line, delivered, np.array(counts + primed, dtype=object)])
+        self._primed = bool(primed)
+        self._stream = builder.AddNamedSystem("stream", SymbolicVectorSystem(
+            state=state, input=np.concatenate([command, np.array(due, dtype=object)]),
+            dynamics=np.array([_AsExpression(value) for value in dynamics]),
+            output=np.array([_AsExpression(value) for value in delivered_now]), time_period=h))
+        inputs = builder.AddNamedSystem("stream_inputs", Multiplexer([n, len(due)]))
+        builder.ExportInput(inputs.get_input_port(0), "command")
+        builder.Connect(schedule.get_output_port(), inputs.get_input_port(1))
+        builder.Connect(inputs.get_output_port(), self._stream.get_input_port())
+        builder.ExportOutput(self._stream.get_output_port(), "command_delivered")
+        builder.BuildInto(self)
+
+    def SetCommand(self, context: Context, command) -> None:
+        """Fills every stage of the stream with `command` (the arm at rest holding it), nothing
+        taken or read yet, as `CommandStream.SetCommand` does."""
+        command = np.asarray(command, dtype=float)
+        stream_context = self.GetMutableSubsystemContext(self._stream, context)
+        state = stream_context.get_mutable_discrete_state_vector()
+        stages = np.tile(command, self._delay + 2)
+        values = np.zeros(state.size())
+        values[:len(stages)] = stages
+        if self._primed:
+            values[-1] = 1.0
+        state.SetFromVector(values)
+
+
+def MakeCommandStream(config: RealismConfig, time_step: float, initial_command):
+    """The profile's command stream, of Drake's C++ systems: `RegularCommandStream` where the
+    stream is regular, else `ScheduledCommandStream`.
+
+    Both have input `command` (6), output `command_delivered` (6) and `SetCommand`, and
+    deliver what the Python `CommandStream` (the reference the tests compare them with)
+    delivers, to the bit.
+    """
+    if _SampleSteps(config, time_step) is not None:
+        return RegularCommandStream(config, time_step, initial_command)
+    return ScheduledCommandStream(config, time_step, initial_command)
 
 
 class Encoder(Diagram):
@@ -568,7 +729,7 @@ class Encoder(Diagram):
     r/2 of each other), so q plus it is the product r k as numpy rounds it. The noise, sigma
     times the standard normal draws of the step (blocks of `_BLOCK` steps, each from its own
     Philox generator of the seed), is played by a `TrajectorySource` of a piecewise-constant
-    trajectory (`_NoiseWindow`). The sum is [q; v] + [-q + k r; 0] + noise, added in that
+    trajectory (`_TableWindow`). The sum is [q; v] + [-q + k r; 0] + noise, added in that
     order. It equals numpy's round(q / r) r plus the noise to the bit (tests/test_encoder.py),
     but where q / r is within a rounding of a half (a tie rounds down here, to even in numpy)
     and for the sign of a zero (a position rounded to 0, a velocity of 0) without noise on it.
@@ -597,8 +758,8 @@ class Encoder(Diagram):
         if np.any(sigma):
             source = builder.AddNamedSystem("noise", TrajectorySource(
                 _HeldSamples(0, np.zeros((1, 2 * n)), time_step)))
-            builder.AddNamedSystem("noise_window", _NoiseWindow(
-                source, config.seed, sigma, time_step))
+            builder.AddNamedSystem("noise_window", _TableWindow(
+                source, functools.partial(_NoiseTable, int(config.seed), sigma), time_step))
             terms.append(source.get_output_port())
         add = builder.AddNamedSystem("add", Adder(1 + len(terms), 2 * n))
         builder.ExportInput(add.get_input_port(0), "state")
