@@ -115,6 +115,9 @@ def _RunScript(tmp_path_factory, name: str, *extra: str) -> ScriptRun:
 
     folder = tmp_path_factory.mktemp(name)
     json_path = folder / f"{name}.json"
+    # File names in `extra` are the folder's.
+    extra = [str(folder / value) if value.endswith((".csv", ".json")) else value
+             for value in extra]
     status = LoadScript(name).main(["--quiet", "--json", str(json_path), "--plots", str(folder),
                                     "--record", str(folder / f"{name}.html"), *extra])
     data = json.loads(json_path.read_text()) if json_path.exists() else None
@@ -123,8 +126,11 @@ def _RunScript(tmp_path_factory, name: str, *extra: str) -> ScriptRun:
 
 @pytest.fixture(scope="session")
 def lab3_script_run(tmp_path_factory) -> ScriptRun:
-    """`diagrams/lab3_trajectory.py`, every setting at its default."""
-    return _RunScript(tmp_path_factory, "lab3_trajectory")
+    """`diagrams/lab3_trajectory.py`, every setting at its default, which also exports what it
+    commanded at 100 Hz (`lab3.csv` and `lab3.json` in its folder; the exports change no
+    figure)."""
+    return _RunScript(tmp_path_factory, "lab3_trajectory", "--export-rate", "100",
+                      "--export-velocity", "lab3.csv", "--export-trajectory", "lab3.json")
 
 
 @pytest.fixture(scope="session")

@@ -277,30 +277,40 @@ def test_export_options_refused_in_one_line(tmp_path, monkeypatch, capsys, argum
     assert message in error and error.count("\n") == 1, error
 
 
-def test_lab3_script_exports_and_replays(tmp_path, capsys, lab3_original):
+def test_lab3_script_exports_and_replays(capsys, lab3_script_run):
     from lab_scripts import LoadScript
 
-    script = LoadScript("lab3_trajectory")
-    csv_path, json_path = tmp_path / "lab3.csv", tmp_path / "lab3.json"
-    assert script.main(["--quiet", "--export-velocity", str(csv_path), "--export-trajectory",
-                        str(json_path), "--export-rate", "100"]) == 0
-    # The files are the run's own commanded motion at 100 Hz (the run is deterministic).
-    duration = lab3_original["commanded"].duration
+    from anno_drake.labs.lab3_trajectory import SETTLE_TIME, MakeLab3Trajectory
+
+    # The script's default run (conftest.py) exported what it commanded at 100 Hz beside its
+    # figures; its motion is the built-in quintic's, from rest at 0 to a settled stop at the
+    # last via time plus SETTLE_TIME, in whole plant steps.
+    assert lab3_script_run.status == 0
+    original, folder = lab3_script_run.data, lab3_script_run.folder
+    csv_path, json_path = folder / "lab3.csv", folder / "lab3.json"
+    duration = np.floor((original["via_times"][-1] + SETTLE_TIME) / H) * H
     times, _ = ReadVelocityCsv(csv_path)
     assert len(times) == int(duration * 100 + 1e-9) + 1
     np.testing.assert_allclose(times, np.arange(len(times)) / 100, atol=5e-10)
     assert len(ReadJointTrajectoryJson(json_path)[0]) == len(times)
     capsys.readouterr()
-    figures = tmp_path / "replayed.json"
+    figures = folder / "replayed.json"
+    script = LoadScript("lab3_trajectory")
     assert script.main(["--replay", str(json_path), "--json", str(figures)]) == 0
     out = capsys.readouterr().out
     assert "trajectory: the replay of lab3.json replaces the built-in" in out
     replayed = json.loads(figures.read_text())
     assert replayed["trajectory_label"] == "your replay of lab3.json"
-    bound = _StreamBound(lab3_original["commanded"], rate=100)
-    tolerance = _Lever(lab3_original["q"]) * np.sqrt(6) * bound
-    for original, again in zip(lab3_original["waypoints"], replayed["waypoints"]):
-        assert again["error"] == pytest.approx(original["error"], abs=tolerance)
+    # The stream's bound (`_StreamBound`) from the quintic's own peak acceleration, which the
+    # reference follows (its second differences come within 1e-7 of it), and the lever over
+    # the planned poses, which the arm tracks to 1e-8 rad.
+    trajectory = MakeLab3Trajectory()
+    bound = float(trajectory.peak_acceleration().max()) * (1 / 100**2 + 2 * H**2) / 8
+    q_planned, _, _ = trajectory.value(np.arange(0.0, duration + H / 2, H))
+    tolerance = _Lever(q_planned) * np.sqrt(6) * bound
+    assert len(replayed["waypoints"]) == len(original["waypoints"]) == 3
+    for before, again in zip(original["waypoints"], replayed["waypoints"]):
+        assert again["error"] == pytest.approx(before["error"], abs=tolerance)
 
 
 @pytest.fixture(scope="module")
