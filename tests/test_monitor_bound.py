@@ -234,6 +234,73 @@ def test_the_safety_stop_with_its_memo_answers_as_one_without():
     assert measurements < 0.9 * len(answers)  # (mostly near the bottle: measured)
 
 
+def _CheckAlongThePath(supervisor, context, poses, v, forget: bool):
+    """Runs the supervisor's own periodic update (the memo's check inline) at each pose, the
+    arm at its commanded speed (no joint fault), 20 ms apart; returns (the stop's time and
+    event, the number of measurements)."""
+    measure, measurements = supervisor._MeasureClearance, []
+
+    def counted(check_context, predicted):
+        measurements.append(predicted)
+        return measure(check_context, predicted)
+
+    supervisor._MeasureClearance = counted
+    state_port, desired_port = (supervisor.GetInputPort("arm_state"),
+                                supervisor.GetInputPort("desired_state"))
+    for index, q in enumerate(poses):
+        if forget:
+            supervisor._measured = None
+        context.SetTime(0.02 * index)
+        state_port.FixValue(context, np.concatenate([q, v]))
+        desired_port.FixValue(context, np.concatenate([q, v]))
+        supervisor._Update(context, context.get_mutable_state())
+        status = supervisor.Status(context)
+        if status.stopped:
+            return (status.stop_time, status.events), len(measurements)
+    return None, len(measurements)
+
+
+def test_the_safety_stops_update_with_its_memo_stops_where_one_without_does():
+    # The same path into the bottle, through the supervisor's `_Update` (the memo's check
+    # written inline there): the stop at the same check with the same words, fewer queries.
+    from anno_drake.bell.safety import SafetyConfig, SafetySupervisor
+    from anno_drake.bell.scenario import ScenarioJointTargets
+
+    scenario = Lab5Scenario()
+    geometry = MakeLab5Geometry(scenario)
+    targets = ScenarioJointTargets(scenario)
+    direction = 0.5 * (targets["bell"] - targets["B"])
+    poses = [targets["B"] + fraction * direction for fraction in np.linspace(0.0, 1.0, 300)]
+    results = []
+    for forget in (False, True):
+        supervisor = SafetySupervisor(SafetyConfig(), 0, 1, geometry, scenario.clearance_margin)
+        results.append(_CheckAlongThePath(supervisor, supervisor.CreateDefaultContext(), poses,
+                                          0.3 * direction, forget))
+    (remembered, remembered_count), (forgotten, forgotten_count) = results
+    assert remembered is not None and remembered == forgotten
+    assert remembered[1][0].kind == "safety_stop"
+    stop_index = round(remembered[0] / 0.02)
+    assert forgotten_count == stop_index + 1  # every check measured, up to the stop
+    assert remembered_count < 0.9 * forgotten_count
+
+
+def test_a_supervisor_whose_bound_does_not_cover_the_plant_measures_every_check():
+    # Reaches of inf (MotionBound's answer for a plant it does not cover): nothing is
+    # certified, not even the same pose again (inf * 0 is nan, which certifies nothing either).
+    from anno_drake.bell.safety import SafetyConfig, SafetySupervisor
+    from anno_drake.bell.scenario import ScenarioJointTargets
+
+    scenario = Lab5Scenario()
+    geometry = MakeLab5Geometry(scenario)
+    supervisor = SafetySupervisor(SafetyConfig(), 0, 1, geometry, scenario.clearance_margin)
+    supervisor._reaches = (math.inf,) * 6
+    q_b = ScenarioJointTargets(scenario)["B"]
+    poses = [q_b] * 5 + [q_b + 1e-3] * 5
+    stop, count = _CheckAlongThePath(supervisor, supervisor.CreateDefaultContext(), poses,
+                                     np.zeros(6), forget=False)
+    assert stop is None and count == len(poses)
+
+
 @pytest.mark.parametrize("jump, measured_again", [(0.02, False), (0.2, True)])
 def test_a_measurement_out_of_line_with_the_one_before_certifies_nothing(copy, jump,
                                                                          measured_again):
