@@ -1,10 +1,13 @@
 """A lab run with a replacement reports on the replacement: its name, its own plan, its own via
 times when it declares them, and the built-in-only rows labelled as such."""
 
+import functools
+
 import numpy as np
 import pytest
 from lab_scripts import LoadScript
 
+from anno_drake.arm.limits import COURSE_ACCELERATION_LIMIT, COURSE_VELOCITY_LIMIT, MotionLimits
 from anno_drake.harness.roles import RoleContractError
 from anno_drake.labs.lab3_trajectory import (
     BUILT_IN_LABEL,
@@ -18,13 +21,24 @@ from anno_drake.systems.quintic_source import QuinticTrajectorySource
 
 # The built-in's via times stretched by this: a trajectory with timing of its own.
 STRETCH = 1.25
+# Lab 3 on twice the course's speed limits and four times its acceleration limits: the course's
+# path in half its time (4.5 s instead of 9.0), which is all these tests need. They check what
+# the lab reports of a replacement; test_lab3.py checks the course's own figures.
+FASTER = MotionLimits(velocity=(2 * COURSE_VELOCITY_LIMIT).tolist(),
+                      acceleration=(4 * COURSE_ACCELERATION_LIMIT).tolist())
+
+
+@functools.cache
+def _BuiltIn():
+    """The built-in quintic timed to FASTER (timing it takes about a second)."""
+    return MakeLab3Trajectory(FASTER)
 
 
 class SlowQuintic(QuinticTrajectorySource):
     """The built-in quintic's shape, 25 % slower; its via times declared unless not `declare`."""
 
     def __init__(self, declare: bool):
-        built_in = MakeLab3Trajectory()
+        built_in = _BuiltIn()
         self._trajectory = QuinticTrajectory(
             Lab3JointWaypoints(), STRETCH * built_in.via_times(),
             velocities=built_in.via_velocities() / STRETCH,
@@ -37,16 +51,16 @@ class SlowQuintic(QuinticTrajectorySource):
 
 @pytest.fixture(scope="module")
 def declared():
-    return RunLab3(source=SlowQuintic(declare=True))
+    return RunLab3(FASTER, source=SlowQuintic(declare=True))
 
 
 @pytest.fixture(scope="module")
 def undeclared():
-    return RunLab3(source=SlowQuintic(declare=False))
+    return RunLab3(FASTER, source=SlowQuintic(declare=False))
 
 
 def test_declared_via_times_are_where_the_lab_measures(declared):
-    times = STRETCH * MakeLab3Trajectory().via_times()
+    times = STRETCH * _BuiltIn().via_times()
     assert declared["via_times_declared"] is True
     np.testing.assert_allclose(declared["via_times"], times, rtol=1e-12)
     assert [entry["time"] for entry in declared["waypoints"]] == pytest.approx(times[1:])
@@ -58,7 +72,8 @@ def test_declared_via_times_are_where_the_lab_measures(declared):
 
 
 def test_undeclared_timing_is_measured_at_the_built_in_times_and_said(undeclared):
-    built_in = MakeLab3Trajectory().via_times()
+    built_in = _BuiltIn().via_times()
+    assert built_in[-1] == pytest.approx(8.975 / 2, abs=1e-3)
     assert undeclared["via_times_declared"] is False
     np.testing.assert_allclose(undeclared["via_times"], built_in)
     # At the built-in's times the slower arm is centimetres short of the waypoints.
@@ -75,7 +90,7 @@ def test_planned_curves_are_the_replacements_own(declared):
     times, planned = np.asarray(declared["planned_times"]), np.asarray(declared["planned_q"])
     q_slow, _, _ = SlowQuintic(declare=False)._trajectory.value(times)
     np.testing.assert_allclose(planned, q_slow, atol=1e-12)
-    q_built_in, _, _ = MakeLab3Trajectory().value(np.minimum(times, 8.0))
+    q_built_in, _, _ = _BuiltIn().value(np.minimum(times, 0.9 * _BuiltIn().end_time()))
     assert np.max(np.abs(planned - q_built_in)) > 0.1
     assert declared["max_joint_tracking_error"] < 1e-6
     # Peaks are the replacement's: 1/STRETCH and 1/STRETCH^2 of the built-in's.
