@@ -16,6 +16,8 @@ from anno_drake.labs.lab4_fixed_point import (
     RunLab4,
     ScenarioFixedPoint,
 )
+from anno_drake.labs.velocity import MakeVelocityControlDiagram
+from anno_drake.systems.cartesian_reference import CartesianReference
 
 
 def test_the_default_is_home_unchanged():
@@ -73,11 +75,18 @@ def test_the_tool_turns_about_the_chosen_point():
     X_start = fk(q_start)
     np.testing.assert_allclose(X_start[:3, 3], point, atol=1e-12)
     assert rotation_angle(X_start[:3, :3], fk(HOME)[:3, :3]) < 1e-9
-    # One closed-loop run (the lab's measurement without its open-loop repeat).
-    lab = lab4_fixed_point.MakeLab4Diagram(fixed_point=point)
+    # The lab's diagram turns about the point's reference.
+    reference = MakeLab4Reference(point)
+    assert lab4_fixed_point.MakeLab4Diagram(fixed_point=point).reference is reference
+    np.testing.assert_array_equal(reference.evaluate(0.0)[0][:3, 3], point)
+    # One closed-loop run (the lab's measurement without its open-loop repeat) of the
+    # reference's first two segments only, 45 degrees about x and back (5 s of its 23: the
+    # whole run, which test_lab4.py checks at home, drifts 9.4e-6 m about this point).
+    short = CartesianReference(reference.evaluate(0.0)[0], reference.segments[:2])
+    lab = MakeVelocityControlDiagram(short, name="lab4")
     figures = lab4_fixed_point._measure(lab, fixed_point=point)
-    # Measured 9.4e-6 m (5.4e-6 at home): the course asks for at least 40 degrees.
-    assert figures["max_drift"] <= 2e-5
+    # Measured 3.9e-6 m: the course asks for at least 40 degrees.
+    assert figures["max_drift"] <= 1e-5
     assert figures["rotation_deg"] >= 40.0
     assert figures["final_orientation_error"] <= 1e-8
     drift = np.linalg.norm(figures["run"].X_WE[:, :3, 3] - point, axis=1)
