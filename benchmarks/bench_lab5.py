@@ -14,8 +14,12 @@
   step, the servo's computed torque, the loggers (the collision monitor's among them), the
   nominal command's C++ systems and the event dispatch. "monitor_after_run_cpu_s": the CPU
   seconds of measuring the collision monitor's log after the run (`LoggedCollisionMonitor`'s
-  `Status`), which was a Python sample every 10 ms of the simulation before. From one
-  in-process run of `RunLab5` (the timers add about a microsecond a call).
+  `Status`), which was a Python sample every 10 ms of the simulation before. "calls": how often
+  each timed callback ran; "safety_stop_measuring": the safety stop's checks that asked
+  SceneGraph for the clearance (those its memo did not certify), their count and the fraction
+  of the simulation's CPU they took (within the safety stop's share). From one in-process run
+  of `RunLab5`. The timers' own cost, two clock readings and a few Python operations a call,
+  is counted in the callbacks' shares, so those are a little high.
 
 On a shared machine the CPU seconds are the figures to compare, beside the references of
 bench_simulation.py measured in the same hour.
@@ -43,6 +47,9 @@ CALLBACKS = (
     ("ringer_state_machine", "anno_drake.bell.ringer", "BellRinger", "_Update"),
     ("ee_pose_sensor", "anno_drake.arm.sensors", "EePoseSensor", "_CalcEePose"),
 )
+# The safety stop's checks that measure (timed apart: within the safety stop's own share).
+MEASURING = (("safety_stop_measuring", "anno_drake.bell.safety", "SafetySupervisor",
+              "_MeasureClearance"),)
 # The collision monitor's measurement, after the run.
 AFTER_RUN = (("monitor_after_run", "anno_drake.bell.monitor", "LoggedCollisionMonitor",
               "Status"),)
@@ -82,6 +89,7 @@ class _CallbackTimer:
 
     def __init__(self, callbacks=CALLBACKS):
         self.seconds = {name: 0.0 for name, *_ in callbacks}
+        self.calls = {name: 0 for name, *_ in callbacks}
         self._callbacks = callbacks
         self._originals = []
         # Per timed call in progress, the seconds of the timed calls nested in it.
@@ -98,9 +106,10 @@ class _CallbackTimer:
         return self
 
     def _Timed(self, name: str, original):
-        seconds, clock, nested = self.seconds, time.process_time, self._nested
+        seconds, calls, clock, nested = self.seconds, self.calls, time.process_time, self._nested
 
         def timed(*arguments):
+            calls[name] += 1
             nested.append(0.0)
             start = clock()
             try:
@@ -134,21 +143,25 @@ class _SimulationCpu:
 
 def MeasureShares(duration: float | None = None) -> dict:
     """{"sim_s", "sim_cpu_s", "rtf_cpu", "shares": {callback: fraction, ..., "drake": the
-    rest}, "monitor_after_run_cpu_s"} of one run of the default Lab 5 (at 2 ms, `ideal`),
-    `duration` simulated seconds (default the scenario's 100)."""
+    rest}, "calls": {callback: count}, "safety_stop_measuring": {"calls", "share"},
+    "monitor_after_run_cpu_s"} of one run of the default Lab 5 (at 2 ms, `ideal`), `duration`
+    simulated seconds (default the scenario's 100)."""
     from anno_drake.bell.scenario import LoadLab5Scenario
     from anno_drake.harness.progress import SimulationProgress
     from anno_drake.labs.lab5_bell import RunLab5
 
     observer = _SimulationCpu()
-    with _CallbackTimer() as timer, _CallbackTimer(AFTER_RUN) as after:
+    with (_CallbackTimer() as timer, _CallbackTimer(MEASURING) as measuring,
+          _CallbackTimer(AFTER_RUN) as after):
         results = RunLab5(LoadLab5Scenario(), duration,
                           progress=SimulationProgress(enabled=False, observers=[observer]))
     total = observer.end - observer.start
     shares = {name: seconds / total for name, seconds in timer.seconds.items()}
     shares["drake"] = 1.0 - sum(shares.values())
+    name = MEASURING[0][0]
     return {"sim_s": results["duration"], "sim_cpu_s": total,
-            "rtf_cpu": results["duration"] / total, "shares": shares,
+            "rtf_cpu": results["duration"] / total, "shares": shares, "calls": timer.calls,
+            name: {"calls": measuring.calls[name], "share": measuring.seconds[name] / total},
             "monitor_after_run_cpu_s": after.seconds["monitor_after_run"]}
 
 
@@ -167,8 +180,14 @@ def Rows(figures: dict) -> list[list[str]]:
         ["Lab 5's simulation, CPU s (real-time factor)",
          f"{shares['sim_cpu_s']:.2f} ({shares['rtf_cpu']:.1f})"],
     ]
-    rows += [[f"  share: {name.replace('_', ' ')}", f"{100 * share:.1f} %"]
+    calls = shares.get("calls", {})
+    rows += [[f"  share: {name.replace('_', ' ')}"
+              + (f" ({calls[name]} calls)" if name in calls else ""), f"{100 * share:.1f} %"]
              for name, share in shares["shares"].items()]
+    if "safety_stop_measuring" in shares:
+        measuring = shares["safety_stop_measuring"]
+        rows.append([f"    of the safety stop's: its {measuring['calls']} clearance queries",
+                     f"{100 * measuring['share']:.1f} %"])
     if "monitor_after_run_cpu_s" in shares:
         rows.append(["the collision monitor's log measured after the run, CPU s",
                      f"{shares['monitor_after_run_cpu_s']:.3f}"])

@@ -30,6 +30,13 @@ def test_shares_time_the_python_callbacks_and_leave_them_as_they_were():
     assert figures["sim_s"] == 2.0
     assert figures["rtf_cpu"] == pytest.approx(2.0 / figures["sim_cpu_s"])
     assert 0.0 < figures["monitor_after_run_cpu_s"] < figures["sim_cpu_s"]
+    # Every 20 ms and 50 ms from 0 to 2 s (not at 2 s itself: the run ends there), the ee pose
+    # read once per update of the state machine (on schedule its Python command is not used).
+    assert figures["calls"] == {"safety_stop": 100, "ringer_state_machine": 40,
+                                "ee_pose_sensor": 40}
+    measuring = figures["safety_stop_measuring"]
+    assert 1 <= measuring["calls"] < 100  # the memo certifies some checks, not all
+    assert 0.0 < measuring["share"] < shares["safety_stop"]
 
 
 def test_a_timed_call_inside_another_counts_for_itself_only():
@@ -73,6 +80,11 @@ def test_rows_and_the_bench_json_carry_the_process_figures():
     assert rows[0] == ["one whole Lab 5 process, wall (CPU) s", "12.50 (11.00)"]
     assert rows[2][1] == "4.00 (25.0)"
     assert rows[3:] == [["  share: safety stop", "25.0 %"], ["  share: drake", "75.0 %"]]
+    figures["lab5_shares"]["calls"] = {"safety_stop": 5000}
+    figures["lab5_shares"]["safety_stop_measuring"] = {"calls": 1637, "share": 0.125}
+    assert bench_lab5.Rows(figures)[3:] == [
+        ["  share: safety stop (5000 calls)", "25.0 %"], ["  share: drake", "75.0 %"],
+        ["    of the safety stop's: its 1637 clearance queries", "12.5 %"]]
     figures["lab5_shares"]["monitor_after_run_cpu_s"] = 0.125
     assert bench_lab5.Rows(figures)[-1] == [
         "the collision monitor's log measured after the run, CPU s", "0.125"]
