@@ -318,6 +318,10 @@ class CommandStream(LeafSystem):
     State (discrete): the delivered command (6, its own group, which the output port reads
     without Python), and [held stream value (6); delay line (6 d); next sample's index; the
     step it arrives at; next tick's index].
+
+    This is the reference: the station builds `RegularCommandStream` or
+    `ScheduledCommandStream` (`MakeCommandStream`), which deliver what it delivers, to the bit,
+    without Python at a plant step (tests/test_realism_stream.py).
     """
 
     def __init__(self, config: RealismConfig, time_step: float, initial_command):
