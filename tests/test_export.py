@@ -355,15 +355,16 @@ def _Profile(name: str):
     return LoadLabScenario(overrides=[RealismOverride(name)])
 
 
-def test_an_export_replayed_under_course_gives_the_course_figures(tmp_path, lab2_original,
-                                                                   lab3_original):
-    # The ideal run's exports, sent to the arm as the course's Gazebo moved it (its 100 Hz
-    # command stream with jitter, integrated at 300 Hz): the replay meets what the lab itself
-    # meets there, not the ideal figures.
+# The ideal runs' exports, sent to the arm as the course's Gazebo moved it (its 100 Hz command
+# stream with jitter, integrated at 300 Hz): a replay meets what the lab itself meets there, not
+# the ideal figures. (One test a lab: each reads only its own lab's shared nominal run, which
+# keeps the two runs' tests in two pytest-xdist groups.)
+
+
+def test_a_lab3_export_replayed_under_course_gives_the_course_figures(tmp_path, lab3_original):
     course = _Profile("course")
-    lab3_json, lab2_json = tmp_path / "lab3.json", tmp_path / "lab2.json"
+    lab3_json = tmp_path / "lab3.json"
     ExportCommanded(lab3_original["commanded"], trajectory_json=lab3_json)
-    ExportCommanded(lab2_original["run"].commanded, trajectory_json=lab2_json)
 
     def replay(q_points):
         return MakeReplay(lab3_json, "trajectory", start=q_points[0])
@@ -376,8 +377,14 @@ def test_an_export_replayed_under_course_gives_the_course_figures(tmp_path, lab2
                        for run in (lab3_original, lab3_course, lab3_replayed)])
     assert np.abs(errors[1] - errors[0]).max() > 10 * tolerance  # course is not ideal
     np.testing.assert_allclose(errors[2], errors[1], rtol=0, atol=tolerance)
+
+
+def test_a_lab2_export_replayed_under_course_gives_the_course_figures(tmp_path, lab2_original):
     # Lab 2's closed loop corrects what the stream's sampling does; the trajectory replayed
     # with the lab's feedback gain does the same.
+    course = _Profile("course")
+    lab2_json = tmp_path / "lab2.json"
+    ExportCommanded(lab2_original["run"].commanded, trajectory_json=lab2_json)
     lab2_course = lab2_velocity._measure(lab2_velocity.MakeLab2Diagram(scenario=course))
     lab2_replayed = lab2_velocity._measure(lab2_velocity.MakeLab2Diagram(
         scenario=course, controller=MakeReplay(lab2_json, "controller", gain=10.0)))
