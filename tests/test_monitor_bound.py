@@ -240,9 +240,9 @@ def _CheckAlongThePath(supervisor, context, poses, v, forget: bool):
     event, the number of measurements)."""
     measure, measurements = supervisor._MeasureClearance, []
 
-    def counted(check_context, predicted):
+    def counted(check_context, predicted, moved):
         measurements.append(predicted)
-        return measure(check_context, predicted)
+        return measure(check_context, predicted, moved)
 
     supervisor._MeasureClearance = counted
     state_port, desired_port = (supervisor.GetInputPort("arm_state"),

@@ -56,7 +56,6 @@ from anno_drake.bell.monitor import (
     CERTIFYING_RANGE,
     DISTANCE_SLACK,
     ArmFirst,
-    DistancesConsistent,
     GeometryLabel,
     MotionBound,
 )
@@ -293,9 +292,13 @@ class SafetySupervisor(LeafSystem):
             # does not certify the predicted pose.
             predicted = list(map(operator.add, q, map(self._horizon.__mul__, v)))
             memo = self._measured
-            if memo is None or not sum(map(operator.mul, self._reaches, map(
-                    abs, map(operator.sub, predicted, memo[0])))) <= memo[1]:
-                event = self._MeasureClearance(context, predicted)
+            if memo is None:
+                event = self._MeasureClearance(context, predicted, None)
+            else:
+                moved = sum(map(operator.mul, self._reaches,
+                                map(abs, map(operator.sub, predicted, memo[0]))))
+                if not moved <= memo[1]:
+                    event = self._MeasureClearance(context, predicted, moved)
         if event is not None:
             new = self._Stop(status, event.time, np.asarray(commanded), event)
         elif disagreeing is status.disagreeing or disagreeing == status.disagreeing:
@@ -338,15 +341,21 @@ class SafetySupervisor(LeafSystem):
         horizon = self._config.horizon
         predicted = list(map(operator.add, q, map(horizon.__mul__, v)))
         measured = self._measured
-        if measured is not None and self._bound.Moved(predicted, measured[0]) <= measured[1]:
+        moved = None if measured is None else self._bound.Moved(predicted, measured[0])
+        if moved is not None and moved <= measured[1]:
             # So close to a pose measured clear that no distance can be under the margin (see
             # `anno_drake.bell.monitor.MotionBound`): the query would find nothing.
             return None
-        return self._MeasureClearance(context, predicted)
+        return self._MeasureClearance(context, predicted, moved)
 
-    def _MeasureClearance(self, context: Context, predicted: list):
+    def _MeasureClearance(self, context: Context, predicted: list, moved: float | None):
         """Measures the clearance at the predicted pose, remembers it for the checks after,
-        and returns the safety_stop event where it is under the margin, else None."""
+        and returns the safety_stop event where it is under the margin, else None.
+
+        Args:
+            moved: the bound on the motion from the last pose measured to this one (None: none
+                was measured yet).
+        """
         horizon = self._config.horizon
         measured = self._measured
         plant, plant_context, query_port = self._copy
@@ -361,8 +370,10 @@ class SafetySupervisor(LeafSystem):
         # How far the arm may move from here and still be certain to keep the margin; nothing
         # where this least clearance disagrees with the last one by more than the motion allows
         # (SceneGraph's iterative distance can slip, see `anno_drake.bell.monitor`).
-        certain = measured is None or DistancesConsistent(
-            (least,), (measured[2],), self._bound.Moved(predicted, measured[0]))
+        # (`DistancesConsistent` for the one distance, written out: this runs at every
+        # measurement; `MotionBound.Moved`'s inf where the bound does not cover the plant)
+        certain = measured is None or abs(least - measured[2]) <= (
+            (moved if self._bound.covers else math.inf) + DISTANCE_SLACK)
         self._measured = (predicted,
                           least - self._margin - DISTANCE_SLACK if certain else -math.inf, least)
         if least >= self._margin:
