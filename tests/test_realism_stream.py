@@ -108,6 +108,7 @@ def _SideBySide(config: RealismConfig, time_step: float, initial, first_step: in
     ({**COURSE, "command_delay_steps": 3}, 2e-3, 5),
     ({"command_rate": 70.0, "command_jitter": 0.004, "control_rate": 450.0,
       "command_delay_steps": 1}, 1e-3, 2),
+    ({"command_rate": 100.0, "command_jitter": 0.003}, 2e-3, 7),  # jitter and no loop
     ({"command_rate": 300.0, "command_delay_steps": 2}, 1e-3, 9),  # no whole number of steps
     ({"control_rate": 300.0, "command_delay_steps": 4}, 2e-3, 3),  # a loop and no stream
 ])
