@@ -560,9 +560,9 @@ def _ScheduleTable(rate: float, jitter: float, control_rate: float, seed: int,
 
     Its columns, a count each (whole numbers as floats): with a rate, the samples taken after
     step n, min {k : arrival(k) > n} (arrival as `CommandStream._Arrival`); with a control
-    loop, the ticks read after step n, the k >= 0 with k / c <= n h (1 + 1e-9). A stream that
-    has taken fewer than these before step n takes (reads) at step n, as `CommandStream`'s
-    `while` loops do.
+    loop, the ticks read after step n, the number of k >= 0 with k / c <= n h (1 + 1e-9). A
+    stream that has taken (read) fewer than these before step n takes (reads) at step n, as
+    `CommandStream`'s `while` loops do.
     """
     h = float(time_step)
     steps = np.arange(first_block * _BLOCK, (first_block + blocks) * _BLOCK)
