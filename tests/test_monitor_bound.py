@@ -201,39 +201,6 @@ def test_the_logged_monitor_records_what_measuring_every_sample_records():
     assert len(measured) < 0.5 * status.samples
 
 
-def test_the_safety_stop_with_its_memo_answers_as_one_without():
-    # Along the straight joint path from B into the bottle at the arm's speeds, each check of
-    # a supervisor that remembers its last measurement against a new one's.
-    from anno_drake.bell.safety import SafetyConfig, SafetySupervisor
-    from anno_drake.bell.scenario import ScenarioJointTargets
-
-    scenario = Lab5Scenario()
-    geometry = MakeLab5Geometry(scenario)
-    targets = ScenarioJointTargets(scenario)
-
-    def Supervisor():
-        return SafetySupervisor(SafetyConfig(), 0, 1, geometry, scenario.clearance_margin)
-
-    remembering, forgetting = Supervisor(), Supervisor()
-    context = remembering.CreateDefaultContext()
-    direction = 0.5 * (targets["bell"] - targets["B"])
-    answers, measurements = [], 0
-    for fraction in np.linspace(0.0, 1.0, 300):
-        q = (targets["B"] + fraction * direction).tolist()
-        v = (0.3 * direction).tolist()
-        before = remembering._measured
-        answer = remembering._PredictedContact(context, q, v)
-        measurements += remembering._measured is not before
-        forgetting._measured = None
-        expected = forgetting._PredictedContact(context, q, v)
-        assert (answer is None) == (expected is None)
-        if answer is not None:
-            assert answer == expected
-        answers.append(answer)
-    assert answers[0] is None and answers[-1] is not None  # clear at B, stopped in the bottle
-    assert measurements < 0.9 * len(answers)  # (mostly near the bottle: measured)
-
-
 def _CheckAlongThePath(supervisor, context, poses, v, forget: bool):
     """Runs the supervisor's own periodic update (the memo's check inline) at each pose, the
     arm at its commanded speed (no joint fault), 20 ms apart; returns (the stop's time and

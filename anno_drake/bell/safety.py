@@ -288,8 +288,10 @@ class SafetySupervisor(LeafSystem):
             disagreeing = self._Disagreeing(status.disagreeing, now, v, commanded)
             event = self._JointFault(disagreeing, now, v, commanded)
         if event is None and self._geometry is not None:
-            # `_PredictedContact` inline: the memo's check, then a measurement only where it
-            # does not certify the predicted pose.
+            # The clearance predicted `horizon` ahead: the memo's check (so close to a pose
+            # measured clear that no distance can be under the margin, see
+            # `anno_drake.bell.monitor.MotionBound`), then a measurement only where it does not
+            # certify the predicted pose.
             predicted = list(map(operator.add, q, map(self._horizon.__mul__, v)))
             memo = self._measured
             if memo is None:
@@ -334,19 +336,6 @@ class SafetySupervisor(LeafSystem):
             f"{commanded[joint]:.3f} rad/s, off by more than "
             f"{self._config.fault_velocity_threshold:g} rad/s for "
             f"{now - disagreeing[joint]:.2f} s: a locked joint or a frozen encoder"))
-
-    def _PredictedContact(self, context: Context, q: list, v: list):
-        """The safety_stop event where the clearance predicted `horizon` ahead of (q, v) is under
-        the margin, else None (what `_Update` does inline)."""
-        horizon = self._config.horizon
-        predicted = list(map(operator.add, q, map(horizon.__mul__, v)))
-        measured = self._measured
-        moved = None if measured is None else self._bound.Moved(predicted, measured[0])
-        if moved is not None and moved <= measured[1]:
-            # So close to a pose measured clear that no distance can be under the margin (see
-            # `anno_drake.bell.monitor.MotionBound`): the query would find nothing.
-            return None
-        return self._MeasureClearance(context, predicted, moved)
 
     def _MeasureClearance(self, context: Context, predicted: list, moved: float | None):
         """Measures the clearance at the predicted pose, remembers it for the checks after,
