@@ -81,9 +81,11 @@ def test_cases_that_hang_abort_or_eat_memory_are_recorded_and_a_rerun_skips_them
     cases = [SweepCase("lab1", use=_Faulty("Hangs"), label="hangs"),
              SweepCase("lab1", scenario=str(scenario), use=_Faulty("Aborts"), label="aborts"),
              SweepCase("lab1", use=_Faulty("EatsMemory"), label="eats memory")]
-    # Long enough for a child to start pydrake on a busy machine, since the same limit applies
-    # to the cases that fail at start-up.
-    limit = 30.0
+    # The hung case is waited out to the limit, so the test takes at least that long; the
+    # same limit applies to the cases that fail at start-up, so it must cover a child's start
+    # on a busy machine: a Lab 1 child reaches its IK in about 2 s of CPU (measured on a quiet
+    # machine), and 12 s allows six times that (30 s here cost 18 s more of every run).
+    limit = 12.0
     out_dir = tmp_path / "sweep"
     start = time.monotonic()
     results = RunSweep(cases, out_dir, workers=2, time_limit_s=limit, memory_limit_mb=2000,
