@@ -21,7 +21,8 @@ default scene, its planning geometry included; "sweep" is a 16-case Lab 5 sweep 
 Dask workers, see bench_sweep.py, which --skip-sweep leaves out: it takes several minutes;
 "lab5_process_s" is one whole Lab 5 process, the figure a sweep pays per case, and
 "lab5_shares" where its simulation's CPU time goes, see bench_lab5.py).
-The machine's other load shows in every figure: the ratios and the CPU seconds are what carry
+The labs are run in turn, one run of each per round (bench_simulation.py --interleave). The
+machine's other load shows in every figure: the ratios and the CPU seconds are what carry
 over.
 """
 
@@ -55,7 +56,10 @@ def main() -> int:
         parser.error("--runs must be at least 1")
     kinematics = bench_kinematics.Measure()
     ik = bench_ik.Measure()
-    labs = bench_simulation.Measure(args.runs)
+    # The labs in turn, one run of each per round: each profile's fraction of its ideal lab's
+    # then compares runs that met the same machine speed (run back to back, the profiles
+    # after the ideal, a change of speed between them moved the fractions by 0.2).
+    labs = bench_simulation.Measure(args.runs, interleave=True)
     references = bench_simulation.MeasureReferences(args.runs)
     velocity_labs = bench_velocity.MeasureLabs(args.runs)
     velocity_labs["station_cpu_rtf"] = bench_velocity.MeasureStationCpuRtf(args.runs)
