@@ -1,7 +1,8 @@
 """The command stream's implementations of Drake's C++ systems deliver what the Python one does.
 
-A regular stream (no jitter, no control loop, a period of whole plant steps) is built as
-`RegularCommandStream`, every other one as `ScheduledCommandStream`; the Python
+A regular stream (no jitter, no control loop, a period of whole plant steps) is built in the
+station as a sample-and-hold and a register that its servo reference carries
+(`RegularStreamSteps`), every other one as `ScheduledCommandStream`; the Python
 `CommandStream` is the reference here. Each test runs a reference and a C++ stream side by side
 on the same commands and compares what they deliver at every step, bit for bit (the sign of a
 zero included): alone, on random commands long enough to cross the schedule's table reloads,
@@ -15,7 +16,7 @@ import yaml
 from pydrake.math import BsplineBasis
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import LinearSystem, LogVectorOutput, TrajectorySource
 from pydrake.trajectories import BsplineTrajectory, PiecewisePolynomial
 
 import anno_drake.arm.realism as realism_module
@@ -23,13 +24,13 @@ import anno_drake.arm.station as station_module
 from anno_drake.arm.realism import (
     CommandStream,
     LoadRealism,
-    MakeCommandStream,
     RealismConfig,
-    RegularCommandStream,
+    RegularStreamSteps,
     ScheduledCommandStream,
 )
 from anno_drake.arm.station import (
     COMMAND_STREAM_NAME,
+    SERVO_REFERENCE_NAME,
     DefaultPlantConfig,
     MakeArmStation,
     SetArmPositions,
@@ -67,8 +68,8 @@ def _RandomCommands(first_step: int, steps: int, time_step: float, seed: int):
 
 def _SideBySide(config: RealismConfig, time_step: float, initial, first_step: int, steps: int,
                 seed: int = 0, chunk: float | None = None, set_command=None):
-    """(delivered by CommandStream, by MakeCommandStream's stream, the latter's class, the
-    commands): both fed the same random commands from step first_step on for `steps` steps,
+    """(delivered by CommandStream, by ScheduledCommandStream, the commands): both fed the
+    same random commands from step first_step on for `steps` steps,
     logged at every step, from a fresh stream (holding `initial`, or `set_command` after
     SetCommand)."""
     builder = DiagramBuilder()
@@ -76,7 +77,7 @@ def _SideBySide(config: RealismConfig, time_step: float, initial, first_step: in
     builder.AddSystem(source)
     logs = []
     streams = [CommandStream(config, time_step, initial),
-               MakeCommandStream(config, time_step, initial)]
+               ScheduledCommandStream(config, time_step, initial)]
     for stream in streams:
         builder.AddSystem(stream)
         builder.Connect(source.get_output_port(), stream.get_input_port())
@@ -99,7 +100,7 @@ def _SideBySide(config: RealismConfig, time_step: float, initial, first_step: in
         logged_steps = np.round(samples.sample_times() / time_step).astype(int)
         np.testing.assert_array_equal(logged_steps, np.arange(first_step, first_step + steps + 1))
         delivered.append(samples.data().T)
-    return delivered[0], delivered[1], type(streams[1]), commands
+    return delivered[0], delivered[1], commands
 
 
 @pytest.mark.parametrize("fields, time_step, seed", [
@@ -120,9 +121,8 @@ def test_a_scheduled_stream_delivers_what_the_python_stream_does_across_table_re
     monkeypatch.setattr(realism_module, "_BLOCK", 256)
     steps = 13 * 256
     realism = _Realism(**fields, seed=seed)
-    reference, delivered, kind, _ = _SideBySide(realism, time_step, np.zeros(6), 0, steps,
-                                                seed)
-    assert kind is ScheduledCommandStream
+    assert RegularStreamSteps(realism, time_step) is None
+    reference, delivered, _ = _SideBySide(realism, time_step, np.zeros(6), 0, steps, seed)
     np.testing.assert_array_equal(_Bits(delivered), _Bits(reference))
     # The delivered command does change, and holds, along the way.
     changes = np.count_nonzero(np.any(np.diff(reference, axis=0) != 0.0, axis=1))
@@ -133,8 +133,8 @@ def test_a_scheduled_stream_delivers_what_the_python_stream_does_across_table_re
 def test_course_in_lab_5_across_a_reload_of_the_real_table():
     # 3 blocks of 4096 steps and 600 more (the table is reloaded at the third block).
     steps = 3 * BLOCK + 600
-    reference, delivered, _, _ = _SideBySide(_Realism(**COURSE, seed=2), 2e-3, np.zeros(6),
-                                             0, steps, seed=3)
+    reference, delivered, _ = _SideBySide(_Realism(**COURSE, seed=2), 2e-3, np.zeros(6),
+                                          0, steps, seed=3)
     np.testing.assert_array_equal(_Bits(delivered), _Bits(reference))
 
 
@@ -147,7 +147,7 @@ def test_a_run_started_an_hour_in_takes_and_reads_what_is_due_as_the_python_stre
     first = int(3600.0 / time_step) - 700
     for fields, set_command in ((COURSE, None),
                                 ({**COURSE, "command_delay_steps": 2}, np.arange(6.0) - 2.5)):
-        reference, delivered, _, commands = _SideBySide(
+        reference, delivered, commands = _SideBySide(
             _Realism(**fields, seed=4), time_step, np.zeros(6), first, 1500, seed=1,
             set_command=set_command)
         np.testing.assert_array_equal(_Bits(delivered), _Bits(reference))
@@ -162,8 +162,8 @@ def test_chunks_and_an_initial_command_give_the_same_deliveries():
     # place of its stages until its first update), with a delay line.
     realism = _Realism(**COURSE, command_delay_steps=3, seed=8)
     initial = Q_START.copy()
-    reference, delivered, _, _ = _SideBySide(realism, 1e-3, initial, 0, 3000, seed=6,
-                                             chunk=0.0777)
+    reference, delivered, _ = _SideBySide(realism, 1e-3, initial, 0, 3000, seed=6,
+                                          chunk=0.0777)
     np.testing.assert_array_equal(_Bits(delivered), _Bits(reference))
     np.testing.assert_array_equal(reference[0], initial)
 
@@ -186,11 +186,11 @@ def _Command(interface: str, duration: float) -> PiecewisePolynomial:
 
 def _Run(realism: RealismConfig, interface: str, time_step: float, duration: float,
          monkeypatch, python: bool, command: PiecewisePolynomial | None = None):
-    """(the stream's class, commanded velocities, the plant's states), read at every step."""
+    """(how the station built its stream, commanded velocities, the plant's states), read at
+    every step. With `python`, the station's stream is the Python CommandStream."""
     if python:
-        monkeypatch.setattr(station_module, "MakeCommandStream", CommandStream)
-    else:
-        monkeypatch.setattr(station_module, "MakeCommandStream", MakeCommandStream)
+        monkeypatch.setattr(station_module, "RegularStreamSteps", lambda *args: None)
+        monkeypatch.setattr(station_module, "ScheduledCommandStream", CommandStream)
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", MakeArmStation(
         StationConfig(interface=interface), plant_config=DefaultPlantConfig(time_step),
@@ -216,23 +216,42 @@ def _Run(realism: RealismConfig, interface: str, time_step: float, duration: flo
 
     simulator.set_monitor(read)
     simulator.AdvanceTo(duration)
-    stream = station.GetSubsystemByName("servo").GetSubsystemByName(COMMAND_STREAM_NAME)
-    return type(stream), np.array(commanded), np.array(states)
+    return _StreamKind(station), np.array(commanded), np.array(states)
+
+
+def _StreamKind(station) -> tuple:
+    """What the station's servo streams the command with: ("sample", its period in steps)
+    and ("register", its commands) for a regular stream's parts, or the stream's class."""
+    servo = station.GetSubsystemByName("servo")
+    kind = []
+    if servo.HasSubsystemNamed(COMMAND_STREAM_NAME):
+        stream = servo.GetSubsystemByName(COMMAND_STREAM_NAME)
+        if isinstance(stream, LinearSystem):
+            steps = stream.time_period() / station.plant().time_step()
+            kind.append(("sample", round(steps)))
+        else:
+            kind.append(type(stream))
+    states = servo.GetSubsystemByName(SERVO_REFERENCE_NAME).A().shape[0]
+    if states > 12:
+        kind.append(("register", (states - 12) // 6))
+    return tuple(kind)
 
 
 @pytest.mark.parametrize("fields, interface, time_step, kind", [
     ({"command_rate": 100.0, "command_delay_steps": 3}, "velocity", 1e-3,
-     RegularCommandStream),  # noisy's stream
+     (("sample", 10), ("register", 3))),  # noisy's stream
     ({"command_rate": 100.0, "command_delay_steps": 3}, "velocity", 2e-3,
-     RegularCommandStream),  # ... in Lab 5
-    ({"command_rate": 100.0}, "position", 1e-3, RegularCommandStream),
+     (("sample", 5), ("register", 3))),  # ... in Lab 5
+    ({"command_rate": 100.0}, "position", 1e-3, (("sample", 10),)),
     ({"command_rate": 250.0, "command_delay_steps": 1}, "position", 2e-3,
-     RegularCommandStream),
-    ({"command_delay_steps": 2}, "velocity", 1e-3, RegularCommandStream),
-    (COURSE, "velocity", 2e-3, ScheduledCommandStream),  # course in Lab 5
-    (COURSE, "position", 1e-3, ScheduledCommandStream),  # ... in Lab 1
+     (("sample", 2), ("register", 1))),
+    ({"command_rate": 100.0, "command_delay_steps": 12}, "position", 1e-3,
+     (("sample", 10), ("register", 12))),  # a delay longer than the period
+    ({"command_delay_steps": 2}, "velocity", 1e-3, (("register", 3),)),
+    (COURSE, "velocity", 2e-3, (ScheduledCommandStream,)),  # course in Lab 5
+    (COURSE, "position", 1e-3, (ScheduledCommandStream,)),  # ... in Lab 1
     ({**COURSE, "command_delay_steps": 2, "seed": 5}, "velocity", 1e-3,
-     ScheduledCommandStream),
+     (ScheduledCommandStream,)),
 ])
 def test_the_station_moves_the_arm_as_with_the_python_stream(fields, interface, time_step,
                                                              kind, monkeypatch):
@@ -242,7 +261,7 @@ def test_the_station_moves_the_arm_as_with_the_python_stream(fields, interface, 
                                        python=False)
     reference_kind, reference_commanded, reference_states = _Run(
         realism, interface, time_step, 0.3, monkeypatch, python=True)
-    assert (got_kind, reference_kind) == (kind, CommandStream)
+    assert (got_kind, reference_kind) == (kind, (CommandStream,))
     assert len(commanded) == round(0.3 / time_step) + 1
     # The command does change along the way, in steps of the stream's period.
     assert len(np.unique(commanded[:, 0])) > 10
@@ -251,17 +270,18 @@ def test_the_station_moves_the_arm_as_with_the_python_stream(fields, interface, 
 
 
 def test_which_streams_are_regular():
-    assert isinstance(MakeCommandStream(LoadRealism("noisy"), 2e-3, np.zeros(6)),
-                      RegularCommandStream)
-    # Jitter, a control loop, or a period that is no whole number of steps: the scheduled one.
-    for fields in ({"command_rate": 100.0, "command_jitter": 0.002},
+    # (plant steps between samples, 0 without a rate; commands in the register).
+    assert RegularStreamSteps(LoadRealism("noisy"), 2e-3) == (5, 3)
+    assert RegularStreamSteps(LoadRealism("noisy"), 1e-3) == (10, 3)
+    assert RegularStreamSteps(_Realism(command_rate=100.0), 1e-3) == (10, 0)
+    # A delay alone takes the command at every step, one step later than it is sampled.
+    assert RegularStreamSteps(_Realism(command_delay_steps=4), 1e-3) == (0, 5)
+    # No stream at all, and jitter, a control loop, or a period that is no whole number of
+    # steps: none (the last three a ScheduledCommandStream).
+    for fields in ({}, {"command_rate": 100.0, "command_jitter": 0.002},
                    {"control_rate": 300.0}, {"command_rate": 300.0}):
-        assert isinstance(MakeCommandStream(_Realism(**fields), 1e-3, np.zeros(6)),
-                          ScheduledCommandStream), fields
-    assert isinstance(MakeCommandStream(LoadRealism("course"), 1e-3, np.zeros(6)),
-                      ScheduledCommandStream)
-    with pytest.raises(ValueError, match="RegularCommandStream needs"):
-        RegularCommandStream(_Realism(control_rate=300.0), 1e-3, np.zeros(6))
+        assert RegularStreamSteps(_Realism(**fields), 1e-3) is None, fields
+    assert RegularStreamSteps(LoadRealism("course"), 1e-3) is None
     with pytest.raises(ValueError, match="ScheduledCommandStream needs a command_rate or a "
                                          "control_rate"):
         ScheduledCommandStream(_Realism(command_delay_steps=2), 1e-3, np.zeros(6))
@@ -279,7 +299,7 @@ def test_a_stream_with_jitter_and_a_control_loop_delivers_the_last_sample_at_eac
     ramp = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.tile([[0.0, 1.0]], (6, 1)))
     kind, commanded, _ = _Run(realism, "velocity", h, duration, monkeypatch, python=False,
                               command=ramp)
-    assert kind == ScheduledCommandStream
+    assert kind == (ScheduledCommandStream,)
     draws = realism_module._Uniform(seed, 1, 0)
     arrivals = [max(0, round((k / rate + jitter * draws[k]) / h)) for k in range(40)]
     ticks = sorted({int(np.ceil(k / control / h - 1e-6)) for k in range(100)})

@@ -39,12 +39,14 @@ from pydrake.systems.framework import (
     DiagramBuilder,
     EventStatus,
     LeafSystem,
+    OutputPort,
 )
 from pydrake.systems.primitives import (
     Adder,
     Gain,
     LinearSystem,
     Multiplexer,
+    PassThrough,
     SymbolicVectorSystem,
     TrajectorySource,
     WrapToSystem,
@@ -62,7 +64,7 @@ MAX_SEED = 2**63 - 1
 # Draws are made in blocks of this many steps (or samples), each from its own counter-based
 # generator keyed by the seed, so that any step's draw is found without drawing the ones before.
 _BLOCK = 4096
-# A regular stream's samples (`RegularCommandStream`) are checked to fall on plant steps for
+# A regular stream's samples (`RegularStreamSteps`) are checked to fall on plant steps for
 # this many samples: hours of simulated time at the shipped profiles' 100 Hz.
 _ALIGNED_SAMPLES = 2**20
 
@@ -319,9 +321,9 @@ class CommandStream(LeafSystem):
     without Python), and [held stream value (6); delay line (6 d); next sample's index; the
     step it arrives at; next tick's index].
 
-    This is the reference: the station builds `RegularCommandStream` or
-    `ScheduledCommandStream` (`MakeCommandStream`), which deliver what it delivers, to the bit,
-    without Python at a plant step (tests/test_realism_stream.py).
+    This is the reference: the station builds a regular stream (`RegularStreamSteps`) or a
+    `ScheduledCommandStream`, which deliver what it delivers, to the bit, without Python at a
+    plant step (tests/test_realism_stream.py).
     """
 
     def __init__(self, config: RealismConfig, time_step: float, initial_command):
@@ -403,18 +405,29 @@ class CommandStream(LeafSystem):
         return EventStatus.Succeeded()
 
 
-def _SampleSteps(config: RealismConfig, time_step: float) -> int | None:
-    """The plant steps between a regular stream's samples, or None when the stream is not one.
+def RegularStreamSteps(config: RealismConfig, time_step: float) -> tuple[int, int] | None:
+    """A regular stream's shape in plant steps, (P, r); None when the stream is not regular.
 
-    A stream is regular when it has no jitter and no control loop, and its period is a whole
-    number P of plant steps whose sample times k P h are the plant's step times (k P) h to the
-    bit (so that a sample and the plant's step are one event); 1 for a stream that only delays.
+    A stream is regular when it has no jitter and no control loop and, with a rate, its period
+    is a whole number P of plant steps whose sample times k P h are the plant's step times
+    (k P) h to the bit (so that a sample and the plant's step are one event). It then
+    delivers what `CommandStream` does as a sample-and-hold every P steps (`StreamSample`;
+    P = 0 for a stream without a rate) followed by a shift register of r commands at the
+    plant's step: the sample taken at step n is read from step n + 1 on, as the stream's state
+    is, and the register passes it on d steps later (r = d, the profile's delay); a stream
+    without a rate takes the command at every step, its register then one longer (r = d + 1)
+    in the sample's place. The station keeps the register in its servo reference, a discrete
+    system at the plant's step already (`anno_drake.arm.station`): each discrete system
+    updated at every step costs the simulator a pass over everything downstream of it, for
+    the command the whole station.
     """
-    if config.command_jitter or config.control_rate:
+    if not config.has_command_stream() or config.command_jitter or config.control_rate:
         return None
+    delay = int(config.command_delay_steps)
     if not config.command_rate:
-        return 1
-    return _AlignedSteps(float(config.command_rate), float(time_step))
+        return 0, delay + 1
+    steps = _AlignedSteps(float(config.command_rate), float(time_step))
+    return None if steps is None else (steps, delay)
 
 
 @functools.lru_cache(maxsize=32)
@@ -430,64 +443,15 @@ def _AlignedSteps(rate: float, time_step: float) -> int | None:
     return int(steps)
 
 
-class RegularCommandStream(Diagram):
-    """`CommandStream` for a stream without jitter or control loop, of Drake's C++ systems.
-
-    The same command at the same step, to the bit: a sample-and-hold every P plant steps (a
-    discrete linear system whose update copies its input, at the stream's period), then a
-    shift register of d steps (a discrete linear system at the plant's step). The sample taken
-    at step n is read by the servos from step n + 1 on, as the stream's state is, and the
-    register passes it on d steps later. A stream that only delays (no rate) is a register of
-    d + 1 steps. Input `command` (6), output `command_delivered` (6).
-    """
-
-    def __init__(self, config: RealismConfig, time_step: float, initial_command):
-        super().__init__()
-        steps = _SampleSteps(config, time_step)
-        if steps is None:
-            raise ValueError(
-                "RegularCommandStream needs a stream without jitter or control loop whose period "
-                "is a whole number of plant steps")
-        h, n = float(time_step), NUM_JOINTS
-        self._stages = []
-        builder = DiagramBuilder()
-        delay = int(config.command_delay_steps)
-        port = None
-        if config.command_rate:
-            sample = builder.AddNamedSystem("sample", LinearSystem(
-                A=np.zeros((n, n)), B=np.eye(n), C=np.eye(n), D=np.zeros((n, n)),
-                time_period=steps * h))
-            builder.ExportInput(sample.get_input_port(), "command")
-            port = sample.get_output_port()
-            self._stages.append((sample, 1))
-        else:
-            delay += 1
-        if delay:
-            size = n * delay
-            # Oldest first: each step the register moves up one command and takes the new one.
-            shift = np.eye(size, k=n)
-            enter = np.zeros((size, n))
-            enter[-n:] = np.eye(n)
-            register = builder.AddNamedSystem("delay", LinearSystem(
-                A=shift, B=enter, C=np.eye(n, size), D=np.zeros((n, n)), time_period=h))
-            if port is None:
-                builder.ExportInput(register.get_input_port(), "command")
-            else:
-                builder.Connect(port, register.get_input_port())
-            port = register.get_output_port()
-            self._stages.append((register, delay))
-        builder.ExportOutput(port, "command_delivered")
-        builder.BuildInto(self)
-        initial = np.asarray(initial_command, dtype=float)
-        for system, copies in self._stages:
-            system.configure_default_state(np.tile(initial, copies))
-
-    def SetCommand(self, context: Context, command) -> None:
-        """Fills every stage of the stream with `command` (the arm at rest holding it)."""
-        command = np.asarray(command, dtype=float)
-        for system, copies in self._stages:
-            self.GetMutableSubsystemContext(system, context).SetDiscreteState(
-                np.tile(command, copies))
+def StreamSample(sample_steps: int, time_step: float, initial_command) -> LinearSystem:
+    """A regular stream's sample-and-hold (`RegularStreamSteps`): a discrete linear system at
+    the stream's period, `sample_steps` plant steps, whose update copies its input `u` (6);
+    output `y` (6) its state, which starts at `initial_command`."""
+    n = NUM_JOINTS
+    sample = LinearSystem(A=np.zeros((n, n)), B=np.eye(n), C=np.eye(n), D=np.zeros((n, n)),
+                          time_period=sample_steps * float(time_step))
+    sample.configure_default_state(np.asarray(initial_command, dtype=float))
+    return sample
 
 
 # A table of plant steps (the encoder's noise, a stream's schedule) is played this many draw
@@ -637,7 +601,7 @@ class ScheduledCommandStream(Diagram):
         if not (rate or control_rate):
             raise ValueError(
                 "ScheduledCommandStream needs a command_rate or a control_rate (a stream that "
-                "only delays is a RegularCommandStream)")
+                "only delays is a regular one, RegularStreamSteps)")
         h, n, delay = float(time_step), NUM_JOINTS, int(config.command_delay_steps)
         self._delay = delay
         initial = np.asarray(initial_command, dtype=float)
@@ -709,69 +673,74 @@ class ScheduledCommandStream(Diagram):
         state.SetFromVector(values)
 
 
-def MakeCommandStream(config: RealismConfig, time_step: float, initial_command):
-    """The profile's command stream, of Drake's C++ systems: `RegularCommandStream` where the
-    stream is regular, else `ScheduledCommandStream`.
+def AddEncoder(builder: DiagramBuilder, config: RealismConfig, time_step: float,
+               state: OutputPort) -> OutputPort:
+    """Adds the profile's encoder to `builder`, reading the output port `state` ([q; v], 12);
+    returns the port of the measured state (12).
 
-    Both have input `command` (6), output `command_delivered` (6) and `SetCommand`, and
-    deliver what the Python `CommandStream` (the reference the tests compare them with)
-    delivers, to the bit.
+    The measured state is q rounded to the encoder's resolution and Gaussian noise on q and v,
+    drawn for each plant step from the seed, of Drake's C++ systems, so that no Python runs at
+    a plant step. The rounding: -q wrapped into [-r/2, r/2) (`WrapToSystem`, r the resolution)
+    is -q minus the product r (-k), k the whole number nearest q / r, and that difference is
+    exact (two numbers within r/2 of each other), so q plus it is the product r k as numpy
+    rounds it. The noise, sigma times the standard normal draws of the step (blocks of
+    `_BLOCK` steps, each from its own Philox generator of the seed), is played by a
+    `TrajectorySource` of a piecewise-constant trajectory (`_TableWindow`). The sum is
+    [q; v] + [-q + k r; 0] + noise, added in that order. It equals numpy's round(q / r) r plus
+    the noise to the bit (tests/test_encoder.py), but where q / r is within a rounding of a
+    half (a tie rounds down here, to even in numpy) and for the sign of a zero (a position
+    rounded to 0, a velocity of 0) without noise on it.
+
+    The systems go into `builder` itself (named "encoder_..." and "encoder", the sum), not
+    into a diagram of their own: a nested diagram costs the simulator about as much at every
+    step as one of its systems.
+
+    Raises:
+        ValueError: when the profile has neither a resolution nor noise.
     """
-    if _SampleSteps(config, time_step) is not None:
-        return RegularCommandStream(config, time_step, initial_command)
-    return ScheduledCommandStream(config, time_step, initial_command)
+    n = NUM_JOINTS
+    resolution = float(config.encoder_resolution)
+    sigma = np.concatenate([np.full(n, float(config.position_noise)),
+                            np.full(n, float(config.velocity_noise))])
+    if not (resolution or np.any(sigma)):
+        raise ValueError("Encoder needs an encoder_resolution or a noise (the profile has "
+                         "neither: its measured state is the plant's)")
+    terms = []  # output ports, added in this order after the state
+    if resolution:
+        # [-q; 0], then -q wrapped: [-q + k r; 0].
+        negate = builder.AddNamedSystem("encoder_negate_q", Gain(
+            np.concatenate([np.full(n, -1.0), np.zeros(n)])))
+        wrap = builder.AddNamedSystem("encoder_wrap_q", WrapToSystem(2 * n))
+        for joint in range(n):
+            wrap.set_interval(joint, -0.5 * resolution, 0.5 * resolution)
+        builder.Connect(state, negate.get_input_port())
+        builder.Connect(negate.get_output_port(), wrap.get_input_port())
+        terms.append(wrap.get_output_port())
+    if np.any(sigma):
+        source = builder.AddNamedSystem("encoder_noise", TrajectorySource(
+            _HeldSamples(0, np.zeros((1, 2 * n)), time_step)))
+        builder.AddNamedSystem("encoder_noise_window", _TableWindow(
+            source, functools.partial(_NoiseTable, int(config.seed), sigma), time_step))
+        terms.append(source.get_output_port())
+    add = builder.AddNamedSystem("encoder", Adder(1 + len(terms), 2 * n))
+    builder.Connect(state, add.get_input_port(0))
+    for index, term in enumerate(terms):
+        builder.Connect(term, add.get_input_port(1 + index))
+    return add.get_output_port()
 
 
 class Encoder(Diagram):
-    """The measured state: the plant's [q; v] with q rounded to the encoder's resolution and
-    Gaussian noise on both, drawn for each plant step from the seed. Input `state` (12),
-    output `state_measured` (12).
-
-    Built of Drake's C++ systems, so that no Python runs at a plant step. The rounding: -q
-    wrapped into [-r/2, r/2) (`WrapToSystem`, r the resolution) is -q minus the product
-    r (-k), k the whole number nearest q / r, and that difference is exact (two numbers within
-    r/2 of each other), so q plus it is the product r k as numpy rounds it. The noise, sigma
-    times the standard normal draws of the step (blocks of `_BLOCK` steps, each from its own
-    Philox generator of the seed), is played by a `TrajectorySource` of a piecewise-constant
-    trajectory (`_TableWindow`). The sum is [q; v] + [-q + k r; 0] + noise, added in that
-    order. It equals numpy's round(q / r) r plus the noise to the bit (tests/test_encoder.py),
-    but where q / r is within a rounding of a half (a tie rounds down here, to even in numpy)
-    and for the sign of a zero (a position rounded to 0, a velocity of 0) without noise on it.
-    """
+    """`AddEncoder`'s systems as a diagram of their own, for an encoder on any state: input
+    `state` (12, [q; v]), output `state_measured` (12). (The station adds the systems to its
+    own builder instead.)"""
 
     def __init__(self, config: RealismConfig, time_step: float):
         super().__init__()
-        n = NUM_JOINTS
-        resolution = float(config.encoder_resolution)
-        sigma = np.concatenate([np.full(n, float(config.position_noise)),
-                                np.full(n, float(config.velocity_noise))])
-        if not (resolution or np.any(sigma)):
-            raise ValueError("Encoder needs an encoder_resolution or a noise (the profile has "
-                             "neither: its measured state is the plant's)")
         builder = DiagramBuilder()
-        terms = []  # output ports, added in this order after the state
-        if resolution:
-            # [-q; 0], then -q wrapped: [-q + k r; 0].
-            negate = builder.AddNamedSystem("negate_q", Gain(
-                np.concatenate([np.full(n, -1.0), np.zeros(n)])))
-            wrap = builder.AddNamedSystem("wrap_q", WrapToSystem(2 * n))
-            for joint in range(n):
-                wrap.set_interval(joint, -0.5 * resolution, 0.5 * resolution)
-            builder.Connect(negate.get_output_port(), wrap.get_input_port())
-            terms.append(wrap.get_output_port())
-        if np.any(sigma):
-            source = builder.AddNamedSystem("noise", TrajectorySource(
-                _HeldSamples(0, np.zeros((1, 2 * n)), time_step)))
-            builder.AddNamedSystem("noise_window", _TableWindow(
-                source, functools.partial(_NoiseTable, int(config.seed), sigma), time_step))
-            terms.append(source.get_output_port())
-        add = builder.AddNamedSystem("add", Adder(1 + len(terms), 2 * n))
-        builder.ExportInput(add.get_input_port(0), "state")
-        if resolution:
-            builder.ConnectInput("state", negate.get_input_port())
-        for index, term in enumerate(terms):
-            builder.Connect(term, add.get_input_port(1 + index))
-        builder.ExportOutput(add.get_output_port(), "state_measured")
+        state = builder.AddNamedSystem("state", PassThrough(2 * NUM_JOINTS))
+        builder.ExportInput(state.get_input_port(), "state")
+        measured = AddEncoder(builder, config, time_step, state.get_output_port())
+        builder.ExportOutput(measured, "state_measured")
         builder.BuildInto(self)
 
 

@@ -92,7 +92,13 @@ from anno_drake.arm.limits import (
     POSITION_LOWER,
     POSITION_UPPER,
 )
-from anno_drake.arm.realism import Encoder, MakeCommandStream, RealismConfig
+from anno_drake.arm.realism import (
+    AddEncoder,
+    RealismConfig,
+    RegularStreamSteps,
+    ScheduledCommandStream,
+    StreamSample,
+)
 from anno_drake.arm.sensors import EePoseSensor
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
@@ -600,9 +606,7 @@ def _ExportPorts(robot_builder: RobotDiagramBuilder, arm, servo: Diagram,
 
     true_state = state = plant.get_state_output_port(arm)
     if realism.has_encoder():
-        encoder = builder.AddNamedSystem("encoder", Encoder(realism, time_step))
-        builder.Connect(state, encoder.get_input_port())
-        state = encoder.get_output_port()
+        state = AddEncoder(builder, realism, time_step, state)
     builder.ExportOutput(state, "arm.state_estimated")
     demux = builder.AddNamedSystem("state_demux", Demultiplexer([NUM_JOINTS, NUM_JOINTS]))
     builder.Connect(state, demux.get_input_port())
@@ -653,7 +657,9 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     the reference moves at this step, after the interface's limits) and `torque_commanded`
     (6: the torques asked for, before the effort limits).
 
-    Inside: the command stream of the realism profile (when it has one), the command interface
+    Inside: the command stream of the realism profile (when it has one: a regular stream's
+    sample-and-hold, its register in the reference, or a `ScheduledCommandStream`; named
+    COMMAND_STREAM_NAME but for a register alone), the command interface
     (the velocity interface's clip and rate limit, or the position interface's slew), the
     reference integrator, then either the computed torque (the acceleration gain and Drake's
     InverseDynamics on `plant`, which the station or the caller owns, with the parameters of
@@ -661,18 +667,43 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     clipped to the effort limits, or the PID's explicit part (`_AddPid`).
     """
     builder = DiagramBuilder()
+    n = NUM_JOINTS
     limit = np.asarray(config.velocity_limit, dtype=float)
     clip = builder.AddNamedSystem("velocity_clip", Saturation(-limit, limit))
-    reference, acceleration = _ServoReference(config, time_step)
-    reference = builder.AddNamedSystem(SERVO_REFERENCE_NAME, reference)
     initial = np.asarray(config.initial_positions, dtype=float)
-    reference.configure_default_state(np.concatenate([initial, np.zeros(NUM_JOINTS)]))
+    # What the stream holds at rest at the start: the pose, or no motion.
+    held = initial if config.interface == "position" else np.zeros(n)
+    # A regular stream: a sample-and-hold (P steps, none for P = 0) and a register of r
+    # commands, which the reference carries; any other stream a system of its own.
+    regular = RegularStreamSteps(realism, time_step)
+    sample_steps, register = regular or (0, 0)
+    reference, acceleration = _ServoReference(config, time_step, register)
+    reference = builder.AddNamedSystem(SERVO_REFERENCE_NAME, reference)
+    reference.configure_default_state(np.concatenate([initial, np.zeros(n),
+                                                      np.tile(held, register)]))
+    reference_input = reference.get_input_port()
     desired_state = reference.get_output_port()
     lab_command = None
-    if realism.has_command_stream():
-        stream = builder.AddNamedSystem(COMMAND_STREAM_NAME, MakeCommandStream(
-            realism, time_step,
-            initial if config.interface == "position" else np.zeros(NUM_JOINTS)))
+    if register:
+        inputs = builder.AddNamedSystem("reference_input", Multiplexer([n, n]))
+        builder.Connect(inputs.get_output_port(), reference_input)
+        reference_input, stream_input = inputs.get_input_port(0), inputs.get_input_port(1)
+        outputs = builder.AddNamedSystem("reference_output", Demultiplexer([2 * n, n]))
+        builder.Connect(reference.get_output_port(), outputs.get_input_port())
+        desired_state, lab_command = outputs.get_output_port(0), outputs.get_output_port(1)
+    if sample_steps:
+        sample = builder.AddNamedSystem(COMMAND_STREAM_NAME,
+                                        StreamSample(sample_steps, time_step, held))
+        builder.ExportInput(sample.get_input_port(), "command")
+        if register:
+            builder.Connect(sample.get_output_port(), stream_input)
+        else:
+            lab_command = sample.get_output_port()
+    elif register:
+        builder.ExportInput(stream_input, "command")
+    elif realism.has_command_stream():
+        stream = builder.AddNamedSystem(COMMAND_STREAM_NAME,
+                                        ScheduledCommandStream(realism, time_step, held))
         builder.ExportInput(stream.get_input_port(), "command")
         lab_command = stream.get_output_port()
     if config.interface == "velocity":
@@ -685,7 +716,7 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     else:
         command = _AddPositionSlew(builder, config, time_step, clip, desired_state,
                                    lab_command)
-    builder.Connect(command, reference.get_input_port())
+    builder.Connect(command, reference_input)
 
     acceleration_input = builder.AddNamedSystem(
         "acceleration_input", Multiplexer([NUM_JOINTS, 2 * NUM_JOINTS, 2 * NUM_JOINTS])
@@ -882,14 +913,20 @@ def _AddCommandRateLimit(builder: DiagramBuilder, config: StationConfig, time_st
                          np.concatenate([change, -change]))
 
 
-def _ServoReference(config: StationConfig,
-                    time_step: float) -> tuple[LinearSystem, MatrixGain]:
+def _ServoReference(config: StationConfig, time_step: float,
+                    register: int = 0) -> tuple[LinearSystem, MatrixGain]:
     """The servos' reference and desired acceleration: (reference, acceleration).
 
     `reference`, a discrete linear system with state and output [q_ref; u_prev], the reference
     position and the velocity command of the last step, updated with the plant's step h as
     q_ref[n+1] = q_ref[n] + h u[n], u_prev[n+1] = u[n] (the command is held over each step, so
     the integration is exact); input u, the clipped command.
+
+    With a regular command stream's register of r > 0 commands (`RegularStreamSteps`) the
+    reference carries it too, oldest first after [q_ref; u_prev], and each step moves it up
+    one command and takes the stream's newest, s: input [u; s], output [q_ref; u_prev; the
+    oldest], the command the servos read. (One discrete system at the plant's step, not two:
+    each costs the simulator a pass over everything downstream of it, the whole station.)
 
     `acceleration`, a gain from [u; q_ref; u_prev; q; v] (with the measured state) to
 
@@ -907,13 +944,19 @@ def _ServoReference(config: StationConfig,
     kp, kd = omega**2, 2.0 * zeta * omega
     feedforward = 1.0 / h if config.acceleration_feedforward else 0.0
     identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
-    reference = LinearSystem(
-        A=np.block([[identity, zeros], [zeros, zeros]]),
-        B=np.vstack([h * identity, identity]),
-        C=np.eye(2 * NUM_JOINTS),
-        D=np.zeros((2 * NUM_JOINTS, NUM_JOINTS)),
-        time_period=h,
-    )
+    n, size = NUM_JOINTS, NUM_JOINTS * register
+    A = np.zeros((2 * n + size, 2 * n + size))
+    B = np.zeros((2 * n + size, n + (n if register else 0)))
+    C = np.zeros((2 * n + (n if register else 0), 2 * n + size))
+    A[:n, :n] = identity
+    B[:n, :n], B[n:2 * n, :n] = h * identity, identity
+    C[:2 * n, :2 * n] = np.eye(2 * n)
+    if register:
+        A[2 * n:, 2 * n:] = np.eye(size, k=n)
+        B[-n:, n:] = identity
+        C[2 * n:, 2 * n:3 * n] = identity
+    reference = LinearSystem(A=A, B=B, C=C, D=np.zeros((C.shape[0], B.shape[1])),
+                             time_period=h)
     acceleration = MatrixGain(np.hstack([
         feedforward * identity, kp * identity, (kd - feedforward) * identity,
         -kp * identity, -kd * identity,
@@ -975,16 +1018,23 @@ def SetArmPositions(station: Diagram, station_context: Context, q) -> None:
     plant.SetVelocities(plant_context, arm, np.zeros(NUM_JOINTS))
     servo = station.GetSubsystemByName(SERVO_NAME)
     servo_context = station.GetMutableSubsystemContext(servo, station_context)
+    # The stream holds the command of an arm at rest at q: q itself for the position
+    # interface, no motion for the velocity one.
+    held = q if station.HasInputPort("arm.position") else np.zeros(NUM_JOINTS)
     reference = servo.GetSubsystemByName(SERVO_REFERENCE_NAME)
     reference_context = servo.GetMutableSubsystemContext(reference, servo_context)
-    reference_context.SetDiscreteState(np.concatenate([q, np.zeros(NUM_JOINTS)]))
+    # [q_ref; u_prev] and a regular stream's register, if the reference carries one.
+    register = reference_context.get_discrete_state_vector().size() // NUM_JOINTS - 2
+    reference_context.SetDiscreteState(np.concatenate(
+        [q, np.zeros(NUM_JOINTS), np.tile(held, register)]))
     if servo.HasSubsystemNamed(SERVO_INTEGRAL_NAME):
         integral = servo.GetSubsystemByName(SERVO_INTEGRAL_NAME)
         servo.GetMutableSubsystemContext(integral, servo_context).SetDiscreteState(
             np.zeros(NUM_JOINTS))
     if servo.HasSubsystemNamed(COMMAND_STREAM_NAME):
-        # The stream holds the command of an arm at rest at q: q itself for the position
-        # interface, no motion for the velocity one.
         stream = servo.GetSubsystemByName(COMMAND_STREAM_NAME)
-        held = q if station.HasInputPort("arm.position") else np.zeros(NUM_JOINTS)
-        stream.SetCommand(servo.GetMutableSubsystemContext(stream, servo_context), held)
+        stream_context = servo.GetMutableSubsystemContext(stream, servo_context)
+        if isinstance(stream, LinearSystem):  # a regular stream's sample-and-hold
+            stream_context.SetDiscreteState(held)
+        else:
+            stream.SetCommand(stream_context, held)
