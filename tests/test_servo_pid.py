@@ -59,11 +59,10 @@ def _Station(realism, q, v, command, integral, q_ref=Q_REF, time_step=H):
     SetArmPositions(station, context, q_ref)
     servo = station.GetSubsystemByName("servo")
     servo_context = station.GetMutableSubsystemContext(servo, context)
+    # The reference's state is [q_ref; u_prev; z] (the pid servo's integral term is kept there).
     servo.GetMutableSubsystemContext(servo.GetSubsystemByName("reference"),
                                      servo_context).SetDiscreteState(
-        np.concatenate([q_ref, command]))
-    servo.GetMutableSubsystemContext(servo.GetSubsystemByName("integral"),
-                                     servo_context).SetDiscreteState(integral)
+        np.concatenate([q_ref, command, integral]))
     plant = station.plant()
     plant_context = station.GetMutableSubsystemContext(plant, context)
     plant.SetPositions(plant_context, q)

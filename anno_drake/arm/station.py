@@ -108,7 +108,8 @@ EE_FRAME_NAME = "ee"
 BASE_FRAME_NAME = "base"
 SERVO_NAME = "servo"
 SERVO_REFERENCE_NAME = "reference"
-SERVO_INTEGRAL_NAME = "integral"
+# The pid servo's clip of its integral term's next value (the term is the reference's state).
+SERVO_INTEGRAL_NAME = "integral_clamp"
 COMMAND_STREAM_NAME = "command_stream"
 
 INTERFACES = ("position", "velocity")
@@ -677,20 +678,30 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     # commands, which the reference carries; any other stream a system of its own.
     regular = RegularStreamSteps(realism, time_step)
     sample_steps, register = regular or (0, 0)
-    reference, acceleration = _ServoReference(config, time_step, register)
+    # The pid servo's integral term is kept in the reference too.
+    integral = realism.servo == "pid"
+    reference, acceleration = _ServoReference(config, time_step, register, integral)
     reference = builder.AddNamedSystem(SERVO_REFERENCE_NAME, reference)
     reference.configure_default_state(np.concatenate([initial, np.zeros(n),
+                                                      np.zeros(n * integral),
                                                       np.tile(held, register)]))
     reference_input = reference.get_input_port()
     desired_state = reference.get_output_port()
-    lab_command = None
-    if register:
-        inputs = builder.AddNamedSystem("reference_input", Multiplexer([n, n]))
+    lab_command = integral_state = integral_next = None
+    # [u; z_next; s] in, [q_ref; u_prev; z; the register's oldest] out, as the reference has.
+    parts = [n] * (integral + bool(register))
+    if parts:
+        inputs = builder.AddNamedSystem("reference_input", Multiplexer([n] + parts))
         builder.Connect(inputs.get_output_port(), reference_input)
-        reference_input, stream_input = inputs.get_input_port(0), inputs.get_input_port(1)
-        outputs = builder.AddNamedSystem("reference_output", Demultiplexer([2 * n, n]))
+        outputs = builder.AddNamedSystem("reference_output",
+                                         Demultiplexer([2 * n] + parts))
         builder.Connect(reference.get_output_port(), outputs.get_input_port())
-        desired_state, lab_command = outputs.get_output_port(0), outputs.get_output_port(1)
+        reference_input, desired_state = inputs.get_input_port(0), outputs.get_output_port(0)
+        if integral:
+            integral_next, integral_state = inputs.get_input_port(1), outputs.get_output_port(1)
+        if register:
+            stream_input = inputs.get_input_port(len(parts))
+            lab_command = outputs.get_output_port(len(parts))
     if sample_steps:
         sample = builder.AddNamedSystem(COMMAND_STREAM_NAME,
                                         StreamSample(sample_steps, time_step, held))
@@ -726,7 +737,7 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     builder.ExportInput(acceleration_input.get_input_port(2), "state_estimated")
     if realism.servo == "pid":
         force, demanded = _AddPid(builder, realism, time_step, effort_limits,
-                                  acceleration_input)
+                                  acceleration_input, integral_state, integral_next)
     else:
         inverse_dynamics = builder.AddNamedSystem(
             "inverse_dynamics",
@@ -756,8 +767,12 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
 
 
 def _AddPid(builder: DiagramBuilder, realism: RealismConfig, time_step: float,
-            effort_limits: np.ndarray, acceleration_input):
+            effort_limits: np.ndarray, acceleration_input, integral_state, integral_next):
     """The `pid` servo's actuation and its demanded torque; returns their ports.
+
+    `acceleration_input` gives [u; q_ref; u_prev; q; v]; the integral term z is the servo
+    reference's (`_ServoReference`): `integral_state` its output, `integral_next` the input
+    its next value goes to.
 
     The PID acts on the state at the end of the step, as a joint's own servo loop running
     much faster than the plant's step would: with q+ = q + h v+ (the plant's step),
@@ -784,19 +799,17 @@ def _AddPid(builder: DiagramBuilder, realism: RealismConfig, time_step: float,
     damping = PidJointDamping(realism, h)
     limits = np.asarray(effort_limits, dtype=float)
     identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
-    integral = builder.AddNamedSystem(SERVO_INTEGRAL_NAME, LinearSystem(
-        A=zeros, B=identity, C=identity, D=zeros, time_period=h))
     integral_input = builder.AddNamedSystem(
         "integral_input", Multiplexer([NUM_JOINTS, 5 * NUM_JOINTS]))
-    builder.Connect(integral.get_output_port(), integral_input.get_input_port(0))
+    builder.Connect(integral_state, integral_input.get_input_port(0))
     builder.Connect(acceleration_input.get_output_port(), integral_input.get_input_port(1))
     # [z; u; q_ref; u_prev; q; v] -> z + ki h (q_ref - q)
     step = builder.AddNamedSystem("integral_step", MatrixGain(np.hstack([
         identity, zeros, h * np.diag(ki), zeros, -h * np.diag(ki), zeros])))
     builder.Connect(integral_input.get_output_port(), step.get_input_port())
-    bounded = builder.AddNamedSystem("integral_clamp", Saturation(-clamp, clamp))
+    bounded = builder.AddNamedSystem(SERVO_INTEGRAL_NAME, Saturation(-clamp, clamp))
     builder.Connect(step.get_output_port(), bounded.get_input_port())
-    builder.Connect(bounded.get_output_port(), integral.get_input_port())
+    builder.Connect(bounded.get_output_port(), integral_next)
     state = integral_input.get_output_port()
     demand = builder.AddNamedSystem("pid_torque", MatrixGain(np.hstack([
         identity, zeros, np.diag(kp), np.diag(kd), -np.diag(kp), -np.diag(kd)])))
@@ -913,8 +926,8 @@ def _AddCommandRateLimit(builder: DiagramBuilder, config: StationConfig, time_st
                          np.concatenate([change, -change]))
 
 
-def _ServoReference(config: StationConfig, time_step: float,
-                    register: int = 0) -> tuple[LinearSystem, MatrixGain]:
+def _ServoReference(config: StationConfig, time_step: float, register: int = 0,
+                    integral: bool = False) -> tuple[LinearSystem, MatrixGain]:
     """The servos' reference and desired acceleration: (reference, acceleration).
 
     `reference`, a discrete linear system with state and output [q_ref; u_prev], the reference
@@ -922,11 +935,14 @@ def _ServoReference(config: StationConfig, time_step: float,
     q_ref[n+1] = q_ref[n] + h u[n], u_prev[n+1] = u[n] (the command is held over each step, so
     the integration is exact); input u, the clipped command.
 
-    With a regular command stream's register of r > 0 commands (`RegularStreamSteps`) the
-    reference carries it too, oldest first after [q_ref; u_prev], and each step moves it up
-    one command and takes the stream's newest, s: input [u; s], output [q_ref; u_prev; the
-    oldest], the command the servos read. (One discrete system at the plant's step, not two:
-    each costs the simulator a pass over everything downstream of it, the whole station.)
+    The reference carries the servo's other state at the plant's step too, after
+    [q_ref; u_prev]: with `integral`, the pid servo's integral term z, z[n+1] = z_next[n]
+    (`_AddPid` computes z_next); with a regular command stream's register of r > 0 commands
+    (`RegularStreamSteps`), the register, oldest first, which each step moves up one command
+    and takes the stream's newest, s. Input [u; z_next; s], output [q_ref; u_prev; z; the
+    register's oldest], the command the servos read (each part only when there). (One
+    discrete system at the plant's step, not three: each costs the simulator a pass over
+    everything downstream of it, the whole station.)
 
     `acceleration`, a gain from [u; q_ref; u_prev; q; v] (with the measured state) to
 
@@ -943,18 +959,21 @@ def _ServoReference(config: StationConfig, time_step: float,
     omega, zeta = config.servo_frequency, config.damping_ratio
     kp, kd = omega**2, 2.0 * zeta * omega
     feedforward = 1.0 / h if config.acceleration_feedforward else 0.0
-    identity, zeros = np.eye(NUM_JOINTS), np.zeros((NUM_JOINTS, NUM_JOINTS))
-    n, size = NUM_JOINTS, NUM_JOINTS * register
-    A = np.zeros((2 * n + size, 2 * n + size))
-    B = np.zeros((2 * n + size, n + (n if register else 0)))
-    C = np.zeros((2 * n + (n if register else 0), 2 * n + size))
+    identity = np.eye(NUM_JOINTS)
+    n, z, size = NUM_JOINTS, NUM_JOINTS * integral, NUM_JOINTS * register
+    states, kept = 2 * n + z + size, 2 * n + z  # kept: the states that are outputs
+    stream = n if register else 0
+    A = np.zeros((states, states))
+    B = np.zeros((states, n + z + stream))
+    C = np.zeros((kept + stream, states))
     A[:n, :n] = identity
     B[:n, :n], B[n:2 * n, :n] = h * identity, identity
-    C[:2 * n, :2 * n] = np.eye(2 * n)
+    B[2 * n:kept, n:n + z] = np.eye(z)
+    C[:kept, :kept] = np.eye(kept)
     if register:
-        A[2 * n:, 2 * n:] = np.eye(size, k=n)
-        B[-n:, n:] = identity
-        C[2 * n:, 2 * n:3 * n] = identity
+        A[kept:, kept:] = np.eye(size, k=n)
+        B[-n:, n + z:] = identity
+        C[kept:, kept:kept + n] = identity
     reference = LinearSystem(A=A, B=B, C=C, D=np.zeros((C.shape[0], B.shape[1])),
                              time_period=h)
     acceleration = MatrixGain(np.hstack([
@@ -1023,14 +1042,13 @@ def SetArmPositions(station: Diagram, station_context: Context, q) -> None:
     held = q if station.HasInputPort("arm.position") else np.zeros(NUM_JOINTS)
     reference = servo.GetSubsystemByName(SERVO_REFERENCE_NAME)
     reference_context = servo.GetMutableSubsystemContext(reference, servo_context)
-    # [q_ref; u_prev] and a regular stream's register, if the reference carries one.
-    register = reference_context.get_discrete_state_vector().size() // NUM_JOINTS - 2
+    # [q_ref; u_prev], the pid servo's integral term (zero) and a regular stream's register,
+    # if the reference carries them.
+    integral = servo.HasSubsystemNamed(SERVO_INTEGRAL_NAME)
+    register = (reference_context.get_discrete_state_vector().size() // NUM_JOINTS - 2
+                - integral)
     reference_context.SetDiscreteState(np.concatenate(
-        [q, np.zeros(NUM_JOINTS), np.tile(held, register)]))
-    if servo.HasSubsystemNamed(SERVO_INTEGRAL_NAME):
-        integral = servo.GetSubsystemByName(SERVO_INTEGRAL_NAME)
-        servo.GetMutableSubsystemContext(integral, servo_context).SetDiscreteState(
-            np.zeros(NUM_JOINTS))
+        [q, np.zeros(NUM_JOINTS), np.zeros(NUM_JOINTS * integral), np.tile(held, register)]))
     if servo.HasSubsystemNamed(COMMAND_STREAM_NAME):
         stream = servo.GetSubsystemByName(COMMAND_STREAM_NAME)
         stream_context = servo.GetMutableSubsystemContext(stream, servo_context)
