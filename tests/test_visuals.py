@@ -596,11 +596,19 @@ def _chromium() -> str | None:
 
 
 def _screenshot(chromium: str, html: Path, png: Path, profile: Path) -> np.ndarray:
-    command = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-               f"--window-size={WINDOW[0]},{WINDOW[1]}", "--virtual-time-budget=3000",
-               f"--screenshot={png}", html.as_uri()]
-    subprocess.run(command, check=True, timeout=180, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL)
+    # Headless Chromium takes 10-40 s here, but once, on a machine running four jobs on its two
+    # cores, it never exited; a run that hangs gets one more try, in a fresh profile.
+    for attempt in range(2):
+        command = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}-{attempt}",
+                   f"--window-size={WINDOW[0]},{WINDOW[1]}", "--virtual-time-budget=3000",
+                   f"--screenshot={png}", html.as_uri()]
+        try:
+            subprocess.run(command, check=True, timeout=150, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+            break
+        except subprocess.TimeoutExpired:
+            if attempt:
+                raise
     return matplotlib.image.imread(png)[..., :3]
 
 
