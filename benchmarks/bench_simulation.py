@@ -191,6 +191,52 @@ def Measure(runs: int = DEFAULT_RUNS, labs=tuple(LABS), lab5_duration: float | N
     return figures
 
 
+# Lab 5's realism cost (`MeasureLab5Realism`): rounds of this many simulated seconds each.
+REALISM_ROUNDS = 9
+REALISM_LAB5_SECONDS = 30.0
+
+
+def MeasureLab5Realism(rounds: int = REALISM_ROUNDS, duration: float = REALISM_LAB5_SECONDS,
+                       profiles=REALISM_PROFILES) -> dict:
+    """What each realism profile costs Lab 5, by paired runs: `rounds` rounds, each running
+    Lab 5 for `duration` simulated s on the ideal arm and under every profile, once each, in
+    an order that turns by one from round to round (so that no profile always runs first or
+    last). A profile's figure in a round is its CPU real-time factor over the ideal's of the
+    same round (the ideal's process CPU s over its own); over the rounds {"fraction": the
+    median, "low", "high": the least and the largest}. Also "rounds", "duration_s" and
+    "ideal_cpu_s" (the ideal's median).
+
+    On this machine one run's CPU seconds move by up to a quarter from run to run with
+    nothing changed, so a fraction of two medians of three runs moves by up to 0.1; pairs
+    measured seconds apart, and more of them, pin it down better.
+    """
+    names = ["lab5"] + [f"lab5_{profile}" for profile in profiles]
+    cpu = {name: [] for name in names}
+    for round_index in range(rounds):
+        turn = round_index % len(names)
+        for name in names[turn:] + names[:turn]:
+            cpu[name].append(MeasureLab(name, duration)["cpu_s"])
+    figures = {"rounds": rounds, "duration_s": duration,
+               "ideal_cpu_s": statistics.median(cpu["lab5"])}
+    for profile in profiles:
+        ratios = [ideal / other for ideal, other in zip(cpu["lab5"], cpu[f"lab5_{profile}"])]
+        figures[profile] = {"fraction": statistics.median(ratios), "low": min(ratios),
+                            "high": max(ratios)}
+    return figures
+
+
+def RealismRows(figures: dict) -> list[list[str]]:
+    """Table rows of `MeasureLab5Realism`'s figures: profile, median fraction, range."""
+    return [[profile, f"{figures[profile]['fraction']:.2f}",
+             f"{figures[profile]['low']:.2f} to {figures[profile]['high']:.2f}"]
+            for profile in REALISM_PROFILES if profile in figures]
+
+
+def RealismHeader(figures: dict) -> list[str]:
+    return [f"Lab 5 under a profile, {figures['rounds']} rounds of {figures['duration_s']:g} s",
+            "of the ideal's CPU RTF (median)", "the rounds' range"]
+
+
 def _Rtf(diagram, set_state) -> float:
     simulator = Simulator(diagram)
     set_state(simulator.get_mutable_context())
@@ -310,6 +356,10 @@ def main() -> None:
                              "lab's runs back to back)")
     parser.add_argument("--no-references", action="store_true",
                         help="leave out the two references without a lab")
+    parser.add_argument("--realism-rounds", type=int, default=0, metavar="N",
+                        help="also measure Lab 5's realism cost in N paired rounds of "
+                             f"{REALISM_LAB5_SECONDS:g} s (or --lab5-duration S) each "
+                             "(make bench: %d)" % REALISM_ROUNDS)
     args = parser.parse_args()
     if args.runs < 1:
         parser.error("--runs must be at least 1")
@@ -320,6 +370,10 @@ def main() -> None:
     print(FormatTable(HEADER, Rows(figures)))
     for line in RealismCostLines(figures):
         print(line)
+    if args.realism_rounds > 0:
+        realism = MeasureLab5Realism(args.realism_rounds,
+                                     args.lab5_duration or REALISM_LAB5_SECONDS)
+        print(FormatTable(RealismHeader(realism), RealismRows(realism)))
     if not args.no_references:
         print(FormatTable(REFERENCE_HEADER, ReferenceRows(MeasureReferences(args.runs))))
 

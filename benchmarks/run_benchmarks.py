@@ -13,7 +13,9 @@ bench_sweep.py, bench_velocity.py) in one run, as `make bench` runs them: one ta
      "ringer_state_machine", "ee_pose_sensor", "drake"}, "monitor_after_run_cpu_s"},
      "velocity_labs": {"lab2": {"sim_s", "wall_s", "cpu_s", "rtf", "cpu_rtf"}, "lab4": {...},
      "station_cpu_rtf"},
-     "velocity_harness": {"direct_us", "in_lab_us", "harness_us", "built_in_us"}}
+     "velocity_harness": {"direct_us", "in_lab_us", "harness_us", "built_in_us"},
+     "lab5_realism": {"rounds", "duration_s", "ideal_cpu_s", "course": {"fraction", "low",
+     "high"}, "servo": {...}, "servo_stiff": {...}, "noisy": {...}}}
 
 (microseconds, milliseconds and seconds as the names say; successes as fractions;
 "planning_s" and "planning_cpu_s" are the wall and process CPU seconds of planning Lab 5's
@@ -21,7 +23,10 @@ default scene, its planning geometry included; "sweep" is a 16-case Lab 5 sweep 
 Dask workers, see bench_sweep.py, which --skip-sweep leaves out: it takes several minutes;
 "lab5_process_s" is one whole Lab 5 process, the figure a sweep pays per case, and
 "lab5_shares" where its simulation's CPU time goes, see bench_lab5.py).
-The labs are run in turn, one run of each per round (bench_simulation.py --interleave). The
+The labs are run in turn, one run of each per round (bench_simulation.py --interleave); then
+Lab 5 again for what each realism profile costs it, in 9 paired rounds of 30 s
+("lab5_realism", bench_simulation.MeasureLab5Realism: each profile's CPU real-time factor over
+the ideal's of its round, the median and the range over the rounds). The
 machine's other load shows in every figure: the ratios and the CPU seconds are what carry
 over.
 """
@@ -60,6 +65,7 @@ def main() -> int:
     # then compares runs that met the same machine speed (run back to back, the profiles
     # after the ideal, a change of speed between them moved the fractions by 0.2).
     labs = bench_simulation.Measure(args.runs, interleave=True)
+    lab5_realism = bench_simulation.MeasureLab5Realism()
     references = bench_simulation.MeasureReferences(args.runs)
     velocity_labs = bench_velocity.MeasureLabs(args.runs)
     velocity_labs["station_cpu_rtf"] = bench_velocity.MeasureStationCpuRtf(args.runs)
@@ -73,6 +79,8 @@ def main() -> int:
     print(FormatTable(bench_simulation.HEADER, bench_simulation.Rows(labs)))
     print(FormatTable(bench_simulation.REFERENCE_HEADER,
                       bench_simulation.ReferenceRows(references)))
+    print(FormatTable(bench_simulation.RealismHeader(lab5_realism),
+                      bench_simulation.RealismRows(lab5_realism)))
     print()
     print(f"the velocity labs, wall and process CPU, median of {args.runs} run(s)")
     print(FormatTable(bench_velocity.HEADER, bench_velocity.Rows(
@@ -89,17 +97,18 @@ def main() -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(
             json.dumps(Figures(kinematics, ik, labs, references, sweep, lab5_process,
-                               velocity_labs, harness), indent=2)
+                               velocity_labs, harness, lab5_realism), indent=2)
             + "\n")
     return 0
 
 
 def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = None,
             sweep: dict | None = None, lab5_process: dict | None = None,
-            velocity_labs: dict | None = None, harness: dict | None = None) -> dict:
+            velocity_labs: dict | None = None, harness: dict | None = None,
+            lab5_realism: dict | None = None) -> dict:
     """The JSON figures from the benchmarks' measurements (the sweep's: the issue's five;
     `lab5_process`: bench_lab5's, at the top level; `velocity_labs` and `harness`:
-    bench_velocity's)."""
+    bench_velocity's; `lab5_realism`: bench_simulation.MeasureLab5Realism's)."""
     return {
         "ik_batch_poses_per_s": ik["ik_batch_poses_per_s"],
         "ik_nearest_us": ik["ik_nearest_us"],
@@ -113,6 +122,7 @@ def Figures(kinematics: dict, ik: dict, labs: dict, references: dict | None = No
         **({"velocity_harness": dict(harness)} if harness else {}),
         **({"sweep": {key: sweep[key] for key in SWEEP_KEYS}} if sweep else {}),
         **(dict(lab5_process) if lab5_process else {}),
+        **({"lab5_realism": dict(lab5_realism)} if lab5_realism else {}),
     }
 
 

@@ -45,3 +45,28 @@ def test_planning_is_timed_on_its_own_in_wall_and_cpu_seconds():
     row = bench_simulation.Rows({"lab5": {"sim_s": 100.0, "wall_s": 4.0, "rtf": 25.0,
                                           "step_s": 0.002, **figures}})[0]
     assert row[-1] == f"{figures['planning_s']:.2f} ({figures['planning_cpu_s']:.2f} CPU)"
+
+
+def test_lab5_realism_cost_pairs_each_round_and_turns_the_order(monkeypatch):
+    # Fake runs: each run's CPU seconds are given by the round and the lab, so the fractions
+    # are known; the order of the runs is recorded.
+    cpu = {"lab5": [2.0, 4.0, 2.0], "lab5_course": [2.5, 4.0, 4.0],
+           "lab5_noisy": [4.0, 5.0, 2.0]}
+    seen = []
+
+    def FakeMeasureLab(name, duration):
+        assert duration == 30.0
+        seen.append(name)
+        return {"cpu_s": cpu[name][sum(1 for other in seen if other == name) - 1]}
+
+    monkeypatch.setattr(bench_simulation, "MeasureLab", FakeMeasureLab)
+    figures = bench_simulation.MeasureLab5Realism(3, 30.0, profiles=("course", "noisy"))
+    # Round 1 from the ideal on, round 2 from course, round 3 from noisy.
+    assert seen == ["lab5", "lab5_course", "lab5_noisy", "lab5_course", "lab5_noisy", "lab5",
+                    "lab5_noisy", "lab5", "lab5_course"]
+    # Per round the ideal's CPU s over the profile's: course 0.8, 1.0, 0.5; noisy 0.5, 0.8, 1.
+    assert figures["course"] == pytest.approx({"fraction": 0.8, "low": 0.5, "high": 1.0})
+    assert figures["noisy"] == pytest.approx({"fraction": 0.8, "low": 0.5, "high": 1.0})
+    assert (figures["rounds"], figures["duration_s"], figures["ideal_cpu_s"]) == (3, 30.0, 2.0)
+    assert bench_simulation.RealismRows(figures) == [["course", "0.80", "0.50 to 1.00"],
+                                                     ["noisy", "0.80", "0.50 to 1.00"]]
