@@ -682,9 +682,7 @@ def _MakeServo(plant: MultibodyPlant, config: StationConfig, time_step: float,
     integral = realism.servo == "pid"
     reference, acceleration = _ServoReference(config, time_step, register, integral)
     reference = builder.AddNamedSystem(SERVO_REFERENCE_NAME, reference)
-    reference.configure_default_state(np.concatenate([initial, np.zeros(n),
-                                                      np.zeros(n * integral),
-                                                      np.tile(held, register)]))
+    reference.configure_default_state(_ReferenceState(initial, held, integral, register))
     reference_input = reference.get_input_port()
     desired_state = reference.get_output_port()
     lab_command = integral_state = integral_next = None
@@ -983,6 +981,13 @@ def _ServoReference(config: StationConfig, time_step: float, register: int = 0,
     return reference, acceleration
 
 
+def _ReferenceState(q, held, integral: bool, register: int) -> np.ndarray:
+    """The servo reference's state (`_ServoReference`) of an arm at rest at q: [q; 0], the
+    integral term (0) with `integral`, and a register of `register` commands holding `held`."""
+    return np.concatenate([q, np.zeros(NUM_JOINTS), np.zeros(NUM_JOINTS * integral),
+                           np.tile(held, register)])
+
+
 def _resolve(parser: Parser, url: str) -> str:
     if url.startswith("package://"):
         return parser.package_map().ResolveUrl(url)
@@ -1047,8 +1052,7 @@ def SetArmPositions(station: Diagram, station_context: Context, q) -> None:
     integral = servo.HasSubsystemNamed(SERVO_INTEGRAL_NAME)
     register = (reference_context.get_discrete_state_vector().size() // NUM_JOINTS - 2
                 - integral)
-    reference_context.SetDiscreteState(np.concatenate(
-        [q, np.zeros(NUM_JOINTS), np.zeros(NUM_JOINTS * integral), np.tile(held, register)]))
+    reference_context.SetDiscreteState(_ReferenceState(q, held, integral, register))
     if servo.HasSubsystemNamed(COMMAND_STREAM_NAME):
         stream = servo.GetSubsystemByName(COMMAND_STREAM_NAME)
         stream_context = servo.GetMutableSubsystemContext(stream, servo_context)
