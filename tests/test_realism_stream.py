@@ -30,6 +30,7 @@ from anno_drake.arm.realism import (
 )
 from anno_drake.arm.station import (
     COMMAND_STREAM_NAME,
+    SERVO_INTEGRAL_NAME,
     SERVO_REFERENCE_NAME,
     DefaultPlantConfig,
     MakeArmStation,
@@ -231,9 +232,11 @@ def _StreamKind(station) -> tuple:
             kind.append(("sample", round(steps)))
         else:
             kind.append(type(stream))
+    # The reference's state: [q_ref; u_prev], a pid servo's integral term, the register.
     states = servo.GetSubsystemByName(SERVO_REFERENCE_NAME).A().shape[0]
-    if states > 12:
-        kind.append(("register", (states - 12) // 6))
+    register = states // 6 - 2 - servo.HasSubsystemNamed(SERVO_INTEGRAL_NAME)
+    if register:
+        kind.append(("register", register))
     return tuple(kind)
 
 
@@ -242,6 +245,8 @@ def _StreamKind(station) -> tuple:
      (("sample", 10), ("register", 3))),  # noisy's stream
     ({"command_rate": 100.0, "command_delay_steps": 3}, "velocity", 2e-3,
      (("sample", 5), ("register", 3))),  # ... in Lab 5
+    ({"servo": "pid", "command_rate": 100.0, "command_delay_steps": 3}, "velocity", 2e-3,
+     (("sample", 5), ("register", 3))),  # ... beside the pid servo's integral term
     ({"command_rate": 100.0}, "position", 1e-3, (("sample", 10),)),
     ({"command_rate": 250.0, "command_delay_steps": 1}, "position", 2e-3,
      (("sample", 2), ("register", 1))),
