@@ -207,8 +207,9 @@ def MeasureLab5Realism(rounds: int = REALISM_ROUNDS, duration: float = REALISM_L
     "ideal_cpu_s" (the ideal's median).
 
     On this machine one run's CPU seconds move by up to a quarter from run to run with
-    nothing changed, so a fraction of two medians of three runs moves by up to 0.1; pairs
-    measured seconds apart, and more of them, pin it down better.
+    nothing changed, so a fraction of two medians of three runs moves by 0.1 or more (Lab 5
+    under noisy: 0.71 and 1.07 in two `make bench` runs of the same code); pairs measured
+    seconds apart, and more of them, pin it down better.
     """
     names = ["lab5"] + [f"lab5_{profile}" for profile in profiles]
     cpu = {name: [] for name in names}
@@ -233,6 +234,7 @@ def RealismRows(figures: dict) -> list[list[str]]:
 
 
 def RealismHeader(figures: dict) -> list[str]:
+    """The header of `RealismRows`' table, naming the rounds and their length."""
     return [f"Lab 5 under a profile, {figures['rounds']} rounds of {figures['duration_s']:g} s",
             "of the ideal's CPU RTF (median)", "the rounds' range"]
 
